@@ -1,0 +1,214 @@
+//! Per-tick fault detection with a latched safe state.
+//!
+//! [`FaultMonitor::check`] runs once per control tick, before any loop. The first fault found
+//! latches: the cascade outputs duty 0 in that same tick and every tick after, until
+//! [`FaultMonitor::clear`] is called *and* the condition is gone. Checks, in priority order:
+//!
+//! | fault | condition |
+//! |---|---|
+//! | [`Fault::NonFiniteMeasurement`] | a measured value is NaN or ±∞ |
+//! | [`Fault::NonFiniteSetpoint`] | a setpoint value is NaN or ±∞ |
+//! | [`Fault::OverCurrent`] | `|i| > current_trip` (instant hard limit) |
+//! | [`Fault::UnderVoltage`] / [`Fault::OverVoltage`] | bus voltage outside `bus_voltage` |
+//! | [`Fault::PositionLimit`] | joint position outside `position_limits` |
+//! | [`Fault::OverSpeed`] | `|w| > overspeed` |
+//! | [`Fault::FollowingError`] | position mode and `|q_ref - q| > following_error` |
+//! | [`Fault::SustainedOverCurrent`] | `|i| > current_sustained` for `sustained_ticks` consecutive ticks |
+//! | [`Fault::Numeric`] | a computed command turned non-finite (reported by the cascade) |
+
+use crate::error::{ConfigError, check};
+use crate::math::abs;
+
+/// Why an axis is in its safe state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Fault {
+    /// A measurement (position, velocity, current, bus voltage) was NaN or infinite.
+    NonFiniteMeasurement,
+    /// A setpoint value was NaN or infinite.
+    NonFiniteSetpoint,
+    /// Instantaneous current above the hard trip level.
+    OverCurrent,
+    /// Current above the sustained limit for too many consecutive ticks.
+    SustainedOverCurrent,
+    /// Position-mode tracking error above its limit.
+    FollowingError,
+    /// Joint speed above the overspeed limit.
+    OverSpeed,
+    /// Bus voltage below its minimum.
+    UnderVoltage,
+    /// Bus voltage above its maximum.
+    OverVoltage,
+    /// Joint position outside its soft limits.
+    PositionLimit,
+    /// A computed command was non-finite (never applied).
+    Numeric,
+}
+
+/// Fault thresholds. SI units, joint side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct FaultConfig {
+    /// Instant trip level on `|i|`, A, `> 0`.
+    pub current_trip: f32,
+    /// Sustained limit on `|i|`, A, `> 0` and `<= current_trip`.
+    pub current_sustained: f32,
+    /// Consecutive ticks above `current_sustained` that trip, `>= 1`.
+    pub sustained_ticks: u32,
+    /// Position-mode following-error limit on `|q_ref - q|`, rad, `> 0`.
+    pub following_error: f32,
+    /// Overspeed limit on `|w|`, rad/s, `> 0`.
+    pub overspeed: f32,
+    /// Allowed bus voltage `(min, max)`, V, `0 < min <= max`.
+    pub bus_voltage: (f32, f32),
+    /// Allowed joint position `(min, max)`, rad.
+    pub position_limits: (f32, f32),
+}
+
+impl FaultConfig {
+    /// Validate every field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let trip = check::positive(self.current_trip, "current_trip")?;
+        check::positive(self.current_sustained, "current_sustained")?;
+        check::require(self.current_sustained <= trip, "current_sustained")?;
+        check::nonzero(self.sustained_ticks, "sustained_ticks")?;
+        check::positive(self.following_error, "following_error")?;
+        check::positive(self.overspeed, "overspeed")?;
+        let (vmin, _) = check::range(self.bus_voltage, "bus_voltage")?;
+        check::positive(vmin, "bus_voltage")?;
+        check::range(self.position_limits, "position_limits")?;
+        Ok(())
+    }
+}
+
+/// What the monitor looks at in one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct FaultInputs {
+    /// Every measured value is finite.
+    pub measurement_finite: bool,
+    /// Every setpoint value is finite.
+    pub setpoint_finite: bool,
+    /// Measured current, A.
+    pub current: f32,
+    /// Joint speed in use (measured or estimated), rad/s.
+    pub velocity: f32,
+    /// Joint position, rad.
+    pub position: f32,
+    /// Bus voltage, V.
+    pub bus_voltage: f32,
+    /// `q_ref - q` in position mode, `None` otherwise.
+    pub following_error: Option<f32>,
+}
+
+/// Latching fault monitor: validated thresholds plus the latch and the sustained counter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct FaultMonitor {
+    cfg: FaultConfig,
+    latched: Option<Fault>,
+    over_ticks: u32,
+}
+
+impl FaultMonitor {
+    /// Validate `cfg` and build an armed monitor.
+    pub fn new(cfg: &FaultConfig) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        Ok(Self {
+            cfg: *cfg,
+            latched: None,
+            over_ticks: 0,
+        })
+    }
+
+    /// The thresholds.
+    pub const fn config(&self) -> &FaultConfig {
+        &self.cfg
+    }
+
+    /// The latched fault, if any.
+    pub const fn fault(&self) -> Option<Fault> {
+        self.latched
+    }
+
+    /// The instantaneous conditions (every check but the sustained counter, which is reported
+    /// as the plain `|i| > current_sustained`).
+    fn condition(&self, x: &FaultInputs) -> Option<Fault> {
+        let c = &self.cfg;
+        if !x.measurement_finite {
+            Some(Fault::NonFiniteMeasurement)
+        } else if !x.setpoint_finite {
+            Some(Fault::NonFiniteSetpoint)
+        } else if abs(x.current) > c.current_trip {
+            Some(Fault::OverCurrent)
+        } else if x.bus_voltage < c.bus_voltage.0 {
+            Some(Fault::UnderVoltage)
+        } else if x.bus_voltage > c.bus_voltage.1 {
+            Some(Fault::OverVoltage)
+        } else if x.position < c.position_limits.0 || x.position > c.position_limits.1 {
+            Some(Fault::PositionLimit)
+        } else if abs(x.velocity) > c.overspeed {
+            Some(Fault::OverSpeed)
+        } else if matches!(x.following_error, Some(e) if abs(e) > c.following_error) {
+            Some(Fault::FollowingError)
+        } else {
+            None
+        }
+    }
+
+    /// Run the checks for one tick; returns the latched fault (new or old). O(1).
+    ///
+    /// ```
+    /// use firmware_core::fault::{Fault, FaultConfig, FaultInputs, FaultMonitor};
+    /// let cfg = FaultConfig {
+    ///     current_trip: 30.0, current_sustained: 16.0, sustained_ticks: 3, following_error: 0.5,
+    ///     overspeed: 10.0, bus_voltage: (20.0, 60.0), position_limits: (-10.0, 10.0),
+    /// };
+    /// let mut mon = FaultMonitor::new(&cfg).unwrap();
+    /// let mut x = FaultInputs { measurement_finite: true, setpoint_finite: true, current: 17.0,
+    ///     velocity: 0.0, position: 0.0, bus_voltage: 48.0, following_error: None };
+    /// assert_eq!(mon.check(&x), None);
+    /// assert_eq!(mon.check(&x), None);
+    /// assert_eq!(mon.check(&x), Some(Fault::SustainedOverCurrent)); // third tick over 16 A
+    /// assert_eq!(mon.clear(&x), Err(Fault::SustainedOverCurrent));   // still over: refused
+    /// x.current = 1.0;
+    /// assert_eq!(mon.clear(&x), Ok(()));
+    /// ```
+    pub fn check(&mut self, x: &FaultInputs) -> Option<Fault> {
+        if self.latched.is_some() {
+            return self.latched;
+        }
+        let mut found = self.condition(x);
+        if x.measurement_finite && abs(x.current) > self.cfg.current_sustained {
+            self.over_ticks = self.over_ticks.saturating_add(1);
+            if found.is_none() && self.over_ticks >= self.cfg.sustained_ticks {
+                found = Some(Fault::SustainedOverCurrent);
+            }
+        } else {
+            self.over_ticks = 0;
+        }
+        self.latched = found;
+        found
+    }
+
+    /// Latch `fault` (for faults found outside the monitor, e.g. [`Fault::Numeric`]).
+    pub fn latch(&mut self, fault: Fault) {
+        if self.latched.is_none() {
+            self.latched = Some(fault);
+        }
+    }
+
+    /// Re-arm, only if no fault condition holds for `x`; else the condition still present.
+    pub fn clear(&mut self, x: &FaultInputs) -> Result<(), Fault> {
+        let sustained = (abs(x.current) > self.cfg.current_sustained || !x.current.is_finite())
+            .then_some(Fault::SustainedOverCurrent);
+        match self.condition(x).or(sustained) {
+            Some(f) => Err(f),
+            None => {
+                self.latched = None;
+                self.over_ticks = 0;
+                Ok(())
+            }
+        }
+    }
+}

@@ -1,0 +1,34 @@
+//! `firmware-core`: the control library a servo-drive MCU links.
+//!
+//! `#![no_std]`, no heap, `f32`, and nothing that runs in a control tick can panic. Every
+//! configuration is validated once at construction ([`ConfigError`] names the offending field);
+//! the hot path then only updates state. Units are SI throughout (V, A, s, rad, rad/s, N m).
+//!
+//! | module | what it is |
+//! |---|---|
+//! | [`pid`] | discrete PID: ideal or parallel gains, filtered derivative on the measurement, anti-windup, setpoint weight, feedforward, bumpless preload |
+//! | [`motor`] | DC motor and gearbox parameters and the conversions between torque, current and back-EMF |
+//! | [`cascade`] | one joint's current / velocity / position cascade, multi-rate from one control tick |
+//! | [`estimate`] | wrap-safe encoder decoding and a tracking-PLL velocity estimator |
+//! | [`fault`] | per-tick fault detection with a latched safe state |
+//! | [`telemetry`] | fixed-capacity single-producer single-consumer ring of per-tick snapshots |
+//!
+//! The `micromath` feature swaps libm for micromath's approximations; the `defmt` feature derives
+//! `defmt::Format` on the public types.
+#![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+#[cfg(test)]
+extern crate std;
+
+pub mod cascade;
+pub mod error;
+pub mod estimate;
+pub mod fault;
+pub mod math;
+pub mod motor;
+pub mod pid;
+pub mod telemetry;
+
+pub use error::{ConfigError, ErrorKind};

@@ -1,0 +1,2 @@
+//! servo-sim CLI.
+fn main() {}
