@@ -298,7 +298,8 @@ impl PidCoefficients {
 
     /// Bumpless transfer: set the state so that the next update with the same `r`, `y` and `ff`
     /// outputs `u` (e.g. the command the previous mode was applying). The integrator absorbs the
-    /// difference, within its limits; the derivative restarts without a kick.
+    /// difference, within its limits; the derivative restarts without a kick. A controller
+    /// without integral action (`ki = 0`) only restarts its derivative.
     ///
     /// ```
     /// use firmware_core::pid::{Gains, PidConfig, PidCoefficients, PidState};
@@ -310,7 +311,13 @@ impl PidCoefficients {
     /// ```
     pub fn preload(&self, state: &mut PidState, r: f32, y: f32, ff: f32, u: f32) {
         let p = self.kp * (self.b * r - y);
-        state.integral = clamp(u - p - ff, self.int.0, self.int.1);
+        // Without integral action there is no state to absorb the difference (a held bias
+        // would be a permanent offset): the output then follows from r, y and ff alone.
+        state.integral = if self.ki_h > 0.0 {
+            clamp(u - p - ff, self.int.0, self.int.1)
+        } else {
+            0.0
+        };
         state.derivative = 0.0;
         state.y_prev = y;
         state.primed = true;
