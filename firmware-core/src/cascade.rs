@@ -105,7 +105,12 @@ impl CascadeConfig {
     /// Gains by loop shaping, each loop treated as the plant of the one outside it:
     ///
     /// * current PI, pole-zero cancellation of the armature `1/(L s + R)`: `kp = L ωc`,
-    ///   `ki = R ωc` (closed loop `ωc/(s + ωc)`);
+    ///   `ki = R ωc`, so that `PI · plant = ωc / s`. The cascade adds `R i_ref` feedforward, which
+    ///   alone would add `R s / ((L s + R)(s + ωc))` to the closed loop: a bump decaying with the
+    ///   slow electrical pole `R/L` (7 % and 3 ms to settle for the defaults). Setpoint weight
+    ///   `b = 1 - R/(L ωc)` takes exactly that out of the proportional path, so the reference
+    ///   response is `ωc/(s + ωc)` again while the integrator only carries the model error
+    ///   (needs `ωc > R/L`);
     /// * velocity PI on the inertia `N Kt / (J s)`: `kp = J ωv / (N Kt)`, `Ti = 4/ωv` (closed-loop
     ///   poles double at `ωv/2`, 13.5 % overshoot to a step with setpoint weight 1);
     /// * position P: `kp = ωp`, with velocity feedforward.
@@ -117,11 +122,11 @@ impl CascadeConfig {
             anti_windup: AntiWindup::BackCalculation { tracking_time: ti },
             ..PidConfig::new(Gains::Ideal { kp, ti, td: 0.0 }, (-lim, lim))
         };
-        let current_loop = pi(
-            motor.inductance * t.current_bandwidth,
-            motor.inductance / motor.resistance,
-            t.voltage_limit,
-        );
+        let kp_i = motor.inductance * t.current_bandwidth;
+        let current_loop = PidConfig {
+            setpoint_weight: 1.0 - motor.resistance / kp_i,
+            ..pi(kp_i, motor.inductance / motor.resistance, t.voltage_limit)
+        };
         let velocity_loop = pi(
             t.joint_inertia * t.velocity_bandwidth / motor.joint_torque_constant(),
             4.0 / t.velocity_bandwidth,
