@@ -68,7 +68,10 @@ impl JointLoop {
         let cascade = Cascade::new(cfg)?;
         let h = f64::from(cfg.tick_period);
         let encoder = match feedback {
-            Feedback::Encoder { counts_per_rev, bandwidth } => Some(Encoder::new(&EncoderConfig {
+            Feedback::Encoder {
+                counts_per_rev,
+                bandwidth,
+            } => Some(Encoder::new(&EncoderConfig {
                 counts_per_rev,
                 counter_bits: 16,
                 ratio: cfg.motor.gear_ratio,
@@ -100,7 +103,10 @@ impl JointLoop {
                 (est.position, Some(est.velocity))
             }
             (Feedback::PositionOnly, _) => (self.plant.joint_angle() as f32, None),
-            _ => (self.plant.joint_angle() as f32, Some(self.plant.joint_speed() as f32)),
+            _ => (
+                self.plant.joint_angle() as f32,
+                Some(self.plant.joint_speed() as f32),
+            ),
         };
         Measurement {
             position,
@@ -113,7 +119,8 @@ impl JointLoop {
     /// One tick: advance the plant under the held duty with joint load torque `load` (N m),
     /// sample it, run the cascade on `sp`.
     pub fn step(&mut self, sp: &Setpoint, load: f64) -> Sample {
-        self.plant.step(f64::from(self.duty) * self.bus_voltage, load);
+        self.plant
+            .step(f64::from(self.duty) * self.bus_voltage, load);
         self.ticks += 1;
         let m = self.measure();
         let command = self.cascade.tick(&m, sp);

@@ -14,7 +14,13 @@ pub struct StepFigures {
 }
 
 /// Figures of the response `(t, y)` to a step from `y0` to `target` applied at `t0`.
-pub fn step_figures(samples: &[(f64, f64)], t0: f64, y0: f64, target: f64, band: f64) -> StepFigures {
+pub fn step_figures(
+    samples: &[(f64, f64)],
+    t0: f64,
+    y0: f64,
+    target: f64,
+    band: f64,
+) -> StepFigures {
     let size = target - y0;
     let norm = |y: f64| (y - y0) / size;
     let mut overshoot = 0.0f64;
@@ -31,7 +37,12 @@ pub fn step_figures(samples: &[(f64, f64)], t0: f64, y0: f64, target: f64, band:
         }
     }
     let last = samples.last().map_or(y0, |s| s.1);
-    StepFigures { overshoot, settling_time, rise_time_90, final_error: norm(last) - 1.0 }
+    StepFigures {
+        overshoot,
+        settling_time,
+        rise_time_90,
+        final_error: norm(last) - 1.0,
+    }
 }
 
 #[cfg(test)]

@@ -112,11 +112,18 @@ mod tests {
                 m.step(24.0, 0.0);
             }
             let (r, kt) = (f64::from(p.resistance), f64::from(p.torque_constant));
-            let (ke, bm) = (f64::from(p.back_emf_constant), f64::from(p.viscous_friction));
+            let (ke, bm) = (
+                f64::from(p.back_emf_constant),
+                f64::from(p.viscous_friction),
+            );
             let den = r * bm + kt * ke;
             let w_m = m.joint_speed() * 100.0;
             assert!((w_m - 24.0 * kt / den).abs() < 1e-6 * w_m, "h={h}: {w_m}");
-            assert!((m.current() - 24.0 * bm / den).abs() < 1e-9, "h={h}: {}", m.current());
+            assert!(
+                (m.current() - 24.0 * bm / den).abs() < 1e-9,
+                "h={h}: {}",
+                m.current()
+            );
         }
     }
 
@@ -143,7 +150,12 @@ mod tests {
             let k4 = f([0, 1, 2].map(|i| x[i] + dt * k3[i]));
             x = [0, 1, 2].map(|i| x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
         }
-        assert!((m.current() - x[2]).abs() < 1e-9 * x[2].abs().max(1.0), "{} {}", m.current(), x[2]);
+        assert!(
+            (m.current() - x[2]).abs() < 1e-9 * x[2].abs().max(1.0),
+            "{} {}",
+            m.current(),
+            x[2]
+        );
         assert!((m.motor_angle() - x[0]).abs() < 1e-9);
     }
 }
