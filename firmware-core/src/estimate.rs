@@ -73,7 +73,7 @@ impl TrackingPll {
         if !measured.is_finite() {
             return self.vel;
         }
-        if !self.primed || !(self.pos.is_finite() && self.vel.is_finite()) {
+        if !(self.primed && self.pos.is_finite() && self.vel.is_finite()) {
             self.snap(measured);
             return self.vel;
         }

@@ -1,0 +1,469 @@
+//! Cascade faults, configuration validation, and "no input makes it panic or leave its limits".
+
+use firmware_core::ErrorKind;
+use firmware_core::cascade::{Cascade, CascadeConfig, Measurement, Mode, Setpoint};
+use firmware_core::fault::Fault;
+use proptest::prelude::*;
+
+const M0: Measurement = Measurement {
+    position: 0.0,
+    velocity: Some(0.0),
+    current: 0.0,
+    bus_voltage: 48.0,
+};
+
+fn armed(mode: Mode) -> Cascade {
+    let mut c = Cascade::new(&CascadeConfig::spec_default()).unwrap();
+    c.set_mode(mode).unwrap();
+    // a few healthy ticks first
+    for _ in 0..50 {
+        let cmd = c.tick(&M0, &Setpoint::default());
+        assert_eq!(cmd.fault, None);
+    }
+    c
+}
+
+/// Each fault kind: the tick that sees the condition latches it and outputs duty 0; the next
+/// ticks stay at 0 even once the condition is gone; clear is refused while it holds and
+/// accepted after, and leaves the axis disabled.
+#[test]
+fn every_fault_latches_within_one_tick_and_clears_only_when_gone() {
+    let cfg = CascadeConfig::spec_default();
+    let f = cfg.faults;
+    let cases: [(Mode, Measurement, Setpoint, Fault); 10] = [
+        (
+            Mode::Current,
+            Measurement {
+                current: f32::NAN,
+                ..M0
+            },
+            Setpoint::default(),
+            Fault::NonFiniteMeasurement,
+        ),
+        (
+            Mode::Current,
+            Measurement {
+                position: f32::INFINITY,
+                ..M0
+            },
+            Setpoint::default(),
+            Fault::NonFiniteMeasurement,
+        ),
+        (
+            Mode::Velocity,
+            Measurement {
+                velocity: Some(f32::NAN),
+                ..M0
+            },
+            Setpoint::default(),
+            Fault::NonFiniteMeasurement,
+        ),
+        (
+            Mode::Velocity,
+            M0,
+            Setpoint {
+                velocity: f32::NAN,
+                ..Setpoint::default()
+            },
+            Fault::NonFiniteSetpoint,
+        ),
+        (
+            Mode::Current,
+            Measurement {
+                current: f.current_trip + 0.1,
+                ..M0
+            },
+            Setpoint::default(),
+            Fault::OverCurrent,
+        ),
+        (
+            Mode::Position,
+            M0,
+            Setpoint {
+                position: f.following_error + 0.01,
+                ..Setpoint::default()
+            },
+            Fault::FollowingError,
+        ),
+        (
+            Mode::Velocity,
+            Measurement {
+                velocity: Some(-f.overspeed - 0.1),
+                ..M0
+            },
+            Setpoint::default(),
+            Fault::OverSpeed,
+        ),
+        (
+            Mode::Current,
+            Measurement {
+                bus_voltage: f.bus_voltage.0 - 0.1,
+                ..M0
+            },
+            Setpoint::default(),
+            Fault::UnderVoltage,
+        ),
+        (
+            Mode::Current,
+            Measurement {
+                bus_voltage: f.bus_voltage.1 + 0.1,
+                ..M0
+            },
+            Setpoint::default(),
+            Fault::OverVoltage,
+        ),
+        (
+            Mode::Current,
+            Measurement {
+                position: f.position_limits.1 + 1.0,
+                ..M0
+            },
+            Setpoint::default(),
+            Fault::PositionLimit,
+        ),
+    ];
+    for (mode, bad, sp, fault) in cases {
+        let mut c = armed(mode);
+        let cmd = c.tick(&bad, &sp);
+        assert_eq!((cmd.fault, cmd.duty), (Some(fault), 0.0), "{fault:?}");
+        assert_eq!(cmd.mode, Mode::Disabled);
+        assert_eq!(c.set_mode(mode), Err(fault));
+        // condition gone, but still latched: duty stays 0
+        let cmd = c.tick(&M0, &Setpoint::default());
+        assert_eq!((cmd.fault, cmd.duty), (Some(fault), 0.0));
+        // clearing while the condition holds is refused
+        assert_eq!(c.clear_fault(&bad, &sp), Err(fault), "{fault:?}");
+        assert_eq!(c.fault(), Some(fault));
+        assert_eq!(c.clear_fault(&M0, &Setpoint::default()), Ok(()));
+        assert_eq!((c.fault(), c.mode()), (None, Mode::Disabled));
+        c.set_mode(mode).unwrap();
+        assert_eq!(c.tick(&M0, &Setpoint::default()).fault, None);
+    }
+}
+
+#[test]
+fn sustained_overcurrent_trips_after_exactly_k_ticks() {
+    let cfg = CascadeConfig::spec_default();
+    let k = cfg.faults.sustained_ticks;
+    let mut c = armed(Mode::Current);
+    let over = Measurement {
+        current: cfg.faults.current_sustained + 0.5,
+        ..M0
+    };
+    for n in 1..k {
+        assert_eq!(c.tick(&over, &Setpoint::default()).fault, None, "tick {n}");
+    }
+    let cmd = c.tick(&over, &Setpoint::default());
+    assert_eq!(
+        (cmd.fault, cmd.duty),
+        (Some(Fault::SustainedOverCurrent), 0.0)
+    );
+    assert_eq!(
+        c.clear_fault(&over, &Setpoint::default()),
+        Err(Fault::SustainedOverCurrent)
+    );
+    assert_eq!(c.clear_fault(&M0, &Setpoint::default()), Ok(()));
+    // a dip below the limit restarts the count
+    c.set_mode(Mode::Current).unwrap();
+    for _ in 0..k - 1 {
+        c.tick(&over, &Setpoint::default());
+    }
+    c.tick(&M0, &Setpoint::default());
+    for _ in 0..k - 1 {
+        assert_eq!(c.tick(&over, &Setpoint::default()).fault, None);
+    }
+}
+
+#[test]
+fn disabled_outputs_zero_and_following_error_only_in_position_mode() {
+    let mut c = Cascade::new(&CascadeConfig::spec_default()).unwrap();
+    let far = Setpoint {
+        position: 100.0,
+        current: 5.0,
+        velocity: 3.0,
+        ..Setpoint::default()
+    };
+    assert_eq!(c.tick(&M0, &far).duty, 0.0);
+    c.set_mode(Mode::Velocity).unwrap();
+    assert_eq!(c.tick(&M0, &far).fault, None);
+    c.set_mode(Mode::Position).unwrap();
+    assert_eq!(c.tick(&M0, &far).fault, Some(Fault::FollowingError));
+}
+
+#[test]
+fn every_cascade_field_is_validated() {
+    let ok = CascadeConfig::spec_default();
+    assert!(Cascade::new(&ok).is_ok());
+    let check = |cfg: CascadeConfig, kind: ErrorKind, scope: &str, field: &str| {
+        let e = Cascade::new(&cfg).unwrap_err();
+        assert_eq!((e.kind, e.scope, e.field), (kind, scope, field), "{e}");
+    };
+    check(
+        CascadeConfig {
+            tick_period: 0.0,
+            ..ok
+        },
+        ErrorKind::NonPositive,
+        "",
+        "tick_period",
+    );
+    check(
+        CascadeConfig {
+            tick_period: f32::NAN,
+            ..ok
+        },
+        ErrorKind::NonFinite,
+        "",
+        "tick_period",
+    );
+    check(
+        CascadeConfig {
+            velocity_divider: 0,
+            ..ok
+        },
+        ErrorKind::NonPositive,
+        "",
+        "velocity_divider",
+    );
+    check(
+        CascadeConfig {
+            position_divider: 0,
+            ..ok
+        },
+        ErrorKind::NonPositive,
+        "",
+        "position_divider",
+    );
+    check(
+        CascadeConfig {
+            duty_max: 0.0,
+            ..ok
+        },
+        ErrorKind::OutOfRange,
+        "",
+        "duty_max",
+    );
+    check(
+        CascadeConfig {
+            duty_max: 1.5,
+            ..ok
+        },
+        ErrorKind::OutOfRange,
+        "",
+        "duty_max",
+    );
+    check(
+        CascadeConfig {
+            velocity_estimator_bandwidth: 1e5,
+            ..ok
+        },
+        ErrorKind::OutOfRange,
+        "",
+        "velocity_estimator_bandwidth",
+    );
+    check(
+        CascadeConfig {
+            velocity_estimator_bandwidth: -1.0,
+            ..ok
+        },
+        ErrorKind::NonPositive,
+        "",
+        "velocity_estimator_bandwidth",
+    );
+    let mut m = ok;
+    for (i, field) in [
+        "resistance",
+        "inductance",
+        "torque_constant",
+        "back_emf_constant",
+        "rotor_inertia",
+        "gear_ratio",
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        m.motor = ok.motor;
+        let v = [
+            &mut m.motor.resistance,
+            &mut m.motor.inductance,
+            &mut m.motor.torque_constant,
+            &mut m.motor.back_emf_constant,
+            &mut m.motor.rotor_inertia,
+            &mut m.motor.gear_ratio,
+        ];
+        *v.into_iter().nth(i).unwrap() = 0.0;
+        check(m, ErrorKind::NonPositive, "motor", field);
+    }
+    m.motor = ok.motor;
+    m.motor.viscous_friction = -1.0;
+    check(m, ErrorKind::Negative, "motor", "viscous_friction");
+    let mut p = ok;
+    p.current_loop.output_limits = (5.0, -5.0);
+    check(p, ErrorKind::InvertedRange, "current_loop", "output_limits");
+    let mut p = ok;
+    p.velocity_loop.setpoint_weight = f32::NAN;
+    check(p, ErrorKind::NonFinite, "velocity_loop", "setpoint_weight");
+    let mut p = ok;
+    p.position_loop.derivative_filter = 0.0;
+    check(
+        p,
+        ErrorKind::OutOfRange,
+        "position_loop",
+        "derivative_filter",
+    );
+    let f = |g: fn(&mut CascadeConfig), kind, field| {
+        let mut c = ok;
+        g(&mut c);
+        check(c, kind, "faults", field);
+    };
+    f(
+        |c| c.faults.current_trip = 0.0,
+        ErrorKind::NonPositive,
+        "current_trip",
+    );
+    f(
+        |c| c.faults.current_sustained = 40.0,
+        ErrorKind::OutOfRange,
+        "current_sustained",
+    );
+    f(
+        |c| c.faults.current_sustained = -1.0,
+        ErrorKind::NonPositive,
+        "current_sustained",
+    );
+    f(
+        |c| c.faults.sustained_ticks = 0,
+        ErrorKind::NonPositive,
+        "sustained_ticks",
+    );
+    f(
+        |c| c.faults.following_error = f32::INFINITY,
+        ErrorKind::NonFinite,
+        "following_error",
+    );
+    f(
+        |c| c.faults.overspeed = 0.0,
+        ErrorKind::NonPositive,
+        "overspeed",
+    );
+    f(
+        |c| c.faults.bus_voltage = (60.0, 20.0),
+        ErrorKind::InvertedRange,
+        "bus_voltage",
+    );
+    f(
+        |c| c.faults.bus_voltage = (0.0, 20.0),
+        ErrorKind::NonPositive,
+        "bus_voltage",
+    );
+    f(
+        |c| c.faults.position_limits = (1.0, -1.0),
+        ErrorKind::InvertedRange,
+        "position_limits",
+    );
+}
+
+fn any_f32() -> impl Strategy<Value = f32> {
+    prop_oneof![
+        4 => -100.0f32..100.0,
+        1 => Just(f32::NAN),
+        1 => Just(f32::INFINITY),
+        1 => Just(f32::NEG_INFINITY),
+        1 => Just(1e30f32),
+        1 => Just(-1e30f32),
+        1 => any::<f32>(),
+    ]
+}
+
+fn any_measurement() -> impl Strategy<Value = Measurement> {
+    (
+        any_f32(),
+        prop::option::of(any_f32()),
+        any_f32(),
+        prop_oneof![3 => 20.0f32..60.0, 1 => any_f32()],
+    )
+        .prop_map(|(position, velocity, current, bus_voltage)| Measurement {
+            position,
+            velocity,
+            current,
+            bus_voltage,
+        })
+}
+
+fn any_setpoint() -> impl Strategy<Value = Setpoint> {
+    (any_f32(), any_f32(), any_f32(), any_f32()).prop_map(
+        |(position, velocity, torque, current)| Setpoint {
+            position,
+            velocity,
+            torque,
+            current,
+        },
+    )
+}
+
+fn any_config() -> impl Strategy<Value = CascadeConfig> {
+    (
+        1e-5f32..1e-3,
+        1u32..10,
+        1u32..50,
+        0.05f32..1.0,
+        100.0f32..5000.0,
+        1.0f32..100.0,
+        0.1f32..100.0,
+        0.01f32..1.0,
+    )
+        .prop_map(|(h, nv, np, duty_max, wc, wv_div, jl, dmx)| {
+            let mut cfg = CascadeConfig::spec_default();
+            let motor = cfg.motor;
+            let mut t = firmware_core::cascade::Tuning::spec_default(&motor);
+            t.current_bandwidth = wc.max(1.5 * motor.resistance / motor.inductance);
+            t.velocity_bandwidth = t.current_bandwidth / wv_div.max(2.0);
+            t.joint_inertia = motor.reflected_inertia() + jl;
+            t.current_limit = 20.0 * dmx;
+            cfg = CascadeConfig {
+                tick_period: h,
+                velocity_divider: nv,
+                position_divider: np,
+                duty_max,
+                velocity_estimator_bandwidth: 0.4 / h,
+                ..CascadeConfig::tuned(&motor, &t, h, cfg.faults)
+            };
+            cfg
+        })
+        .prop_filter("valid configurations only", |cfg| Cascade::new(cfg).is_ok())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+    /// Random valid configurations and random measurement/setpoint/mode sequences, including
+    /// NaN, ±∞ and 1e30: no panic, |duty| <= duty_max always, and a non-finite input always
+    /// faults in the same tick.
+    #[test]
+    fn no_input_panics_or_leaves_the_duty_limits(
+        cfg in any_config(),
+        seq in prop::collection::vec((any_measurement(), any_setpoint(), 0u8..5), 1..200),
+    ) {
+        let mut c = Cascade::new(&cfg).unwrap();
+        for (m, sp, op) in seq {
+            match op {
+                0 => { let _ = c.set_mode(Mode::Current); }
+                1 => { let _ = c.set_mode(Mode::Velocity); }
+                2 => { let _ = c.set_mode(Mode::Position); }
+                3 => { let _ = c.clear_fault(&m, &sp); }
+                _ => {}
+            }
+            let cmd = c.tick(&m, &sp);
+            prop_assert!(cmd.duty.is_finite() && cmd.duty.abs() <= cfg.duty_max, "{cmd:?}");
+            let finite_in = m.position.is_finite() && m.current.is_finite() && m.bus_voltage.is_finite()
+                && m.velocity.is_none_or(f32::is_finite)
+                && sp.position.is_finite() && sp.velocity.is_finite() && sp.torque.is_finite() && sp.current.is_finite();
+            if !finite_in {
+                prop_assert!(cmd.fault.is_some());
+                prop_assert_eq!(cmd.duty, 0.0);
+            }
+            if cmd.fault.is_some() {
+                prop_assert_eq!(cmd.duty, 0.0);
+            }
+        }
+    }
+}
