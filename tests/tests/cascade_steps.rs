@@ -2,8 +2,10 @@
 //! `LinearMotor`), with the one-tick computation delay of a real drive.
 //!
 //! Design values (see `CascadeConfig::tuned`): ωc = 2π·1 kHz, ωv = 2π·100 Hz, ωp = 2π·10 Hz,
-//! tick h = 50 µs, velocity loop every 4 ticks, position loop every 20. Step sizes stay inside
-//! the linear range (no current or velocity limit hit) so the bounds follow from the design:
+//! tick h = 50 µs, velocity loop every 4 ticks, position loop every 20. The current and velocity
+//! steps stay inside the linear range (no limit reached), so their bounds follow from the design;
+//! the position step saturates the current for its first few ms (the P loop asks 3.1 rad/s at
+//! once, 128 A through the velocity PI) and still has to meet the first-order bounds:
 //!
 //! * current: closed loop `ωc/(s + ωc)` delayed by the computation delay; 90 % rise at
 //!   `ln 10 / ωc = 0.366 ms`, 2 % settling at `ln 50 / ωc = 0.623 ms`, no overshoot;
