@@ -402,8 +402,8 @@ impl Cascade {
     /// axis.set_mode(Mode::Current).unwrap();
     /// let m = Measurement { position: 0.0, velocity: Some(0.0), current: 0.0, bus_voltage: 48.0 };
     /// let cmd = axis.tick(&m, &Setpoint { current: 2.0, ..Setpoint::default() });
-    /// // first tick: kp e + R i_ref = L ωc · 2 + 0.6 · 2 = 17.59 + 1.2 V
-    /// assert!((cmd.voltage - (1.4e-3 * 6283.185 * 2.0 + 1.2)).abs() < 1e-3);
+    /// // first tick: kp (b i_ref - i) + R i_ref with b = 1 - R/(L ωc): exactly L ωc · 2 = 17.59 V
+    /// assert!((cmd.voltage - 1.4e-3 * 6283.185 * 2.0).abs() < 1e-3);
     /// assert!((cmd.duty - cmd.voltage / 48.0).abs() < 1e-6);
     /// ```
     pub fn tick(&mut self, m: &Measurement, sp: &Setpoint) -> Command {
