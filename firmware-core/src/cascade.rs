@@ -18,6 +18,8 @@
 use crate::error::{ConfigError, check};
 use crate::estimate::{PllConfig, TrackingPll};
 use crate::fault::{Fault, FaultConfig, FaultInputs, FaultMonitor};
+use crate::friction::compensation::{CompensationConfig, CompensationInputs, Compensator};
+use crate::friction::observer::ObserverState;
 use crate::math::clamp;
 use crate::motor::MotorParams;
 use crate::pid::{AntiWindup, Gains, PidCoefficients, PidConfig, PidState};
@@ -62,6 +64,9 @@ pub struct CascadeConfig {
     pub velocity_estimator_bandwidth: f32,
     /// Fault thresholds.
     pub faults: FaultConfig,
+    /// Friction compensation added to the torque feedforward, updated at the velocity-loop
+    /// rate (see [`crate::friction::compensation`]).
+    pub friction: CompensationConfig,
 }
 
 /// Loop bandwidths and limits from which [`CascadeConfig::tuned`] derives the gains.
@@ -151,6 +156,7 @@ impl CascadeConfig {
             duty_max: 0.95,
             velocity_estimator_bandwidth: core::f32::consts::TAU * 300.0,
             faults,
+            friction: CompensationConfig::None,
         }
     }
 
@@ -217,6 +223,8 @@ pub struct Command {
     pub position_ref: f32,
     /// Joint speed used by the loops (measured or estimated), rad/s.
     pub velocity: f32,
+    /// Friction compensation in the torque feedforward, N m.
+    pub friction: f32,
     /// Mode after this tick.
     pub mode: Mode,
     /// Latched fault, if any.
@@ -239,6 +247,7 @@ struct Coefficients {
     amps_per_nm: f32,
     duty_max: f32,
     position_limits: (f32, f32),
+    friction: Compensator,
 }
 
 /// The joint servo: validated configuration plus loop states. Fixed size, no allocation.
@@ -251,6 +260,9 @@ pub struct Cascade {
     position: PidState,
     pll: TrackingPll,
     faults: FaultMonitor,
+    observer: ObserverState,
+    /// Friction compensation held between velocity-loop updates, N m.
+    friction: f32,
     mode: Mode,
     /// Mode of the previous tick (a difference triggers the bumpless transfer).
     active: Mode,
@@ -294,6 +306,8 @@ impl Cascade {
             ..e
         })?;
         let faults = FaultMonitor::new(&cfg.faults).map_err(|e| e.within("faults"))?;
+        let friction =
+            Compensator::new(&cfg.friction, h * nv as f32).map_err(|e| e.within("friction"))?;
         let m = &cfg.motor;
         Ok(Self {
             coef: Coefficients {
@@ -307,12 +321,15 @@ impl Cascade {
                 amps_per_nm: m.current_for_torque(1.0),
                 duty_max,
                 position_limits: cfg.faults.position_limits,
+                friction,
             },
             current: PidState::new(),
             velocity: PidState::new(),
             position: PidState::new(),
             pll,
             faults,
+            observer: ObserverState::default(),
+            friction: 0.0,
             mode: Mode::Disabled,
             active: Mode::Disabled,
             velocity_countdown: 0,
@@ -390,6 +407,8 @@ impl Cascade {
         self.current_ref = 0.0;
         self.velocity_ref = 0.0;
         self.voltage = 0.0;
+        self.observer = ObserverState::default();
+        self.friction = 0.0;
         self.velocity_countdown = 0;
         self.position_countdown = 0;
     }
@@ -407,10 +426,8 @@ impl Cascade {
     /// assert!((cmd.duty - cmd.voltage / 48.0).abs() < 1e-6);
     /// ```
     pub fn tick(&mut self, m: &Measurement, sp: &Setpoint) -> Command {
-        let w = match m.velocity {
-            Some(v) => v,
-            None => self.pll.update(m.position),
-        };
+        let w_pll = self.pll.update(m.position);
+        let w = m.velocity.unwrap_or(w_pll);
         let x = self.fault_inputs(m, sp, w);
         if self.faults.check(&x).is_some() {
             self.disable();
@@ -424,7 +441,7 @@ impl Cascade {
         let q_ref = clamp(sp.position, c.position_limits.0, c.position_limits.1);
         let (w_lo, w_hi) = c.position.output_limits();
         let (i_lo, i_hi) = c.velocity.output_limits();
-        let torque_ff = clamp(sp.torque * c.amps_per_nm, i_lo, i_hi);
+        let mut torque_ff = clamp((sp.torque + self.friction) * c.amps_per_nm, i_lo, i_hi);
         let w_ff = clamp(sp.velocity, w_lo, w_hi);
         if self.mode != self.active {
             self.transfer(m, q_ref, w_ff, torque_ff, w);
@@ -456,6 +473,17 @@ impl Cascade {
         }
         match self.mode {
             Mode::Position | Mode::Velocity if velocity_due => {
+                self.friction = c.friction.update(
+                    &mut self.observer,
+                    &CompensationInputs {
+                        measured: w,
+                        estimated: w_pll,
+                        reference: self.velocity_ref,
+                        position_error: x.following_error.map_or(0.0, |e| -e),
+                        velocity_error: w - self.velocity_ref,
+                    },
+                );
+                torque_ff = clamp((sp.torque + self.friction) * c.amps_per_nm, i_lo, i_hi);
                 self.current_ref =
                     c.velocity
                         .update(&mut self.velocity, self.velocity_ref, w, torque_ff);
@@ -537,6 +565,7 @@ impl Cascade {
                 self.coef.position_limits.1,
             ),
             velocity: w,
+            friction: self.friction,
             mode: self.mode,
             fault: self.faults.fault(),
         }

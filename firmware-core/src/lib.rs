@@ -11,6 +11,7 @@
 //! | [`cascade`] | one joint's current / velocity / position cascade, multi-rate from one control tick |
 //! | [`estimate`] | wrap-safe encoder decoding and a tracking-PLL velocity estimator |
 //! | [`fault`] | per-tick fault detection with a latched safe state |
+//! | [`friction`] | Stribeck curve, static models, the LuGre model with a stable discrete update, its observer |
 //! | [`telemetry`] | fixed-capacity single-producer single-consumer ring of per-tick snapshots |
 //!
 //! The `micromath` feature swaps libm for micromath's approximations; the `defmt` feature derives
@@ -26,6 +27,7 @@ pub mod cascade;
 pub mod error;
 pub mod estimate;
 pub mod fault;
+pub mod friction;
 pub mod math;
 pub mod motor;
 pub mod pid;

@@ -55,3 +55,66 @@ pub fn exp(x: f32) -> f32 {
         libm::expf(x)
     }
 }
+
+/// `e^x - 1`, accurate for small `|x|` (libm's `expm1f`; with `micromath`, a cubic series below
+/// `|x| = 1e-3` and `exp(x) - 1` above).
+///
+/// ```
+/// use firmware_core::math::expm1;
+/// assert!((expm1(1e-7) - 1e-7).abs() < 1e-13);
+/// assert!((expm1(1.0) - 1.718_281_8).abs() < 1e-5);
+/// ```
+#[inline]
+pub fn expm1(x: f32) -> f32 {
+    #[cfg(feature = "micromath")]
+    {
+        if abs(x) < 1e-3 {
+            x * (1.0 + x * (0.5 + x * (1.0 / 6.0)))
+        } else {
+            exp(x) - 1.0
+        }
+    }
+    #[cfg(not(feature = "micromath"))]
+    {
+        libm::expm1f(x)
+    }
+}
+
+/// `x^p` for `x >= 0` (libm's `powf`; with `micromath`, its approximation).
+#[inline]
+pub fn powf(x: f32, p: f32) -> f32 {
+    #[cfg(feature = "micromath")]
+    {
+        micromath::F32Ext::powf(x, p)
+    }
+    #[cfg(not(feature = "micromath"))]
+    {
+        libm::powf(x, p)
+    }
+}
+
+/// Hyperbolic tangent (libm's `tanhf`; with `micromath`, `1 - 2/(e^{2x} + 1)`).
+#[inline]
+pub fn tanh(x: f32) -> f32 {
+    #[cfg(feature = "micromath")]
+    {
+        let x = clamp(x, -20.0, 20.0);
+        1.0 - 2.0 / (exp(2.0 * x) + 1.0)
+    }
+    #[cfg(not(feature = "micromath"))]
+    {
+        libm::tanhf(x)
+    }
+}
+
+/// Sign: `1.0` for `x > 0`, `-1.0` for `x < 0`, `0.0` at zero (and NaN).
+#[inline]
+pub fn signum0(x: f32) -> f32 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
