@@ -16,13 +16,22 @@ fn velocities() -> Vec<f32> {
 /// f64 Stribeck curve from the same (f32) parameters: the independent reference.
 fn g64(p: &LugreParams, v: f64) -> f64 {
     let c = &p.curve;
-    let (fc, fs, vs, al) = (f64::from(c.coulomb), f64::from(c.stiction), f64::from(c.stribeck_velocity), f64::from(c.alpha));
+    let (fc, fs, vs, al) = (
+        f64::from(c.coulomb),
+        f64::from(c.stiction),
+        f64::from(c.stribeck_velocity),
+        f64::from(c.alpha),
+    );
     fc + (fs - fc) * (-(v / vs).abs().powf(al)).exp()
 }
 
 #[test]
 fn steady_state_force_matches_the_formula() {
-    for params in [CLASSIC, LugreParams::PAPER_JOINT, LugreParams::stiff_joint(1.0)] {
+    for params in [
+        CLASSIC,
+        LugreParams::PAPER_JOINT,
+        LugreParams::stiff_joint(1.0),
+    ] {
         for scheme in [Scheme::Zoh, Scheme::BackwardEuler] {
             for v in velocities() {
                 // both schemes are stable at any step: take h ~ 1/a (the paper set at 1e-4 rad/s
@@ -39,7 +48,11 @@ fn steady_state_force_matches_the_formula() {
                 let v64 = f64::from(v);
                 let expected = g64(&params, v64) * v64.signum() + f64::from(params.sigma2) * v64;
                 let rel = (f64::from(f) - expected).abs() / expected.abs();
-                assert!(rel < 1e-4, "{scheme:?} sigma0={} v={v}: {f} vs {expected} (rel {rel:e})", params.sigma0);
+                assert!(
+                    rel < 1e-4,
+                    "{scheme:?} sigma0={} v={v}: {f} vs {expected} (rel {rel:e})",
+                    params.sigma0
+                );
                 assert!((f - m.steady_state_force(v)).abs() <= 1e-4 * expected.abs() as f32);
             }
         }
@@ -75,7 +88,10 @@ fn zoh_step_matches_the_closed_form_from_tiny_to_huge_a_h() {
                     let z1 = f64::from(m.step(&mut s, v32).z);
                     let exact = z_ss + (f64::from(z0 as f32) - z_ss) * (-a * f64::from(h)).exp();
                     let rel = (z1 - exact).abs() / exact.abs();
-                    assert!(rel < 1e-6, "a h = {ah:e}, z0 = {z0:e}: {z1:e} vs {exact:e} (rel {rel:e})");
+                    assert!(
+                        rel < 1e-6,
+                        "a h = {ah:e}, z0 = {z0:e}: {z1:e} vs {exact:e} (rel {rel:e})"
+                    );
                     checked += 1;
                 }
             }
@@ -118,7 +134,10 @@ fn passivity_is_reported_not_enforced() {
 
 #[test]
 fn velocity_dependent_damping_rolls_off() {
-    let p = LugreParams { damping_velocity: Some(0.01), ..CLASSIC };
+    let p = LugreParams {
+        damping_velocity: Some(0.01),
+        ..CLASSIC
+    };
     let m = Lugre::new(&p, 1e-4, Scheme::Zoh).unwrap();
     let m0 = Lugre::new(&CLASSIC, 1e-4, Scheme::Zoh).unwrap();
     // at v = vd the damping term is scaled by e^-1
@@ -134,7 +153,15 @@ fn velocity_dependent_damping_rolls_off() {
 fn observer_without_gain_is_the_model_and_with_gain_corrects_the_error() {
     let h = 1e-3;
     let m = Lugre::new(&CLASSIC, h, Scheme::Zoh).unwrap();
-    let obs = LugreObserver::new(&ObserverConfig { params: CLASSIC, gain: 0.0, scheme: Scheme::Zoh }, h).unwrap();
+    let obs = LugreObserver::new(
+        &ObserverConfig {
+            params: CLASSIC,
+            gain: 0.0,
+            scheme: Scheme::Zoh,
+        },
+        h,
+    )
+    .unwrap();
     let (mut s, mut o) = (LugreState::default(), ObserverState::default());
     for k in 0..3000 {
         let v = 0.02 * (k as f32 * 0.01).sin();
@@ -143,12 +170,24 @@ fn observer_without_gain_is_the_model_and_with_gain_corrects_the_error() {
         assert_eq!((a.force, a.z), (b.force, b.z));
     }
     // at rest with a constant error the estimate integrates -k e (zhat grows against e)
-    let obs = LugreObserver::new(&ObserverConfig { params: CLASSIC, gain: 2.0, scheme: Scheme::Zoh }, h).unwrap();
+    let obs = LugreObserver::new(
+        &ObserverConfig {
+            params: CLASSIC,
+            gain: 2.0,
+            scheme: Scheme::Zoh,
+        },
+        h,
+    )
+    .unwrap();
     let mut o = ObserverState::default();
     for _ in 0..100 {
         obs.update(&mut o, 0.0, -1e-5);
     }
-    assert!((o.zhat - 100.0 * 1e-3 * 2.0 * 1e-5).abs() < 1e-9, "{}", o.zhat);
+    assert!(
+        (o.zhat - 100.0 * 1e-3 * 2.0 * 1e-5).abs() < 1e-9,
+        "{}",
+        o.zhat
+    );
     // and never leaves the physical range
     for _ in 0..1_000_000 {
         obs.update(&mut o, 0.0, -1.0);
@@ -163,24 +202,90 @@ fn every_friction_field_is_validated() {
         (e.kind, e.field)
     };
     let c = CLASSIC.curve;
-    assert_eq!(e(LugreParams { sigma0: 0.0, ..CLASSIC }), (ErrorKind::NonPositive, "sigma0"));
-    assert_eq!(e(LugreParams { sigma1: -1.0, ..CLASSIC }), (ErrorKind::Negative, "sigma1"));
-    assert_eq!(e(LugreParams { sigma2: f32::NAN, ..CLASSIC }), (ErrorKind::NonFinite, "sigma2"));
-    assert_eq!(e(LugreParams { curve: Stribeck { coulomb: 0.0, ..c }, ..CLASSIC }), (ErrorKind::NonPositive, "coulomb"));
-    assert_eq!(e(LugreParams { curve: Stribeck { stiction: 0.5, ..c }, ..CLASSIC }), (ErrorKind::OutOfRange, "stiction"));
-    assert_eq!(e(LugreParams { curve: Stribeck { stribeck_velocity: 0.0, ..c }, ..CLASSIC }), (ErrorKind::NonPositive, "stribeck_velocity"));
-    assert_eq!(e(LugreParams { curve: Stribeck { alpha: -2.0, ..c }, ..CLASSIC }), (ErrorKind::NonPositive, "alpha"));
-    assert_eq!(e(LugreParams { damping_velocity: Some(0.0), ..CLASSIC }), (ErrorKind::NonPositive, "damping_velocity"));
-    assert_eq!(Lugre::new(&CLASSIC, 0.0, Scheme::Zoh).unwrap_err().field, "sample_time");
-    let s = StaticFriction::CoulombViscous { coulomb: 1.0, viscous: 0.1, band: 0.0 };
+    assert_eq!(
+        e(LugreParams {
+            sigma0: 0.0,
+            ..CLASSIC
+        }),
+        (ErrorKind::NonPositive, "sigma0")
+    );
+    assert_eq!(
+        e(LugreParams {
+            sigma1: -1.0,
+            ..CLASSIC
+        }),
+        (ErrorKind::Negative, "sigma1")
+    );
+    assert_eq!(
+        e(LugreParams {
+            sigma2: f32::NAN,
+            ..CLASSIC
+        }),
+        (ErrorKind::NonFinite, "sigma2")
+    );
+    assert_eq!(
+        e(LugreParams {
+            curve: Stribeck { coulomb: 0.0, ..c },
+            ..CLASSIC
+        }),
+        (ErrorKind::NonPositive, "coulomb")
+    );
+    assert_eq!(
+        e(LugreParams {
+            curve: Stribeck { stiction: 0.5, ..c },
+            ..CLASSIC
+        }),
+        (ErrorKind::OutOfRange, "stiction")
+    );
+    assert_eq!(
+        e(LugreParams {
+            curve: Stribeck {
+                stribeck_velocity: 0.0,
+                ..c
+            },
+            ..CLASSIC
+        }),
+        (ErrorKind::NonPositive, "stribeck_velocity")
+    );
+    assert_eq!(
+        e(LugreParams {
+            curve: Stribeck { alpha: -2.0, ..c },
+            ..CLASSIC
+        }),
+        (ErrorKind::NonPositive, "alpha")
+    );
+    assert_eq!(
+        e(LugreParams {
+            damping_velocity: Some(0.0),
+            ..CLASSIC
+        }),
+        (ErrorKind::NonPositive, "damping_velocity")
+    );
+    assert_eq!(
+        Lugre::new(&CLASSIC, 0.0, Scheme::Zoh).unwrap_err().field,
+        "sample_time"
+    );
+    let s = StaticFriction::CoulombViscous {
+        coulomb: 1.0,
+        viscous: 0.1,
+        band: 0.0,
+    };
     assert_eq!(s.validate().unwrap_err().field, "band");
-    let obs = ObserverConfig { params: CLASSIC, gain: -1.0, scheme: Scheme::Zoh };
+    let obs = ObserverConfig {
+        params: CLASSIC,
+        gain: -1.0,
+        scheme: Scheme::Zoh,
+    };
     assert_eq!(LugreObserver::new(&obs, 1e-3).unwrap_err().field, "gain");
 }
 
 #[test]
 fn static_models_approach_the_steady_state_curve_outside_the_band() {
-    let s = StaticFriction::Stribeck { curve: CLASSIC.curve, viscous: 0.4, band: 1e-5 };
+    let s = StaticFriction::Stribeck {
+        curve: CLASSIC.curve,
+        viscous: 0.4,
+        band: 1e-5,
+    };
     let m = Lugre::new(&CLASSIC, 1e-3, Scheme::Zoh).unwrap();
     for v in velocities() {
         assert!((s.force(v) - m.steady_state_force(v)).abs() < 1e-5, "v={v}");

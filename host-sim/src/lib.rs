@@ -4,7 +4,13 @@
 //! | module | what it is |
 //! |---|---|
 //! | [`plant`] | simulated plants: the DC motor armature and rotor per joint |
+//! | [`friction_lab`] | the classic LuGre experiments of the 1995 paper on a unit mass |
+//! | [`friction_params`] | named friction sets and TOML parameter files for the CLI |
 //! | [`joint`] | one joint's closed loop: cascade, one-tick computation delay, sensors, plant |
+//! | [`metrics`] | step-response figures (overshoot, rise, settling) |
 
+pub mod friction_lab;
+pub mod friction_params;
 pub mod joint;
+pub mod metrics;
 pub mod plant;

@@ -1,0 +1,122 @@
+//! Friction parameter sets for the command line: the named presets and TOML files.
+//!
+//! A file gives every LuGre parameter by name (unknown keys are rejected):
+//!
+//! ```toml
+//! sigma0 = 1e5              # bristle stiffness, force/displacement
+//! sigma1 = 316.23           # bristle damping
+//! sigma2 = 0.4              # viscous coefficient
+//! coulomb = 1.0             # Fc
+//! stiction = 1.5            # Fs
+//! stribeck_velocity = 1e-3  # vs
+//! alpha = 2.0               # optional, default 2
+//! damping_velocity = 0.01   # optional: sigma1(v) = sigma1 exp(-(v/vd)^2)
+//! mass = 1.0                # optional, default 1: the sliding mass or joint inertia
+//! ```
+
+use std::path::Path;
+
+use firmware_core::friction::Stribeck;
+use firmware_core::friction::lugre::LugreParams;
+use serde::Deserialize;
+
+/// A parameter file as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParamsFile {
+    /// sigma0.
+    pub sigma0: f32,
+    /// sigma1.
+    pub sigma1: f32,
+    /// sigma2.
+    pub sigma2: f32,
+    /// Fc.
+    pub coulomb: f32,
+    /// Fs.
+    pub stiction: f32,
+    /// vs.
+    pub stribeck_velocity: f32,
+    /// alpha (default 2).
+    #[serde(default = "two")]
+    pub alpha: f32,
+    /// vd (optional).
+    pub damping_velocity: Option<f32>,
+    /// Mass or inertia (default 1).
+    #[serde(default = "one")]
+    pub mass: f64,
+}
+
+fn two() -> f32 {
+    2.0
+}
+fn one() -> f64 {
+    1.0
+}
+
+impl ParamsFile {
+    fn value_of(&self, field: &str) -> String {
+        match field {
+            "sigma0" => self.sigma0.to_string(),
+            "sigma1" => self.sigma1.to_string(),
+            "sigma2" => self.sigma2.to_string(),
+            "coulomb" => self.coulomb.to_string(),
+            "stiction" => self.stiction.to_string(),
+            "stribeck_velocity" => self.stribeck_velocity.to_string(),
+            "alpha" => self.alpha.to_string(),
+            "damping_velocity" => format!("{:?}", self.damping_velocity),
+            _ => "?".into(),
+        }
+    }
+}
+
+/// Resolve `--params`: `classic` (1995 single mass), `paper` (first seed's joint), `stiff`
+/// (paper levels, sigma0 = 1e4, critically damped for a unit inertia) or a TOML file. Returns
+/// the parameters and the mass; errors name the field and its value.
+pub fn resolve(spec: &str) -> Result<(LugreParams, f64), String> {
+    match spec {
+        "classic" => Ok((LugreParams::CLASSIC_1995, 1.0)),
+        "paper" => Ok((LugreParams::PAPER_JOINT, 1.0)),
+        "stiff" => Ok((LugreParams::stiff_joint(1.0), 1.0)),
+        path => load(Path::new(path)),
+    }
+}
+
+/// Read and validate a parameter file.
+pub fn load(path: &Path) -> Result<(LugreParams, f64), String> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        format!(
+            "--params {}: not a preset (classic, paper, stiff) and not readable: {e}",
+            path.display()
+        )
+    })?;
+    let f: ParamsFile =
+        toml::from_str(&text).map_err(|e| format!("{}: {}", path.display(), e.message()))?;
+    let p = LugreParams {
+        sigma0: f.sigma0,
+        sigma1: f.sigma1,
+        sigma2: f.sigma2,
+        curve: Stribeck {
+            coulomb: f.coulomb,
+            stiction: f.stiction,
+            stribeck_velocity: f.stribeck_velocity,
+            alpha: f.alpha,
+        },
+        damping_velocity: f.damping_velocity,
+    };
+    p.validate().map_err(|e| {
+        format!(
+            "{}: {} = {}: {e}",
+            path.display(),
+            e.field,
+            f.value_of(e.field)
+        )
+    })?;
+    if !(f.mass.is_finite() && f.mass > 0.0) {
+        return Err(format!(
+            "{}: mass = {}: must be > 0",
+            path.display(),
+            f.mass
+        ));
+    }
+    Ok((p, f.mass))
+}
