@@ -3,6 +3,10 @@
 use firmware_core::ErrorKind;
 use firmware_core::cascade::{Cascade, CascadeConfig, Measurement, Mode, Setpoint};
 use firmware_core::fault::Fault;
+use firmware_core::friction::StaticFriction;
+use firmware_core::friction::compensation::{CompensationConfig, ErrorSource, VelocitySource};
+use firmware_core::friction::lugre::{LugreParams, Scheme};
+use firmware_core::friction::observer::ObserverConfig;
 use proptest::prelude::*;
 
 const M0: Measurement = Measurement {
@@ -401,36 +405,102 @@ fn any_setpoint() -> impl Strategy<Value = Setpoint> {
     )
 }
 
+fn any_compensation() -> impl Strategy<Value = CompensationConfig> {
+    (0u8..4, 0.0f32..100.0).prop_map(|(kind, k)| match kind {
+        0 => CompensationConfig::None,
+        1 => CompensationConfig::static_model(StaticFriction::CoulombViscous {
+            coulomb: 0.3,
+            viscous: 0.1,
+            band: 1e-3,
+        }),
+        2 => CompensationConfig::lugre(LugreParams::stiff_joint(1.0), k),
+        _ => CompensationConfig::Lugre {
+            observer: ObserverConfig {
+                params: LugreParams::CLASSIC_1995,
+                gain: k,
+                scheme: Scheme::BackwardEuler,
+            },
+            velocity: VelocitySource::Estimated,
+            error: ErrorSource::Velocity,
+        },
+    })
+}
+
 fn any_config() -> impl Strategy<Value = CascadeConfig> {
     (
-        1e-5f32..1e-3,
-        1u32..10,
-        1u32..50,
-        0.05f32..1.0,
-        100.0f32..5000.0,
-        1.0f32..100.0,
-        0.1f32..100.0,
-        0.01f32..1.0,
+        (1e-5f32..1e-3, 1u32..10, 1u32..50, 0.05f32..1.0),
+        (100.0f32..5000.0, 1.0f32..100.0, 0.1f32..100.0, 0.01f32..1.0),
+        any_compensation(),
     )
-        .prop_map(|(h, nv, np, duty_max, wc, wv_div, jl, dmx)| {
-            let mut cfg = CascadeConfig::spec_default();
-            let motor = cfg.motor;
+        .prop_map(|((h, nv, np, duty_max), (wc, wv_div, jl, dmx), friction)| {
+            let base = CascadeConfig::spec_default();
+            let motor = base.motor;
             let mut t = firmware_core::cascade::Tuning::spec_default(&motor);
             t.current_bandwidth = wc.max(1.5 * motor.resistance / motor.inductance);
             t.velocity_bandwidth = t.current_bandwidth / wv_div.max(2.0);
             t.joint_inertia = motor.reflected_inertia() + jl;
             t.current_limit = 20.0 * dmx;
-            cfg = CascadeConfig {
+            CascadeConfig {
                 tick_period: h,
                 velocity_divider: nv,
                 position_divider: np,
                 duty_max,
                 velocity_estimator_bandwidth: 0.4 / h,
-                ..CascadeConfig::tuned(&motor, &t, h, cfg.faults)
-            };
-            cfg
+                friction,
+                ..CascadeConfig::tuned(&motor, &t, h, base.faults)
+            }
         })
         .prop_filter("valid configurations only", |cfg| Cascade::new(cfg).is_ok())
+}
+
+#[test]
+fn friction_compensation_is_validated_in_its_scope() {
+    let mut c = CascadeConfig::spec_default();
+    let mut bad = LugreParams::PAPER_JOINT;
+    bad.curve.stiction = 0.1; // below Fc
+    c.friction = CompensationConfig::lugre(bad, 1.0);
+    let e = Cascade::new(&c).unwrap_err();
+    assert_eq!(
+        (e.kind, e.scope, e.field),
+        (ErrorKind::OutOfRange, "friction", "stiction")
+    );
+    c.friction = CompensationConfig::lugre(LugreParams::PAPER_JOINT, -1.0);
+    let e = Cascade::new(&c).unwrap_err();
+    assert_eq!(
+        (e.kind, e.scope, e.field),
+        (ErrorKind::Negative, "friction", "gain")
+    );
+}
+
+/// Static compensation fed by the velocity reference: the torque feedforward the velocity loop
+/// receives is exactly the model's force at w_ref (velocity mode, first velocity update).
+#[test]
+fn static_compensation_enters_the_torque_feedforward() {
+    let model = StaticFriction::CoulombViscous {
+        coulomb: 0.3,
+        viscous: 0.1,
+        band: 1e-3,
+    };
+    let mut cfg = CascadeConfig::spec_default();
+    cfg.friction = CompensationConfig::static_model(model);
+    let mut with = Cascade::new(&cfg).unwrap();
+    let mut without = Cascade::new(&CascadeConfig::spec_default()).unwrap();
+    with.set_mode(Mode::Velocity).unwrap();
+    without.set_mode(Mode::Velocity).unwrap();
+    let sp = Setpoint {
+        velocity: 0.05,
+        ..Setpoint::default()
+    };
+    let a = with.tick(&M0, &sp);
+    let b = without.tick(&M0, &sp);
+    assert!(
+        (a.friction - model.force(0.05)).abs() < 1e-7,
+        "{}",
+        a.friction
+    );
+    // the velocity PI adds F / (N Kt) amperes
+    let amps = model.force(0.05) / (100.0 * 0.056);
+    assert!((a.current_ref - b.current_ref - amps).abs() < 1e-5);
 }
 
 proptest! {

@@ -8,7 +8,8 @@ use firmware_core::ConfigError;
 use firmware_core::cascade::{Cascade, CascadeConfig, Command, Measurement, Setpoint};
 use firmware_core::estimate::{Encoder, EncoderConfig};
 
-use crate::plant::LinearMotor;
+use crate::plant::{LinearMotor, LugreOde};
+use firmware_core::friction::lugre::LugreParams;
 
 /// Where the cascade's position and velocity come from.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,6 +39,8 @@ pub struct Sample {
     pub w: f64,
     /// True armature current, A.
     pub i: f64,
+    /// True joint friction torque over the interval, N m.
+    pub friction: f64,
     /// What the cascade commanded from this sample.
     pub command: Command,
 }
@@ -49,6 +52,7 @@ pub struct JointLoop {
     /// The plant.
     pub plant: LinearMotor,
     encoder: Option<Encoder>,
+    friction: Option<LugreOde>,
     feedback: Feedback,
     bus_voltage: f64,
     duty: f32,
@@ -84,12 +88,19 @@ impl JointLoop {
             cascade,
             plant: LinearMotor::new(&cfg.motor, load_inertia, h),
             encoder,
+            friction: None,
             feedback,
             bus_voltage,
             duty: 0.0,
             ticks: 0,
             h,
         })
+    }
+
+    /// Add LuGre joint friction (the plant's truth model, continuous ODE) with `params`.
+    pub fn with_friction(mut self, params: &LugreParams) -> Self {
+        self.friction = Some(LugreOde::new(params));
+        self
     }
 
     /// The measurement the drive's sensors would report now.
@@ -116,11 +127,14 @@ impl JointLoop {
         }
     }
 
-    /// One tick: advance the plant under the held duty with joint load torque `load` (N m),
-    /// sample it, run the cascade on `sp`.
+    /// One tick: advance the plant under the held duty with joint load torque `load` (N m) plus
+    /// the joint friction (its ODE integrated over the tick at the tick's starting speed), sample
+    /// it, run the cascade on `sp`.
     pub fn step(&mut self, sp: &Setpoint, load: f64) -> Sample {
+        let w = self.plant.joint_speed();
+        let friction = self.friction.as_mut().map_or(0.0, |f| f.advance(w, self.h));
         self.plant
-            .step(f64::from(self.duty) * self.bus_voltage, load);
+            .step(f64::from(self.duty) * self.bus_voltage, load + friction);
         self.ticks += 1;
         let m = self.measure();
         let command = self.cascade.tick(&m, sp);
@@ -130,6 +144,7 @@ impl JointLoop {
             q: self.plant.joint_angle(),
             w: self.plant.joint_speed(),
             i: self.plant.current(),
+            friction,
             command,
         }
     }

@@ -1,7 +1,8 @@
 //! firmware-core on an emulated Cortex-M4F (QEMU `mps2-an386`).
 //!
-//! Runs the SPEC-default joint cascade at its 20 kHz tick against an on-target model of the
-//! SPEC DC motor (armature + rotor, gear 100, semi-implicit Euler in 10 substeps per tick), with
+//! Runs the SPEC-default joint cascade, with LuGre-observer friction compensation, at its 20 kHz
+//! tick against an on-target model of the SPEC DC motor (armature + rotor, gear 100,
+//! semi-implicit Euler in 10 substeps per tick) carrying `stiff` LuGre joint friction, with
 //! a 16384 count/rev encoder on the motor shaft read through a wrapping 16-bit counter and the
 //! firmware's encoder PLL. Scenario: current mode for 20 ms, then a bumpless switch to position
 //! mode and a 1 rad joint move at 4 rad/s (16 motor turns: the 16-bit counter wraps four times), 0.5 s in
@@ -18,6 +19,8 @@ use cortex_m_semihosting::debug::{self, EXIT_FAILURE, EXIT_SUCCESS};
 use firmware_core::cascade::{Cascade, CascadeConfig, Measurement, Mode, Setpoint};
 use firmware_core::estimate::{Encoder, EncoderConfig};
 use firmware_core::fault::Fault;
+use firmware_core::friction::compensation::CompensationConfig;
+use firmware_core::friction::lugre::{Lugre, LugreParams, LugreState, Scheme};
 use firmware_core::motor::MotorParams;
 
 const TICKS: u32 = 10_000;
@@ -27,9 +30,12 @@ const BUS_VOLTAGE: f32 = 48.0;
 /// Joint speed of the move, rad/s.
 const RAMP_SPEED: f32 = 4.0;
 
-/// The SPEC motor, simulated on the target in f32.
+/// The SPEC motor with LuGre joint friction, simulated on the target in f32.
 struct Motor {
     p: MotorParams,
+    /// Joint friction (the `stiff` set), stepped at the substep rate.
+    friction: Lugre,
+    bristle: LugreState,
     /// Armature current, A.
     i: f32,
     /// Motor speed, rad/s.
@@ -46,10 +52,15 @@ impl Motor {
         let dt = h / SUB as f32;
         let p = &self.p;
         for _ in 0..SUB {
+            let tau_f = self
+                .friction
+                .step(&mut self.bristle, self.w / p.gear_ratio)
+                .force;
             self.i +=
                 dt * (u - p.resistance * self.i - p.back_emf_constant * self.w) / p.inductance;
-            self.w +=
-                dt * (p.torque_constant * self.i - p.viscous_friction * self.w) / p.rotor_inertia;
+            self.w += dt
+                * (p.torque_constant * self.i - p.viscous_friction * self.w - tau_f / p.gear_ratio)
+                / p.rotor_inertia;
             self.theta += dt * self.w;
         }
     }
@@ -78,7 +89,9 @@ fn main() -> ! {
 }
 
 fn run() -> Result<(), ()> {
-    let cfg = CascadeConfig::spec_default();
+    let mut cfg = CascadeConfig::spec_default();
+    let joint_friction = LugreParams::stiff_joint(cfg.motor.reflected_inertia());
+    cfg.friction = CompensationConfig::lugre(joint_friction, 10.0);
     let h = cfg.tick_period;
     let Ok(mut axis) = Cascade::new(&cfg) else {
         line().text("config rejected").emit();
@@ -94,8 +107,14 @@ fn run() -> Result<(), ()> {
         line().text("encoder config rejected").emit();
         return Err(());
     };
+    let Ok(friction) = Lugre::new(&joint_friction, h / 10.0, Scheme::Zoh) else {
+        line().text("friction config rejected").emit();
+        return Err(());
+    };
     let mut motor = Motor {
         p: cfg.motor,
+        friction,
+        bristle: LugreState::default(),
         i: 0.0,
         w: 0.0,
         theta: 0.0,
@@ -162,6 +181,10 @@ fn run() -> Result<(), ()> {
         .int((peak_current * 1e3) as i64)
         .emit();
     line().text("fault=").text(fault_name(last.fault)).emit();
+    line()
+        .text("friction_estimate_unm=")
+        .int((last.friction * 1e6) as i64)
+        .emit();
     let ok = last.fault.is_none()
         && last.mode == Mode::Position
         && firmware_core::math::abs(error) < 1e-3
