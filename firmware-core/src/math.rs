@@ -30,17 +30,11 @@ pub fn abs(x: f32) -> f32 {
     f32::from_bits(x.to_bits() & 0x7fff_ffff)
 }
 
-/// Square root (`micromath` feature: micromath's approximation, else libm).
+/// Square root (libm, with or without `micromath`: configuration-time only, where accuracy
+/// matters more than speed).
 #[inline]
 pub fn sqrt(x: f32) -> f32 {
-    #[cfg(feature = "micromath")]
-    {
-        micromath::F32Ext::sqrt(x)
-    }
-    #[cfg(not(feature = "micromath"))]
-    {
-        libm::sqrtf(x)
-    }
+    libm::sqrtf(x)
 }
 
 /// `e^x` (`micromath` feature: micromath's approximation, else libm).
@@ -56,8 +50,8 @@ pub fn exp(x: f32) -> f32 {
     }
 }
 
-/// `e^x - 1`, accurate for small `|x|` (libm's `expm1f`; with `micromath`, a cubic series below
-/// `|x| = 1e-3` and `exp(x) - 1` above).
+/// `e^x - 1`, accurate for small `|x|` (libm's `expm1f`; with `micromath`, a degree-6 Taylor
+/// polynomial below `|x| = 0.1`, truncation under 2e-9 relative, and `exp(x) - 1` above).
 ///
 /// ```
 /// use firmware_core::math::expm1;
@@ -68,8 +62,11 @@ pub fn exp(x: f32) -> f32 {
 pub fn expm1(x: f32) -> f32 {
     #[cfg(feature = "micromath")]
     {
-        if abs(x) < 1e-3 {
-            x * (1.0 + x * (0.5 + x * (1.0 / 6.0)))
+        if abs(x) < 0.1 {
+            // x + x^2/2 + x^3/6 + x^4/24 + x^5/120 + x^6/720, Horner
+            x * (1.0
+                + x * (0.5
+                    + x * (1.0 / 6.0 + x * (1.0 / 24.0 + x * (1.0 / 120.0 + x * (1.0 / 720.0))))))
         } else {
             exp(x) - 1.0
         }

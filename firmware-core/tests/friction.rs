@@ -8,6 +8,14 @@ use proptest::prelude::*;
 
 const CLASSIC: LugreParams = LugreParams::CLASSIC_1995;
 
+/// Relative accuracy of one ZOH step: f32 with libm is good to a few ulp (1e-6 leaves margin);
+/// micromath's `exp` is an approximation (measured 1.3e-3 relative on this step at a h = 0.6),
+/// which enters through g(v) and `exp(-a h)`: 3e-3.
+#[cfg(not(feature = "micromath"))]
+const ZOH_TOLERANCE: f64 = 1e-6;
+#[cfg(feature = "micromath")]
+const ZOH_TOLERANCE: f64 = 3e-3;
+
 fn velocities() -> Vec<f32> {
     let mags = [1e-4f32, 3e-4, 1e-3, 2e-3, 5e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0];
     mags.iter().flat_map(|&m| [m, -m]).collect()
@@ -89,7 +97,7 @@ fn zoh_step_matches_the_closed_form_from_tiny_to_huge_a_h() {
                     let exact = z_ss + (f64::from(z0 as f32) - z_ss) * (-a * f64::from(h)).exp();
                     let rel = (z1 - exact).abs() / exact.abs();
                     assert!(
-                        rel < 1e-6,
+                        rel < ZOH_TOLERANCE,
                         "a h = {ah:e}, z0 = {z0:e}: {z1:e} vs {exact:e} (rel {rel:e})"
                     );
                     checked += 1;
