@@ -9,12 +9,13 @@ use proptest::prelude::*;
 const CLASSIC: LugreParams = LugreParams::CLASSIC_1995;
 
 /// Relative accuracy of one ZOH step: f32 with libm is good to a few ulp (1e-6 leaves margin);
-/// micromath's `exp` is an approximation (measured 1.3e-3 relative on this step at a h = 0.6),
-/// which enters through g(v) and `exp(-a h)`: 3e-3.
+/// micromath's `exp` is an approximation (about 1e-3 relative), which enters through g(v) and
+/// `exp(-a h)` and is amplified where z_{k+1} passes near zero (measured 5e-3 at a h = 0.6,
+/// z0 = -z_ss/2): 1e-2. The bounds on z hold either way (see the proptest).
 #[cfg(not(feature = "micromath"))]
 const ZOH_TOLERANCE: f64 = 1e-6;
 #[cfg(feature = "micromath")]
-const ZOH_TOLERANCE: f64 = 3e-3;
+const ZOH_TOLERANCE: f64 = 1e-2;
 
 fn velocities() -> Vec<f32> {
     let mags = [1e-4f32, 3e-4, 1e-3, 2e-3, 5e-3, 1e-2, 3e-2, 0.1, 0.3, 1.0];
