@@ -6,12 +6,14 @@
 //!
 //! | module | what it is |
 //! |---|---|
+//! | [`arm`] | two-link arm dynamics (paper or physical), kinematics, computed-torque control, generic f32/f64 |
 //! | [`pid`] | discrete PID: ideal or parallel gains, filtered derivative on the measurement, anti-windup, setpoint weight, feedforward, bumpless preload |
 //! | [`motor`] | DC motor and gearbox parameters and the conversions between torque, current and back-EMF |
 //! | [`cascade`] | one joint's current / velocity / position cascade, multi-rate from one control tick |
 //! | [`estimate`] | wrap-safe encoder decoding and a tracking-PLL velocity estimator |
 //! | [`fault`] | per-tick fault detection with a latched safe state |
 //! | [`friction`] | Stribeck curve, static models, the LuGre model with a stable discrete update, its observer |
+//! | [`trajectory`] | task-space circle, minimum-jerk and step references, O(1) at any time |
 //! | [`telemetry`] | fixed-capacity single-producer single-consumer ring of per-tick snapshots |
 //!
 //! The `micromath` feature swaps libm for micromath's approximations; the `defmt` feature derives
@@ -23,6 +25,7 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod arm;
 pub mod cascade;
 pub mod error;
 pub mod estimate;
@@ -32,5 +35,6 @@ pub mod math;
 pub mod motor;
 pub mod pid;
 pub mod telemetry;
+pub mod trajectory;
 
 pub use error::{ConfigError, ErrorKind};

@@ -1,0 +1,89 @@
+//! Computed-torque control of the two-link arm (first seed, eq. 11).
+//!
+//! ```text
+//! e = q - q_d,  edot = qd - qd_d
+//! tau = D(q) (qdd_d - Kv edot - Kp e) + C(q, qd) qd + g(q) + F̂
+//! ```
+//!
+//! On the exact model this makes every joint's error obey `ë + Kv ė + Kp e = 0`. The
+//! feedforward form `tau_ff = D(q_d) qdd_d + C(q_d, qd_d) qd_d + g(q_d)` is what per-joint
+//! cascades receive through their torque-feedforward input.
+
+use nalgebra::{RealField, Vector2};
+
+use super::{Arm, positive};
+use crate::error::ConfigError;
+
+/// A joint-space reference: position, velocity and acceleration (rad, rad/s, rad/s^2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct JointReference<T: nalgebra::Scalar> {
+    /// q_d.
+    pub q: Vector2<T>,
+    /// qd_d.
+    pub qd: Vector2<T>,
+    /// qdd_d.
+    pub qdd: Vector2<T>,
+}
+
+/// Validated computed-torque controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct ComputedTorque<T> {
+    arm: Arm<T>,
+    kp: [T; 2],
+    kv: [T; 2],
+}
+
+impl<T: RealField + Copy> ComputedTorque<T> {
+    /// Gains per joint: `kp` (1/s^2) and `kv` (1/s), all `> 0`. `kp = ω^2, kv = 2ω` gives each
+    /// joint a critically damped error with bandwidth ω.
+    pub fn new(arm: Arm<T>, kp: [T; 2], kv: [T; 2]) -> Result<Self, ConfigError> {
+        for x in kp {
+            positive(x, "kp")?;
+        }
+        for x in kv {
+            positive(x, "kv")?;
+        }
+        Ok(Self { arm, kp, kv })
+    }
+
+    /// The arm model.
+    pub const fn arm(&self) -> &Arm<T> {
+        &self.arm
+    }
+
+    /// `tau = D(q)(qdd_d - Kv edot - Kp e) + C(q, qd) qd + g(q) + F̂`, N m.
+    ///
+    /// ```
+    /// use firmware_core::arm::{Arm, computed_torque::{ComputedTorque, JointReference}};
+    /// use nalgebra::Vector2;
+    /// let ct = ComputedTorque::new(Arm::<f64>::paper(), [100.0; 2], [20.0; 2]).unwrap();
+    /// let r = JointReference { q: Vector2::zeros(), qd: Vector2::zeros(), qdd: Vector2::zeros() };
+    /// // at rest on the reference, hanging down: no torque
+    /// let tau = ct.torque(&Vector2::zeros(), &Vector2::zeros(), &r, &Vector2::zeros());
+    /// assert!(tau.norm() < 1e-12);
+    /// ```
+    #[inline]
+    pub fn torque(
+        &self,
+        q: &Vector2<T>,
+        qd: &Vector2<T>,
+        r: &JointReference<T>,
+        friction: &Vector2<T>,
+    ) -> Vector2<T> {
+        let e = q - r.q;
+        let ed = qd - r.qd;
+        let v = Vector2::new(
+            r.qdd.x - self.kv[0] * ed.x - self.kp[0] * e.x,
+            r.qdd.y - self.kv[1] * ed.y - self.kp[1] * e.y,
+        );
+        self.arm.inverse_dynamics(q, qd, &v) + friction
+    }
+
+    /// Model feedforward on the reference, `D(q_d) qdd_d + C(q_d, qd_d) qd_d + g(q_d)`, N m.
+    #[inline]
+    pub fn feedforward(&self, r: &JointReference<T>) -> Vector2<T> {
+        self.arm.inverse_dynamics(&r.q, &r.qd, &r.qdd)
+    }
+}

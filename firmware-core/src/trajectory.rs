@@ -1,0 +1,244 @@
+//! Reference trajectories, each evaluated at any time in O(1) and validated at construction.
+//!
+//! * [`Circle`]: a task-space circle with a smooth ramp-in from rest, mapped to joint space
+//!   through inverse kinematics: `q_d = IK(p)`, `qd_d = J^-1 pdot`,
+//!   `qdd_d = J^-1 (pddot - Jdot qd_d)`.
+//! * [`MinimumJerk`]: joint-space point-to-point, `q(τ) = q0 + Δ (10 τ^3 - 15 τ^4 + 6 τ^5)`.
+//! * [`Step`]: a joint-space step at a given time.
+
+use nalgebra::{RealField, Vector2};
+
+use crate::arm::computed_torque::JointReference;
+use crate::arm::kinematics::Elbow;
+use crate::arm::{Arm, lit, non_negative, positive};
+use crate::error::{ConfigError, ErrorKind};
+
+/// A task-space reference: position, velocity, acceleration (m, m/s, m/s^2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct TaskReference<T: nalgebra::Scalar> {
+    /// p_d.
+    pub p: Vector2<T>,
+    /// pdot_d.
+    pub pd: Vector2<T>,
+    /// pddot_d.
+    pub pdd: Vector2<T>,
+}
+
+/// Circle parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct CircleParams<T> {
+    /// Centre, m.
+    pub centre: [T; 2],
+    /// Radius, m, `> 0`.
+    pub radius: T,
+    /// Period of one revolution at full speed, s, `> 0`.
+    pub period: T,
+    /// Phase of the start point, rad (0: `centre + (r, 0)`).
+    pub start_phase: T,
+    /// Ramp-in time from rest to full angular speed, s, `>= 0`.
+    pub ramp_time: T,
+    /// Elbow branch of the inverse kinematics.
+    pub elbow: Elbow,
+    /// Clearance from the workspace boundary and from the singular configurations: every point
+    /// must satisfy `|a1 - a2| + margin <= |p| <= a1 + a2 - margin`, m, `> 0`.
+    pub margin: T,
+}
+
+/// A circle validated against an arm's workspace.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Circle<T> {
+    c: CircleParams<T>,
+    arm: Arm<T>,
+    omega: T,
+}
+
+impl<T: RealField + Copy> Circle<T> {
+    /// Validate: finite fields, `radius, period, margin > 0`, `ramp_time >= 0`, and the whole
+    /// circle inside the arm's workspace with the margin (`OutOfRange("radius")` otherwise).
+    pub fn new(arm: &Arm<T>, c: &CircleParams<T>) -> Result<Self, ConfigError> {
+        let r = positive(c.radius, "radius")?;
+        let period = positive(c.period, "period")?;
+        non_negative(c.ramp_time, "ramp_time")?;
+        let margin = positive(c.margin, "margin")?;
+        for (x, name) in [
+            (c.centre[0], "centre"),
+            (c.centre[1], "centre"),
+            (c.start_phase, "start_phase"),
+        ] {
+            if !x.is_finite() {
+                return Err(ConfigError::new(ErrorKind::NonFinite, name));
+            }
+        }
+        let [a1, a2] = arm.lengths();
+        let d = (c.centre[0] * c.centre[0] + c.centre[1] * c.centre[1]).sqrt();
+        if d - r < (a1 - a2).abs() + margin || d + r > a1 + a2 - margin {
+            return Err(ConfigError::new(ErrorKind::OutOfRange, "radius"));
+        }
+        Ok(Self {
+            c: *c,
+            arm: *arm,
+            omega: T::two_pi() / period,
+        })
+    }
+
+    /// Phase φ(t), rate and acceleration. The rate ramps as `ω s(t/Tr)` with the smoothstep
+    /// `s(τ) = 3τ^2 - 2τ^3`, so the motion starts from rest with zero acceleration and joins the
+    /// constant rate with continuous acceleration; `φ = φ0 + ω Tr (τ^3 - τ^4/2)` on the ramp.
+    fn phase(&self, t: T) -> (T, T, T) {
+        let (w, tr, phi0) = (self.omega, self.c.ramp_time, self.c.start_phase);
+        let t = t.max(T::zero());
+        if t >= tr {
+            (phi0 + w * (t - tr * lit::<T>(0.5)), w, T::zero())
+        } else {
+            let tau = t / tr;
+            let tau2 = tau * tau;
+            let two = lit::<T>(2.0);
+            let three = lit::<T>(3.0);
+            let phi = phi0 + w * tr * (tau2 * tau - tau2 * tau2 * lit::<T>(0.5));
+            (
+                phi,
+                w * tau2 * (three - two * tau),
+                w * lit::<T>(6.0) * tau * (T::one() - tau) / tr,
+            )
+        }
+    }
+
+    /// Task-space reference at time `t` (s; clamped to `t >= 0`).
+    pub fn task(&self, t: T) -> TaskReference<T> {
+        let (phi, w, a) = self.phase(t);
+        let (s, c) = phi.sin_cos();
+        let r = self.c.radius;
+        let tangent = Vector2::new(-s, c);
+        let radial = Vector2::new(c, s);
+        TaskReference {
+            p: Vector2::new(self.c.centre[0], self.c.centre[1]) + radial * r,
+            pd: tangent * (r * w),
+            pdd: tangent * (r * a) - radial * (r * w * w),
+        }
+    }
+
+    /// Joint-space reference at time `t`. Inside the validated workspace the inverse
+    /// kinematics always succeeds; should rounding ever make it fail, the start of the circle
+    /// is held at rest.
+    ///
+    /// ```
+    /// use firmware_core::arm::{Arm, kinematics::Elbow};
+    /// use firmware_core::trajectory::{Circle, CircleParams};
+    /// let arm = Arm::<f64>::paper();
+    /// let c = Circle::new(&arm, &CircleParams { centre: [1.2, 0.4], radius: 0.25, period: 5.0,
+    ///     start_phase: 0.0, ramp_time: 1.0, elbow: Elbow::Positive, margin: 0.01 }).unwrap();
+    /// let r = c.joint(3.0);
+    /// let p = arm.forward_kinematics(&r.q);
+    /// assert!(((p.x - 1.2).hypot(p.y - 0.4) - 0.25).abs() < 1e-12);
+    /// ```
+    pub fn joint(&self, t: T) -> JointReference<T> {
+        let task = self.task(t);
+        let arm = &self.arm;
+        let q = match arm.inverse_kinematics(&task.p, self.c.elbow) {
+            Ok(q) => q,
+            Err(_) => {
+                return JointReference {
+                    q: Vector2::zeros(),
+                    qd: Vector2::zeros(),
+                    qdd: Vector2::zeros(),
+                };
+            }
+        };
+        let (qd, _) = arm.joint_velocity(&q, &task.pd);
+        let (qdd, _) = arm.joint_velocity(&q, &(task.pdd - arm.jacobian_rate(&q, &qd) * qd));
+        JointReference { q, qd, qdd }
+    }
+}
+
+/// Minimum-jerk joint-space point-to-point motion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct MinimumJerk<T: nalgebra::Scalar> {
+    from: Vector2<T>,
+    to: Vector2<T>,
+    start: T,
+    duration: T,
+}
+
+impl<T: RealField + Copy> MinimumJerk<T> {
+    /// From `from` to `to` (rad) starting at `start` (s) and lasting `duration` (s, `> 0`).
+    pub fn new(
+        from: Vector2<T>,
+        to: Vector2<T>,
+        start: T,
+        duration: T,
+    ) -> Result<Self, ConfigError> {
+        positive(duration, "duration")?;
+        if !(from.x.is_finite() && from.y.is_finite()) {
+            return Err(ConfigError::new(ErrorKind::NonFinite, "from"));
+        }
+        if !(to.x.is_finite() && to.y.is_finite()) {
+            return Err(ConfigError::new(ErrorKind::NonFinite, "to"));
+        }
+        if !start.is_finite() {
+            return Err(ConfigError::new(ErrorKind::NonFinite, "start"));
+        }
+        Ok(Self {
+            from,
+            to,
+            start,
+            duration,
+        })
+    }
+
+    /// Reference at `t`: rest at `from` before the start, at `to` after the end.
+    ///
+    /// ```
+    /// use firmware_core::trajectory::MinimumJerk;
+    /// use nalgebra::Vector2;
+    /// let m = MinimumJerk::new(Vector2::new(0.0f64, 0.0), Vector2::new(1.0, -2.0), 0.0, 2.0).unwrap();
+    /// let mid = m.sample(1.0);
+    /// assert!((mid.q - Vector2::new(0.5, -1.0)).norm() < 1e-12);
+    /// // peak speed 15/8 of the mean speed, at the midpoint
+    /// assert!((mid.qd.x - 15.0 / 8.0 * 0.5).abs() < 1e-12);
+    /// ```
+    pub fn sample(&self, t: T) -> JointReference<T> {
+        let d = self.to - self.from;
+        let tau = ((t - self.start) / self.duration)
+            .max(T::zero())
+            .min(T::one());
+        let (t2, t3) = (tau * tau, tau * tau * tau);
+        let c = |x: f64| lit::<T>(x);
+        let s = t3 * (c(10.0) - c(15.0) * tau + c(6.0) * t2);
+        let sd = t2 * (c(30.0) - c(60.0) * tau + c(30.0) * t2) / self.duration;
+        let sdd =
+            tau * (c(60.0) - c(180.0) * tau + c(120.0) * t2) / (self.duration * self.duration);
+        JointReference {
+            q: self.from + d * s,
+            qd: d * sd,
+            qdd: d * sdd,
+        }
+    }
+}
+
+/// A joint-space step from `from` to `to` at time `at`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Step<T: nalgebra::Scalar> {
+    /// Position before the step, rad.
+    pub from: Vector2<T>,
+    /// Position after the step, rad.
+    pub to: Vector2<T>,
+    /// Time of the step, s.
+    pub at: T,
+}
+
+impl<T: RealField + Copy> Step<T> {
+    /// Reference at `t` (zero velocity and acceleration).
+    pub fn sample(&self, t: T) -> JointReference<T> {
+        let q = if t >= self.at { self.to } else { self.from };
+        JointReference {
+            q,
+            qd: Vector2::zeros(),
+            qdd: Vector2::zeros(),
+        }
+    }
+}
