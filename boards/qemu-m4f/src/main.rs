@@ -16,12 +16,16 @@
 
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug::{self, EXIT_FAILURE, EXIT_SUCCESS};
+use firmware_core::arm::Arm;
+use firmware_core::arm::computed_torque::ComputedTorque;
+use firmware_core::arm::kinematics::Elbow;
 use firmware_core::cascade::{Cascade, CascadeConfig, Measurement, Mode, Setpoint};
 use firmware_core::estimate::{Encoder, EncoderConfig};
 use firmware_core::fault::Fault;
 use firmware_core::friction::compensation::CompensationConfig;
 use firmware_core::friction::lugre::{Lugre, LugreParams, LugreState, Scheme};
 use firmware_core::motor::MotorParams;
+use firmware_core::trajectory::{Circle, CircleParams};
 
 const TICKS: u32 = 10_000;
 const SWITCH_TICK: u32 = 400;
@@ -128,6 +132,27 @@ fn run() -> Result<(), ()> {
     let mut duty = 0.0f32;
     let mut last = Default::default();
     let mut start = 0.0;
+    let arm = Arm::<f32>::paper();
+    let Ok(circle) = Circle::new(
+        &arm,
+        &CircleParams {
+            centre: [1.2, 0.4],
+            radius: 0.25,
+            period: 5.0,
+            start_phase: 0.0,
+            ramp_time: 1.0,
+            elbow: Elbow::Positive,
+            margin: 0.01,
+        },
+    ) else {
+        line().text("circle rejected").emit();
+        return Err(());
+    };
+    let Ok(ct) = ComputedTorque::new(arm, [100.0; 2], [20.0; 2]) else {
+        line().text("gains rejected").emit();
+        return Err(());
+    };
+    let mut arm_torque = nalgebra::Vector2::<f32>::zeros();
     for k in 0..TICKS {
         // one-tick computation delay: the duty computed from tick k-1 drives tick k
         motor.step(duty * BUS_VOLTAGE, h);
@@ -158,6 +183,12 @@ fn run() -> Result<(), ()> {
             };
         }
         let cmd = axis.tick(&m, &sp);
+        if k % 20 == 0 {
+            // the arm-level work of a position-rate task: circle reference, inverse kinematics,
+            // computed-torque feedforward, in f32 (its result is printed so it is not elided)
+            let r = circle.joint(k as f32 * h);
+            arm_torque = ct.feedforward(&r);
+        }
         duty = cmd.duty;
         peak_current = peak_current.max(firmware_core::math::abs(motor.i));
         last = cmd;
@@ -184,6 +215,12 @@ fn run() -> Result<(), ()> {
     line()
         .text("friction_estimate_unm=")
         .int((last.friction * 1e6) as i64)
+        .emit();
+    line()
+        .text("arm_feedforward_mnm=")
+        .int((arm_torque.x * 1e3) as i64)
+        .text(",")
+        .int((arm_torque.y * 1e3) as i64)
         .emit();
     let ok = last.fault.is_none()
         && last.mode == Mode::Position

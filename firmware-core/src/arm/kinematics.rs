@@ -113,14 +113,20 @@ impl<T: RealField + Copy> Arm<T> {
             return Err(KinematicsError::NonFinite);
         }
         let [a1, a2] = self.a;
-        let two = lit::<T>(2.0);
-        let c2 = (p.x * p.x + p.y * p.y - a1 * a1 - a2 * a2) / (two * a1 * a2);
+        let r2 = p.x * p.x + p.y * p.y;
+        let den = lit::<T>(2.0) * a1 * a2;
+        // 1 + cos q2 and 1 - cos q2 from their own differences: no cancellation near the
+        // folded and stretched configurations, where sin q2 would otherwise lose its digits
+        let plus = (r2 - (a1 - a2) * (a1 - a2)) / den;
+        let minus = ((a1 + a2) * (a1 + a2) - r2) / den;
         let tol = lit::<T>(64.0) * T::default_epsilon();
-        if c2 > T::one() + tol || c2 < -T::one() - tol {
+        if plus < -tol || minus < -tol {
             return Err(KinematicsError::Unreachable);
         }
-        let c2 = c2.max(-T::one()).min(T::one());
-        let s2 = (T::one() - c2 * c2).max(T::zero()).sqrt();
+        let c2 = ((r2 - a1 * a1 - a2 * a2) / den)
+            .max(-T::one())
+            .min(T::one());
+        let s2 = (plus.max(T::zero()) * minus.max(T::zero())).sqrt();
         let s2 = match elbow {
             Elbow::Positive => s2,
             Elbow::Negative => -s2,

@@ -246,8 +246,8 @@ impl<T: RealField + Copy> Arm<T> {
     }
 
     /// Forward dynamics: `qdd = D(q)^-1 (tau - C(q, qd) qd - g(q))`. D is positive definite by
-    /// construction, so the 2x2 solve is always defined; returns zero if the inputs are
-    /// non-finite.
+    /// construction, so the 2x2 solve is defined for every finite `q`; a non-finite `q` gives
+    /// zero.
     #[inline]
     pub fn forward_dynamics(
         &self,
@@ -258,7 +258,7 @@ impl<T: RealField + Copy> Arm<T> {
         let d = self.inertia(q);
         let rhs = tau - self.coriolis(q, qd) * qd - self.gravity(q);
         let det = d.m11 * d.m22 - d.m12 * d.m21;
-        if !(det > T::zero()) {
+        if det <= T::zero() || !det.is_finite() {
             return Vector2::zeros();
         }
         Vector2::new(d.m22 * rhs.x - d.m12 * rhs.y, d.m11 * rhs.y - d.m21 * rhs.x) / det
