@@ -14,3 +14,7 @@ pub mod friction_params;
 pub mod joint;
 pub mod metrics;
 pub mod plant;
+pub mod report;
+pub mod runner;
+pub mod scenario;
+pub mod sensors;

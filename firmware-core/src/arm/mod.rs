@@ -195,10 +195,15 @@ impl<T: RealField + Copy> Arm<T> {
     /// Inertia matrix D(q), kg m^2.
     #[inline]
     pub fn inertia(&self, q: &Vector2<T>) -> Matrix2<T> {
+        self.inertia_at(&Trig::of(q))
+    }
+
+    /// D at a configuration given by its [`Trig`].
+    #[inline]
+    pub fn inertia_at(&self, t: &Trig<T>) -> Matrix2<T> {
         let [p1, p2, p3, p4] = self.p;
-        let c2 = q.y.cos();
-        let d12 = p3 + p2 * c2;
-        Matrix2::new(p1 + lit::<T>(2.0) * p2 * c2, d12, d12, p4)
+        let d12 = p3 + p2 * t.c2;
+        Matrix2::new(p1 + lit::<T>(2.0) * p2 * t.c2, d12, d12, p4)
     }
 
     /// Time derivative of D along the motion, `dD/dq2 · qd2`.
@@ -211,15 +216,26 @@ impl<T: RealField + Copy> Arm<T> {
     /// Coriolis and centrifugal matrix C(q, qd) (Christoffel form), N m s.
     #[inline]
     pub fn coriolis(&self, q: &Vector2<T>, qd: &Vector2<T>) -> Matrix2<T> {
-        let h = -self.p[1] * q.y.sin();
+        self.coriolis_at(&Trig::of(q), qd)
+    }
+
+    /// C at a configuration given by its [`Trig`].
+    #[inline]
+    pub fn coriolis_at(&self, t: &Trig<T>, qd: &Vector2<T>) -> Matrix2<T> {
+        let h = -self.p[1] * t.s2;
         Matrix2::new(h * qd.y, h * (qd.x + qd.y), -h * qd.x, T::zero())
     }
 
     /// Gravity torque g(q), N m.
     #[inline]
     pub fn gravity(&self, q: &Vector2<T>) -> Vector2<T> {
-        let s12 = (q.x + q.y).sin();
-        Vector2::new(self.g[0] * q.x.sin() + self.g[1] * s12, self.g[1] * s12)
+        self.gravity_at(&Trig::of(q))
+    }
+
+    /// g at a configuration given by its [`Trig`].
+    #[inline]
+    pub fn gravity_at(&self, t: &Trig<T>) -> Vector2<T> {
+        Vector2::new(self.g[0] * t.s1 + self.g[1] * t.s12, self.g[1] * t.s12)
     }
 
     /// Potential energy with zero at the hanging rest position, J:
@@ -242,7 +258,18 @@ impl<T: RealField + Copy> Arm<T> {
         qd: &Vector2<T>,
         qdd: &Vector2<T>,
     ) -> Vector2<T> {
-        self.inertia(q) * qdd + self.coriolis(q, qd) * qd + self.gravity(q)
+        self.inverse_dynamics_at(&Trig::of(q), qd, qdd)
+    }
+
+    /// Inverse dynamics at a configuration given by its [`Trig`].
+    #[inline]
+    pub fn inverse_dynamics_at(
+        &self,
+        t: &Trig<T>,
+        qd: &Vector2<T>,
+        qdd: &Vector2<T>,
+    ) -> Vector2<T> {
+        self.inertia_at(t) * qdd + self.coriolis_at(t, qd) * qd + self.gravity_at(t)
     }
 
     /// Forward dynamics: `qdd = D(q)^-1 (tau - C(q, qd) qd - g(q))`. D is positive definite by
@@ -255,12 +282,98 @@ impl<T: RealField + Copy> Arm<T> {
         qd: &Vector2<T>,
         tau: &Vector2<T>,
     ) -> Vector2<T> {
-        let d = self.inertia(q);
-        let rhs = tau - self.coriolis(q, qd) * qd - self.gravity(q);
+        self.forward_dynamics_at(&Trig::of(q), qd, tau)
+    }
+
+    /// Forward dynamics at a configuration given by its [`Trig`].
+    #[inline]
+    pub fn forward_dynamics_at(
+        &self,
+        t: &Trig<T>,
+        qd: &Vector2<T>,
+        tau: &Vector2<T>,
+    ) -> Vector2<T> {
+        let d = self.inertia_at(t);
+        let rhs = tau - self.coriolis_at(t, qd) * qd - self.gravity_at(t);
         let det = d.m11 * d.m22 - d.m12 * d.m21;
         if det <= T::zero() || !det.is_finite() {
             return Vector2::zeros();
         }
         Vector2::new(d.m22 * rhs.x - d.m12 * rhs.y, d.m11 * rhs.y - d.m21 * rhs.x) / det
+    }
+}
+
+/// Sines and cosines of a configuration: `sin`/`cos` of `q1`, `q2` and `q1 + q2`, computed once
+/// and shared by D, C and g (the `*_at` methods), which then need no transcendental function.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Trig<T> {
+    /// sin q1.
+    pub s1: T,
+    /// cos q1.
+    pub c1: T,
+    /// sin q2.
+    pub s2: T,
+    /// cos q2.
+    pub c2: T,
+    /// sin(q1 + q2).
+    pub s12: T,
+    /// cos(q1 + q2).
+    pub c12: T,
+}
+
+impl<T: RealField + Copy> Trig<T> {
+    /// Two `sin_cos` evaluations; `q1 + q2` by the addition formulas.
+    #[inline]
+    pub fn of(q: &Vector2<T>) -> Self {
+        let (s1, c1) = q.x.sin_cos();
+        let (s2, c2) = q.y.sin_cos();
+        Self {
+            s1,
+            c1,
+            s2,
+            c2,
+            s12: s1 * c2 + c1 * s2,
+            c12: c1 * c2 - s1 * s2,
+        }
+    }
+
+    /// The configuration moved by `d` (rad), by the addition formulas with `sin d` and `cos d`
+    /// from their Taylor series to degree 5 and 6: the truncation is below `|d|^7 / 5040`, under
+    /// 2e-18 for `|d| <= 1e-2`, which is the range callers must keep to (else use [`Trig::of`]).
+    ///
+    /// ```
+    /// use firmware_core::arm::Trig;
+    /// use nalgebra::Vector2;
+    /// let q = Vector2::new(0.7f64, -1.9);
+    /// let d = Vector2::new(3e-3, -8e-3);
+    /// let a = Trig::of(&q).advanced(&d);
+    /// let b = Trig::of(&(q + d));
+    /// assert!((a.s12 - b.s12).abs() < 1e-15 && (a.c2 - b.c2).abs() < 1e-15);
+    /// ```
+    #[inline]
+    pub fn advanced(&self, d: &Vector2<T>) -> Self {
+        let sc = |x: T| {
+            let x2 = x * x;
+            let s = x * (T::one() - x2 / lit::<T>(6.0) * (T::one() - x2 / lit::<T>(20.0)));
+            let c = T::one()
+                - x2 / lit::<T>(2.0)
+                    * (T::one() - x2 / lit::<T>(12.0) * (T::one() - x2 / lit::<T>(30.0)));
+            (s, c)
+        };
+        let (sd1, cd1) = sc(d.x);
+        let (sd2, cd2) = sc(d.y);
+        let s1 = self.s1 * cd1 + self.c1 * sd1;
+        let c1 = self.c1 * cd1 - self.s1 * sd1;
+        let s2 = self.s2 * cd2 + self.c2 * sd2;
+        let c2 = self.c2 * cd2 - self.s2 * sd2;
+        Self {
+            s1,
+            c1,
+            s2,
+            c2,
+            s12: s1 * c2 + c1 * s2,
+            c12: c1 * c2 - s1 * s2,
+        }
     }
 }

@@ -1,7 +1,7 @@
 //! `servo-sim`: run firmware-core's joint cascade against the simulated SPEC motor.
 //!
-//! With no arguments it runs `servo-sim step` on the embedded default: the SPEC motor on a bare
-//! joint, position mode, a 0.05 rad step, 0.3 s at the 20 kHz tick.
+//! With no arguments it runs `servo-sim compare` on the embedded default scenario (the first
+//! seed's circle) into `./out`.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -11,6 +11,11 @@ use firmware_core::cascade::{CascadeConfig, Mode, Setpoint};
 use firmware_core::friction::lugre::Scheme;
 use host_sim::joint::{Feedback, JointLoop, Sample};
 use host_sim::metrics::step_figures;
+use host_sim::report::{self, Staging};
+use host_sim::runner::{Metrics, Runner, TraceRow};
+use host_sim::scenario::{CompensationKind, FrictionSet, Scenario};
+use indicatif::{ProgressBar, ProgressStyle};
+use plotters::style::{BLACK, BLUE, GREEN, MAGENTA, RED};
 
 #[derive(Parser)]
 #[command(
@@ -25,11 +30,49 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Simulate a scenario: summary, DIR/trace.csv, DIR/summary.json and PNG plots.
+    Run(RunArgs),
+    /// Compensation none, static and lugre on the friction plant plus a friction-free reference.
+    Compare(CompareArgs),
     /// Step response of one joint (SPEC motor, default cascade tuning).
     Step(StepArgs),
     /// The classic LuGre experiments (1995 paper) on a unit mass with firmware-core's discrete
     /// friction model.
     Friction(FrictionArgs),
+}
+
+#[derive(clap::Args, Clone)]
+struct RunArgs {
+    /// Scenario file (TOML); the embedded default (seed-1 circle) if omitted.
+    scenario: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Override the scenario's friction compensation.
+    #[arg(long, value_enum)]
+    compensation: Option<CompArg3>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(clap::Args, Clone, Default)]
+struct CompareArgs {
+    /// Scenario file (TOML); the embedded default (seed-1 circle) if omitted.
+    scenario: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum CompArg3 {
+    None,
+    Static,
+    Lugre,
 }
 
 #[derive(clap::Args, Clone)]
@@ -136,9 +179,14 @@ enum FeedbackArg {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Some(Command::Run(a)) => run(&a),
+        Some(Command::Compare(a)) => compare(&a),
         Some(Command::Step(a)) => step(&a),
         Some(Command::Friction(a)) => friction(&a),
-        None => step(&StepArgs::default()),
+        None => compare(&CompareArgs {
+            out: PathBuf::from("out"),
+            ..CompareArgs::default()
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -261,6 +309,247 @@ fn step(a: &StepArgs) -> Result<(), String> {
         "  fault            {:?}",
         last.and_then(|s| s.command.fault)
     );
+    Ok(())
+}
+
+fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario, String> {
+    match path {
+        Some(p) => Scenario::load(p),
+        None => Ok(Scenario::default_scenario()),
+    }
+}
+
+fn comp_name(c: CompensationKind) -> &'static str {
+    match c {
+        CompensationKind::None => "none",
+        CompensationKind::Static => "static",
+        CompensationKind::Lugre => "lugre",
+    }
+}
+
+fn set_name(s: FrictionSet) -> &'static str {
+    match s {
+        FrictionSet::None => "none",
+        FrictionSet::Paper => "paper",
+        FrictionSet::Stiff => "stiff",
+    }
+}
+
+/// A progress bar for runs expected to take over about a second (none when stderr is not a
+/// terminal, which indicatif detects, or with --quiet).
+fn progress(ticks: u64, quiet: bool, label: &str) -> ProgressBar {
+    if quiet || (ticks as f64) * 1.5e-6 < 1.0 {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(1000);
+    pb.set_style(
+        ProgressStyle::with_template("{prefix:>18} [{bar:40}] {percent:>3}% {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    pb.set_prefix(label.to_string());
+    pb
+}
+
+/// Simulate one scenario; returns rows, metrics and wall time.
+fn simulate(
+    sc: &Scenario,
+    quiet: bool,
+    label: &str,
+) -> Result<(Vec<TraceRow>, Metrics, f64), String> {
+    let mut runner = Runner::new(sc)?;
+    let pb = progress(runner.total_ticks(), quiet, label);
+    let t0 = std::time::Instant::now();
+    let (rows, m) = runner.run(|f| pb.set_position((f * 1000.0) as u64));
+    pb.finish_and_clear();
+    Ok((rows, m, t0.elapsed().as_secs_f64()))
+}
+
+fn print_case(name: &str, m: &Metrics, wall: f64) {
+    let faults: Vec<String> = m
+        .faults
+        .iter()
+        .map(|f| format!("j{} {:?} @{:.3}s", f.joint + 1, f.fault, f.t))
+        .collect();
+    println!(
+        "  {name:<24} {:>10.4} {:>10.4} {:>11.2e} {:>11.2e} {:>7.2} {:>7.2} {:>8.0}  {}",
+        m.rms_task_error_mm,
+        m.max_task_error_mm,
+        m.rms_joint_error_rad[0],
+        m.rms_joint_error_rad[1],
+        m.peak_current_a[0],
+        m.peak_current_a[1],
+        wall * 1e9 / m.ticks.max(1) as f64,
+        if faults.is_empty() {
+            "-".to_string()
+        } else {
+            faults.join(", ")
+        }
+    );
+}
+
+fn table_header() {
+    println!(
+        "  {:<24} {:>10} {:>10} {:>11} {:>11} {:>7} {:>7} {:>8}  faults",
+        "case", "rms [mm]", "max [mm]", "rms q1", "rms q2", "i1 [A]", "i2 [A]", "ns/tick"
+    );
+}
+
+fn run(a: &RunArgs) -> Result<(), String> {
+    let mut sc = load_scenario(&a.scenario)?;
+    if let Some(c) = a.compensation {
+        sc.friction.compensation = match c {
+            CompArg3::None => CompensationKind::None,
+            CompArg3::Static => CompensationKind::Static,
+            CompArg3::Lugre => CompensationKind::Lugre,
+        };
+    }
+    sc.validate()?;
+    let mut staging = Staging::new(&a.out)?;
+    let (rows, m, wall) = simulate(&sc, a.quiet, "run")?;
+    report::write_trace(&staging.path("trace.csv"), &rows)?;
+    let case = report::case_json(
+        &sc.name,
+        comp_name(sc.friction.compensation),
+        set_name(sc.friction.plant),
+        &m,
+        wall,
+    );
+    std::fs::write(
+        staging.path("summary.json"),
+        serde_json::to_string_pretty(&case).map_err(|e| e.to_string())? + "\n",
+    )
+    .map_err(|e| e.to_string())?;
+    report::run_plots(&mut staging, &rows)?;
+    let files = staging.commit()?;
+    println!(
+        "servo-sim run: {} ({:?}, {} s, plant friction {}, compensation {})",
+        sc.name,
+        sc.control.structure,
+        sc.simulation.duration,
+        set_name(sc.friction.plant),
+        comp_name(sc.friction.compensation)
+    );
+    table_header();
+    print_case(comp_name(sc.friction.compensation), &m, wall);
+    for f in files {
+        println!("  wrote {}", f.display());
+    }
+    Ok(())
+}
+
+fn compare(a: &CompareArgs) -> Result<(), String> {
+    let base = load_scenario(&a.scenario)?;
+    let plant = if base.friction.plant == FrictionSet::None {
+        FrictionSet::Stiff
+    } else {
+        base.friction.plant
+    };
+    let mut cases = Vec::new();
+    for (name, comp, fr) in [
+        ("none", CompensationKind::None, plant),
+        ("static", CompensationKind::Static, plant),
+        ("lugre", CompensationKind::Lugre, plant),
+        (
+            "friction-free reference",
+            CompensationKind::None,
+            FrictionSet::None,
+        ),
+    ] {
+        let mut sc = base.clone();
+        sc.friction.compensation = comp;
+        sc.friction.plant = fr;
+        sc.friction.model = Some(plant);
+        cases.push((name, sc));
+    }
+    for (_, sc) in &cases {
+        sc.validate()?;
+    }
+    let mut staging = Staging::new(&a.out)?;
+    let mut results = Vec::new();
+    for (name, sc) in &cases {
+        let (rows, m, wall) = simulate(sc, a.quiet, name)?;
+        results.push((name.to_string(), sc.clone(), rows, m, wall));
+    }
+    let json_cases: Vec<_> = results
+        .iter()
+        .map(|(name, sc, _, m, wall)| {
+            report::case_json(
+                name,
+                comp_name(sc.friction.compensation),
+                set_name(sc.friction.plant),
+                m,
+                *wall,
+            )
+        })
+        .collect();
+    std::fs::write(
+        staging.path("summary.json"),
+        serde_json::to_string_pretty(
+            &serde_json::json!({"scenario": base.name, "cases": json_cases}),
+        )
+        .map_err(|e| e.to_string())?
+            + "\n",
+    )
+    .map_err(|e| e.to_string())?;
+    let colors = [RED, MAGENTA, GREEN, BLACK];
+    let mut series = vec![(
+        "ideal",
+        BLUE,
+        results[0]
+            .2
+            .iter()
+            .map(|r| (r.p_d[0], r.p_d[1]))
+            .collect::<Vec<_>>(),
+    )];
+    for ((name, _, rows, _, _), c) in results.iter().zip(colors) {
+        series.push((
+            name.as_str(),
+            c,
+            rows.iter().map(|r| (r.p[0], r.p[1])).collect(),
+        ));
+    }
+    report::figure(
+        &staging.path("compare.png"),
+        (900, 900),
+        &[(
+            "End-effector paths by compensation",
+            "x [m]",
+            "y [m]",
+            series,
+            true,
+        )],
+    )?;
+    let mut errs = Vec::new();
+    for ((name, _, rows, _, _), c) in results.iter().zip(colors) {
+        errs.push((
+            name.as_str(),
+            c,
+            rows.iter()
+                .map(|r| (r.t, 1e3 * ((r.p[0] - r.p_d[0]).hypot(r.p[1] - r.p_d[1]))))
+                .collect(),
+        ));
+    }
+    report::figure(
+        &staging.path("compare_errors.png"),
+        (1000, 500),
+        &[("Task-space error", "t [s]", "|p - p_d| [mm]", errs, false)],
+    )?;
+    let files = staging.commit()?;
+    println!(
+        "servo-sim compare: {} ({:?}, {} s, plant friction {})",
+        base.name,
+        base.control.structure,
+        base.simulation.duration,
+        set_name(plant)
+    );
+    table_header();
+    for (name, _, _, m, wall) in &results {
+        print_case(name, m, *wall);
+    }
+    for f in files {
+        println!("  wrote {}", f.display());
+    }
     Ok(())
 }
 

@@ -1,0 +1,539 @@
+//! Scenarios: what `servo-sim run` simulates, as TOML (unknown keys rejected).
+//!
+//! The embedded default ([`Scenario::default_scenario`], `scenarios/default.toml`) is the first
+//! seed's experiment: 10 s of a circle (centre (1.2, 0.4) m, radius 0.25 m, period 5 s) drawn by
+//! the paper arm with SPEC motors (N = 100, 48 V, 20 A) and `stiff` LuGre joint friction.
+//! [`Scenario::validate`] checks every value and names the field and value it rejects.
+
+use serde::{Deserialize, Serialize};
+
+use crate::plant::arm_plant::{Cogging, HardStop, Thermal};
+use crate::sensors::SensorConfig;
+
+/// The embedded default scenario's text.
+pub const DEFAULT_TOML: &str = include_str!("../scenarios/default.toml");
+
+/// A complete scenario.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Display name.
+    #[serde(default = "default_name")]
+    pub name: String,
+    /// Timing and integration.
+    pub simulation: Simulation,
+    /// Arm model.
+    #[serde(default)]
+    pub arm: ArmModel,
+    /// Motors (both joints).
+    #[serde(default)]
+    pub motor: Motor,
+    /// Friction: the plant's truth set and the firmware's compensation.
+    pub friction: Friction,
+    /// Control structure and loop bandwidths.
+    #[serde(default)]
+    pub control: Control,
+    /// Reference trajectory.
+    pub trajectory: Trajectory,
+    /// Sensors.
+    #[serde(default)]
+    pub sensors: SensorConfig,
+    /// Injected faults.
+    #[serde(default)]
+    pub faults: Vec<FaultInjection>,
+}
+
+fn default_name() -> String {
+    "unnamed".into()
+}
+
+/// Timing and integration.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Simulation {
+    /// Simulated time, s.
+    pub duration: f64,
+    /// Control tick, s.
+    #[serde(default = "tick")]
+    pub tick: f64,
+    /// Velocity loop divider.
+    #[serde(default = "four")]
+    pub velocity_divider: u32,
+    /// Position loop divider (also the arm-level rate).
+    #[serde(default = "twenty")]
+    pub position_divider: u32,
+    /// RK4 substeps per tick (at least; raised when the bristle dynamics need it).
+    #[serde(default = "four")]
+    pub substeps: u32,
+    /// Seed of the sensor noise.
+    #[serde(default = "one")]
+    pub seed: u64,
+    /// Write every n-th tick to the trace.
+    #[serde(default = "twenty")]
+    pub trace_decimation: u32,
+}
+
+fn tick() -> f64 {
+    50e-6
+}
+fn four() -> u32 {
+    4
+}
+fn twenty() -> u32 {
+    20
+}
+fn one() -> u64 {
+    1
+}
+
+/// Arm model.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields, tag = "model", rename_all = "kebab-case")]
+pub enum ArmModel {
+    /// The paper's coefficients (SPEC section 2).
+    #[default]
+    Paper,
+    /// A rigid arm from physical parameters.
+    Physical {
+        /// Link masses, kg.
+        mass: [f64; 2],
+        /// Link lengths, m.
+        length: [f64; 2],
+        /// Joint-to-centre-of-mass distances, m.
+        com: [f64; 2],
+        /// Link inertias about their centres of mass, kg m^2.
+        inertia: [f64; 2],
+        /// Gravity, m/s^2.
+        #[serde(default = "gravity")]
+        gravity: f64,
+    },
+}
+
+fn gravity() -> f64 {
+    9.8
+}
+
+/// Motor parameters for both joints (SPEC defaults; any field may be omitted).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Motor {
+    /// Ohm.
+    pub resistance: f64,
+    /// H.
+    pub inductance: f64,
+    /// N m/A.
+    pub torque_constant: f64,
+    /// V s/rad.
+    pub back_emf_constant: f64,
+    /// kg m^2.
+    pub rotor_inertia: f64,
+    /// N m s/rad (motor side).
+    pub viscous_friction: f64,
+    /// Gear ratio.
+    pub gear_ratio: f64,
+    /// Bus voltage, V.
+    pub bus_voltage: f64,
+    /// Current limit, A.
+    pub current_limit: f64,
+    /// Cogging, if any.
+    pub cogging: Option<Cogging>,
+    /// Winding thermal model, if any.
+    pub thermal: Option<Thermal>,
+}
+
+impl Default for Motor {
+    fn default() -> Self {
+        Self {
+            resistance: 0.6,
+            inductance: 1.4e-3,
+            torque_constant: 0.056,
+            back_emf_constant: 0.056,
+            rotor_inertia: 3.66e-5,
+            viscous_friction: 0.0,
+            gear_ratio: 100.0,
+            bus_voltage: 48.0,
+            current_limit: 20.0,
+            cogging: None,
+            thermal: None,
+        }
+    }
+}
+
+/// A named friction set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrictionSet {
+    /// No friction.
+    None,
+    /// The first seed's joint set (soft bristles).
+    Paper,
+    /// The paper's levels with sigma0 = 1e4 N m/rad.
+    Stiff,
+}
+
+/// Friction compensation in the firmware.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CompensationKind {
+    /// None.
+    None,
+    /// Static Stribeck model on the reference velocity.
+    Static,
+    /// LuGre observer.
+    Lugre,
+}
+
+/// Friction section.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Friction {
+    /// The plant's joint friction.
+    pub plant: FrictionSet,
+    /// The friction set the firmware's compensation assumes (default: the plant's, or `stiff`
+    /// for a friction-free plant).
+    pub model: Option<FrictionSet>,
+    /// Compensation.
+    pub compensation: CompensationKind,
+    /// LuGre observer gain k, 1/s.
+    #[serde(default = "gain")]
+    pub observer_gain: f64,
+}
+
+fn gain() -> f64 {
+    10.0
+}
+
+/// Control structure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Structure {
+    /// Per-joint position cascades with computed-torque model feedforward.
+    #[default]
+    Cascade,
+    /// Seed-1 eq. 11 computed torque at the position rate, joints in current mode.
+    ComputedTorque,
+}
+
+/// Control section (any field may be omitted).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Control {
+    /// Structure.
+    #[serde(default)]
+    pub structure: Structure,
+    /// Current-loop bandwidth, Hz.
+    pub current_bandwidth_hz: f64,
+    /// Velocity-loop bandwidth, Hz.
+    pub velocity_bandwidth_hz: f64,
+    /// Position-loop bandwidth, Hz.
+    pub position_bandwidth_hz: f64,
+    /// Computed-torque error bandwidth ω (kp = ω^2, kv = 2ω), Hz.
+    pub computed_torque_bandwidth_hz: f64,
+    /// Encoder PLL bandwidth, rad/s.
+    pub pll_bandwidth: f64,
+}
+
+impl Default for Control {
+    fn default() -> Self {
+        Self {
+            structure: Structure::Cascade,
+            current_bandwidth_hz: 1000.0,
+            velocity_bandwidth_hz: 50.0,
+            position_bandwidth_hz: 10.0,
+            computed_torque_bandwidth_hz: 5.0,
+            pll_bandwidth: 1000.0,
+        }
+    }
+}
+
+/// Elbow branch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ElbowArg {
+    /// sin q2 >= 0.
+    #[default]
+    Positive,
+    /// sin q2 <= 0.
+    Negative,
+}
+
+/// Reference trajectory.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, tag = "type", rename_all = "kebab-case")]
+pub enum Trajectory {
+    /// Task-space circle.
+    Circle {
+        /// Centre, m.
+        centre: [f64; 2],
+        /// Radius, m.
+        radius: f64,
+        /// Period, s.
+        period: f64,
+        /// Start phase, rad.
+        #[serde(default)]
+        start_phase: f64,
+        /// Ramp-in time, s.
+        #[serde(default = "ramp")]
+        ramp_time: f64,
+        /// Elbow branch.
+        #[serde(default)]
+        elbow: ElbowArg,
+    },
+    /// Joint-space step.
+    Step {
+        /// Start (and hold before `at`), rad.
+        from: [f64; 2],
+        /// Target, rad.
+        to: [f64; 2],
+        /// Time of the step, s.
+        at: f64,
+    },
+    /// Joint-space minimum-jerk move.
+    MinJerk {
+        /// Start, rad.
+        from: [f64; 2],
+        /// Target, rad.
+        to: [f64; 2],
+        /// Start time, s.
+        start: f64,
+        /// Duration, s.
+        duration: f64,
+    },
+}
+
+fn ramp() -> f64 {
+    1.0
+}
+
+/// A fault injected at a time.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "kebab-case")]
+pub enum FaultInjection {
+    /// Joint's encoder stops counting.
+    EncoderFreeze {
+        /// Joint index, 0 or 1.
+        joint: usize,
+        /// Time, s.
+        at: f64,
+    },
+    /// A step offset on the joint's current sensor.
+    CurrentOffset {
+        /// Joint index.
+        joint: usize,
+        /// Time, s.
+        at: f64,
+        /// Offset, A.
+        offset: f64,
+    },
+    /// A hard stop appears in the joint's path (stall).
+    HardStop {
+        /// Joint index.
+        joint: usize,
+        /// Time, s.
+        at: f64,
+        /// The stop, relative to the joint angle at `at` (rad) and its direction.
+        stop: HardStop,
+    },
+    /// The bus voltage drops.
+    BusUndervoltage {
+        /// Time, s.
+        at: f64,
+        /// New bus voltage, V.
+        voltage: f64,
+    },
+}
+
+impl FaultInjection {
+    /// Injection time, s.
+    pub fn at(&self) -> f64 {
+        match *self {
+            Self::EncoderFreeze { at, .. }
+            | Self::CurrentOffset { at, .. }
+            | Self::HardStop { at, .. }
+            | Self::BusUndervoltage { at, .. } => at,
+        }
+    }
+}
+
+fn check(cond: bool, field: &str, value: impl std::fmt::Display, what: &str) -> Result<(), String> {
+    if cond {
+        Ok(())
+    } else {
+        Err(format!("{field} = {value}: {what}"))
+    }
+}
+
+fn positive(x: f64, field: &str) -> Result<(), String> {
+    check(x.is_finite() && x > 0.0, field, x, "must be finite and > 0")
+}
+
+fn finite(x: f64, field: &str) -> Result<(), String> {
+    check(x.is_finite(), field, x, "must be finite")
+}
+
+impl Scenario {
+    /// The embedded default.
+    pub fn default_scenario() -> Self {
+        Self::from_toml(DEFAULT_TOML).unwrap_or_else(|e| panic!("embedded default scenario: {e}"))
+    }
+
+    /// Parse and validate.
+    pub fn from_toml(text: &str) -> Result<Self, String> {
+        let s: Scenario = toml::from_str(text).map_err(|e| e.to_string())?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Read, parse and validate a file.
+    pub fn load(path: &std::path::Path) -> Result<Self, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        Self::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Check every value that serde's types do not already constrain.
+    pub fn validate(&self) -> Result<(), String> {
+        let s = &self.simulation;
+        check(
+            s.duration.is_finite() && s.duration > 0.0 && s.duration <= 3600.0,
+            "simulation.duration",
+            s.duration,
+            "must be in (0, 3600] s",
+        )?;
+        check(
+            s.tick.is_finite() && s.tick > 0.0 && s.tick <= 1e-2,
+            "simulation.tick",
+            s.tick,
+            "must be in (0, 0.01] s",
+        )?;
+        for (v, f) in [
+            (s.velocity_divider, "simulation.velocity_divider"),
+            (s.position_divider, "simulation.position_divider"),
+            (s.substeps, "simulation.substeps"),
+            (s.trace_decimation, "simulation.trace_decimation"),
+        ] {
+            check(v >= 1, f, v, "must be >= 1")?;
+        }
+        check(
+            s.substeps <= 1000,
+            "simulation.substeps",
+            s.substeps,
+            "must be <= 1000",
+        )?;
+        let m = &self.motor;
+        for (v, f) in [
+            (m.resistance, "motor.resistance"),
+            (m.inductance, "motor.inductance"),
+            (m.torque_constant, "motor.torque_constant"),
+            (m.back_emf_constant, "motor.back_emf_constant"),
+            (m.rotor_inertia, "motor.rotor_inertia"),
+            (m.gear_ratio, "motor.gear_ratio"),
+            (m.bus_voltage, "motor.bus_voltage"),
+            (m.current_limit, "motor.current_limit"),
+        ] {
+            positive(v, f)?;
+        }
+        check(
+            m.viscous_friction.is_finite() && m.viscous_friction >= 0.0,
+            "motor.viscous_friction",
+            m.viscous_friction,
+            "must be >= 0",
+        )?;
+        if let Some(c) = m.cogging {
+            finite(c.amplitude, "motor.cogging.amplitude")?;
+            finite(c.poles, "motor.cogging.poles")?;
+            finite(c.phase, "motor.cogging.phase")?;
+        }
+        if let Some(t) = m.thermal {
+            positive(t.resistance, "motor.thermal.resistance")?;
+            positive(t.capacitance, "motor.thermal.capacitance")?;
+            finite(t.ambient, "motor.thermal.ambient")?;
+            finite(t.alpha, "motor.thermal.alpha")?;
+        }
+        check(
+            self.friction.observer_gain.is_finite() && self.friction.observer_gain >= 0.0,
+            "friction.observer_gain",
+            self.friction.observer_gain,
+            "must be >= 0",
+        )?;
+        let c = &self.control;
+        for (v, f) in [
+            (c.current_bandwidth_hz, "control.current_bandwidth_hz"),
+            (c.velocity_bandwidth_hz, "control.velocity_bandwidth_hz"),
+            (c.position_bandwidth_hz, "control.position_bandwidth_hz"),
+            (
+                c.computed_torque_bandwidth_hz,
+                "control.computed_torque_bandwidth_hz",
+            ),
+            (c.pll_bandwidth, "control.pll_bandwidth"),
+        ] {
+            positive(v, f)?;
+        }
+        match self.trajectory {
+            Trajectory::Circle {
+                centre,
+                radius,
+                period,
+                start_phase,
+                ramp_time,
+                ..
+            } => {
+                finite(centre[0], "trajectory.centre")?;
+                finite(centre[1], "trajectory.centre")?;
+                positive(radius, "trajectory.radius")?;
+                positive(period, "trajectory.period")?;
+                finite(start_phase, "trajectory.start_phase")?;
+                check(
+                    ramp_time.is_finite() && ramp_time >= 0.0,
+                    "trajectory.ramp_time",
+                    ramp_time,
+                    "must be >= 0",
+                )?;
+            }
+            Trajectory::Step { from, to, at } => {
+                for v in from.iter().chain(&to) {
+                    finite(*v, "trajectory.from/to")?;
+                }
+                finite(at, "trajectory.at")?;
+            }
+            Trajectory::MinJerk {
+                from,
+                to,
+                start,
+                duration,
+            } => {
+                for v in from.iter().chain(&to) {
+                    finite(*v, "trajectory.from/to")?;
+                }
+                finite(start, "trajectory.start")?;
+                positive(duration, "trajectory.duration")?;
+            }
+        }
+        for (k, f) in self.faults.iter().enumerate() {
+            finite(f.at(), &format!("faults[{k}].at"))?;
+            match *f {
+                FaultInjection::EncoderFreeze { joint, .. }
+                | FaultInjection::CurrentOffset { joint, .. }
+                | FaultInjection::HardStop { joint, .. } => {
+                    check(
+                        joint < 2,
+                        &format!("faults[{k}].joint"),
+                        joint,
+                        "must be 0 or 1",
+                    )?;
+                }
+                FaultInjection::BusUndervoltage { voltage, .. } => {
+                    check(
+                        voltage.is_finite() && voltage >= 0.0,
+                        &format!("faults[{k}].voltage"),
+                        voltage,
+                        "must be >= 0",
+                    )?;
+                }
+            }
+            if let FaultInjection::CurrentOffset { offset, .. } = *f {
+                finite(offset, &format!("faults[{k}].offset"))?;
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,139 @@
+//! Drive sensors: a quadrature encoder on each motor shaft (16-bit counter), a current ADC with
+//! resolution, offset and seeded Gaussian noise, and the bus-voltage measurement. Fault
+//! injection acts here (frozen encoder, current-sensor offset) and on the bus.
+//!
+//! Deterministic: one ChaCha8 stream per run, seeded from the scenario.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+/// Sensor parameters.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorConfig {
+    /// Encoder counts per motor revolution (quadrature edges).
+    #[serde(default = "counts")]
+    pub encoder_counts: u32,
+    /// Current ADC resolution, A per LSB (0: ideal).
+    #[serde(default = "lsb")]
+    pub adc_resolution: f64,
+    /// Current ADC offset, A.
+    #[serde(default)]
+    pub adc_offset: f64,
+    /// Current ADC noise, A rms.
+    #[serde(default = "noise")]
+    pub adc_noise: f64,
+    /// Bus-voltage measurement noise, V rms.
+    #[serde(default)]
+    pub bus_noise: f64,
+}
+
+fn counts() -> u32 {
+    16384
+}
+fn lsb() -> f64 {
+    // 12-bit ADC over ±20 A
+    40.0 / 4096.0
+}
+fn noise() -> f64 {
+    0.02
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        Self {
+            encoder_counts: counts(),
+            adc_resolution: lsb(),
+            adc_offset: 0.0,
+            adc_noise: noise(),
+            bus_noise: 0.0,
+        }
+    }
+}
+
+/// Sensor state for two joints.
+#[derive(Debug, Clone)]
+pub struct Sensors {
+    cfg: SensorConfig,
+    rng: ChaCha8Rng,
+    adc: Normal<f64>,
+    bus: Normal<f64>,
+    frozen: [Option<u32>; 2],
+    extra_offset: [f64; 2],
+}
+
+impl Sensors {
+    /// Validate and seed.
+    pub fn new(cfg: &SensorConfig, seed: u64) -> Result<Self, String> {
+        if cfg.encoder_counts == 0 {
+            return Err("sensors.encoder_counts = 0: must be >= 1".into());
+        }
+        for (v, name) in [
+            (cfg.adc_resolution, "adc_resolution"),
+            (cfg.adc_noise, "adc_noise"),
+            (cfg.bus_noise, "bus_noise"),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("sensors.{name} = {v}: must be finite and >= 0"));
+            }
+        }
+        if !cfg.adc_offset.is_finite() {
+            return Err(format!(
+                "sensors.adc_offset = {}: must be finite",
+                cfg.adc_offset
+            ));
+        }
+        Ok(Self {
+            cfg: *cfg,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            adc: Normal::new(0.0, cfg.adc_noise).map_err(|e| e.to_string())?,
+            bus: Normal::new(0.0, cfg.bus_noise).map_err(|e| e.to_string())?,
+            frozen: [None; 2],
+            extra_offset: [0.0; 2],
+        })
+    }
+
+    /// Counts per motor revolution.
+    pub fn counts_per_rev(&self) -> u32 {
+        self.cfg.encoder_counts
+    }
+
+    /// Raw 16-bit counter value for a motor angle (rad).
+    pub fn encoder(&mut self, j: usize, motor_angle: f64) -> u32 {
+        let counts =
+            (motor_angle / std::f64::consts::TAU * f64::from(self.cfg.encoder_counts)).floor();
+        let raw = (counts as i64 as u32) & 0xffff;
+        match self.frozen[j] {
+            Some(held) => held,
+            None => raw,
+        }
+    }
+
+    /// ADC reading of a current (A): offset, noise, quantisation.
+    pub fn current(&mut self, j: usize, i: f64) -> f32 {
+        let noisy = i + self.cfg.adc_offset + self.extra_offset[j] + self.adc.sample(&mut self.rng);
+        let q = self.cfg.adc_resolution;
+        (if q > 0.0 {
+            (noisy / q).round() * q
+        } else {
+            noisy
+        }) as f32
+    }
+
+    /// Bus-voltage reading (V).
+    pub fn bus(&mut self, v: f64) -> f32 {
+        (v + self.bus.sample(&mut self.rng)) as f32
+    }
+
+    /// Freeze joint `j`'s encoder at its present reading.
+    pub fn freeze_encoder(&mut self, j: usize, motor_angle: f64) {
+        let held = self.encoder(j, motor_angle);
+        self.frozen[j] = Some(held);
+    }
+
+    /// Add an offset (A) to joint `j`'s current reading.
+    pub fn add_current_offset(&mut self, j: usize, offset: f64) {
+        self.extra_offset[j] += offset;
+    }
+}
