@@ -189,6 +189,8 @@ pub struct Runner {
     err_sq: f64,
     joint_err_sq: [f64; 2],
     latched: [bool; 2],
+    /// Whether each H-bridge is switching (false: all gates off, the motor coasts).
+    bridge_on: [bool; 2],
     /// Joint angles at start: the encoders count from zero there (homing supplies the offset on
     /// hardware).
     origin: [f32; 2],
@@ -373,6 +375,7 @@ impl Runner {
             err_sq: 0.0,
             joint_err_sq: [0.0; 2],
             latched: [false; 2],
+            bridge_on: [true; 2],
             origin: [r0.q.x, r0.q.y],
         };
         me.pending.sort_by(|a, b| a.at().total_cmp(&b.at()));
@@ -408,7 +411,15 @@ impl Runner {
                     self.sensors.add_current_offset(joint, offset)
                 }
                 FaultInjection::HardStop { joint, stop, .. } => {
-                    let q = self.plant.joint(joint).q;
+                    let js = self.plant.joint(joint);
+                    let q = js.q;
+                    // in the joint's path: ahead of it in its direction of motion
+                    let direction = if js.w < 0.0 { -1.0 } else { 1.0 };
+                    let stop = crate::plant::arm_plant::HardStop {
+                        direction,
+                        position: direction * stop.position.abs(),
+                        ..stop
+                    };
                     self.plant.set_hard_stop(
                         joint,
                         crate::plant::arm_plant::HardStop {
@@ -484,8 +495,8 @@ impl Runner {
     pub fn step(&mut self) -> Option<TraceRow> {
         let t = (self.tick + 1) as f64 * self.h;
         // plant over [t - h, t] under the duty of the previous tick
-        let u = [0, 1].map(|j| f64::from(self.duty[j]) * self.bus);
-        self.plant.step(u);
+        let u = [0, 1].map(|j| self.bridge_on[j].then_some(f64::from(self.duty[j]) * self.bus));
+        self.plant.step(u, self.bus);
         self.tick += 1;
         self.inject(t);
         // sample
@@ -524,6 +535,16 @@ impl Runner {
                 });
             }
         }
+        // the arm supervisor: a fault on one axis disables the other too (one joint alone
+        // cannot hold the arm's motion); a disabled axis turns its bridge off (coasts)
+        if self.latched.iter().any(|&l| l) {
+            for d in &mut self.drives {
+                if d.fault().is_none() && d.mode() != Mode::Disabled {
+                    let _ = d.set_mode(Mode::Disabled);
+                }
+            }
+        }
+        self.bridge_on = [0, 1].map(|j| cmds[j].mode != Mode::Disabled);
         if self.scenario.control.structure == Structure::Cascade {
             self.friction_estimate = [cmds[0].friction, cmds[1].friction];
         }

@@ -74,13 +74,131 @@ fn bad_params_file_names_the_field_and_writes_nothing() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--dt -1"));
 }
 
+fn servo_sim_in(dir: &std::path::Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_servo-sim"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn is_png(path: &std::path::Path) -> bool {
+    std::fs::read(path).is_ok_and(|b| b.len() > 1000 && b.starts_with(b"\x89PNG\r\n\x1a\n"))
+}
+
+/// No arguments: `compare` on the embedded default into ./out.
 #[test]
-fn default_run_is_the_joint_step() {
-    let out = servo_sim(&[]);
-    assert!(out.status.success());
+fn default_run_is_compare_into_out() {
+    let d = tmpdir("default");
+    let out = servo_sim_in(&d, &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let s = String::from_utf8_lossy(&out.stdout);
     assert!(
-        s.contains("Position loop") && s.contains("fault            None"),
+        s.contains("lugre") && s.contains("friction-free reference"),
         "{s}"
     );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("out/summary.json")).unwrap())
+            .unwrap();
+    let cases = v["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 4);
+    for key in [
+        "name",
+        "compensation",
+        "plant_friction",
+        "rms_task_error_mm",
+        "max_task_error_mm",
+        "rms_joint_error_rad",
+        "peak_current_a",
+        "faults",
+        "sim_seconds",
+        "wall_seconds",
+        "ns_per_tick",
+    ] {
+        assert!(cases[0].get(key).is_some(), "missing {key}");
+    }
+    assert!(is_png(&d.join("out/compare.png")));
+    // no staging directory left behind
+    assert_eq!(std::fs::read_dir(&d).unwrap().count(), 1);
+}
+
+#[test]
+fn run_writes_trace_summary_and_plots() {
+    let d = tmpdir("run");
+    let scen = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/step.toml");
+    let out = servo_sim_in(
+        &d,
+        &[
+            "run",
+            scen,
+            "--out",
+            "res",
+            "--compensation",
+            "static",
+            "--quiet",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let trace = std::fs::read_to_string(d.join("res/trace.csv")).unwrap();
+    assert!(trace.starts_with("t,q_d1,q1,qd1,i1,duty1,tau1,friction1,friction_est1,q_d2,"));
+    assert_eq!(trace.lines().count(), 1 + 1000, "1 s at 1 kHz");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("res/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(v["compensation"], "static");
+    for f in ["path.png", "errors.png", "currents.png"] {
+        assert!(is_png(&d.join("res").join(f)), "{f}");
+    }
+}
+
+#[test]
+fn bad_scenario_names_field_and_value_exits_2_and_writes_nothing() {
+    let d = tmpdir("badscen");
+    let good = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/scenarios/default.toml"
+    ))
+    .unwrap();
+    for (bad, needle) in [
+        (
+            good.replace("radius = 0.25", "radius = -0.25"),
+            "trajectory.radius = -0.25",
+        ),
+        (
+            good.replace("duration = 10.0", "duration = 0.0"),
+            "simulation.duration = 0",
+        ),
+        (
+            good.replace("radius = 0.25", "radius = 0.9"),
+            "trajectory.radius",
+        ),
+        (good.replace("seed = 1", "seed = 1\nspeed = 3"), "speed"),
+        (
+            good.replace("plant = \"stiff\"", "plant = \"sticky\""),
+            "sticky",
+        ),
+    ] {
+        let f = d.join("bad.toml");
+        std::fs::write(&f, bad).unwrap();
+        for cmd in ["run", "compare"] {
+            let out = servo_sim_in(&d, &[cmd, f.to_str().unwrap(), "--out", "o", "--quiet"]);
+            assert_eq!(out.status.code(), Some(2), "{cmd}");
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(err.contains(needle), "{cmd}: expected {needle:?} in {err}");
+            // only the scenario file: no output directory, no staging directory
+            assert_eq!(
+                std::fs::read_dir(&d).unwrap().count(),
+                1,
+                "{cmd} left files"
+            );
+        }
+    }
 }

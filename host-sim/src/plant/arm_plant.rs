@@ -345,8 +345,21 @@ impl ArmPlant {
         (dx, a_max)
     }
 
-    /// Advance one control tick with armature voltages `u` (V) held.
-    pub fn step(&mut self, u: [f64; 2]) {
+    /// Advance one control tick. `u[j]` is joint `j`'s armature voltage (V) held over the
+    /// tick, or `None` for a bridge with every switch off: the current then freewheels through
+    /// the diodes against the bus (`u = -sgn(i) V_bus`) until it reaches zero and stays there.
+    pub fn step(&mut self, u: [Option<f64>; 2], bus_voltage: f64) {
+        let i0 = [self.x[4], self.x[5]];
+        let off = [u[0].is_none(), u[1].is_none()];
+        let u = [0, 1].map(|j| match u[j] {
+            Some(v) => v,
+            // open circuit: hold i = 0 against the back-EMF (below the bus voltage)
+            None if i0[j] == 0.0 => {
+                let jt = &self.joints[j];
+                jt.ke * jt.n * self.x[2 + j]
+            }
+            None => -i0[j].signum() * bus_voltage,
+        });
         let a = (0..2)
             .map(|j| self.joints[j].friction(self.x[6 + j], self.x[2 + j]).2)
             .fold(0.0, f64::max);
@@ -365,5 +378,87 @@ impl ArmPlant {
                 self.x[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
             }
         }
+        for j in 0..2 {
+            // a freewheeling current that reached or crossed zero stays there (the diodes block)
+            if off[j] && (i0[j] == 0.0 || self.x[4 + j].signum() != i0[j].signum()) {
+                self.x[4 + j] = 0.0;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plant(friction: Option<LugreParams>, h: f64, substeps: u32) -> ArmPlant {
+        let motor = MotorParams::SPEC_DEFAULT;
+        let j = JointPlant {
+            motor,
+            friction,
+            cogging: None,
+            thermal: None,
+            hard_stop: None,
+        };
+        let mut p = ArmPlant::new(&Arm::paper(), &[j, j], h, substeps).unwrap();
+        p.set_state([0.5, 0.3], [0.4, -0.3]);
+        p
+    }
+
+    fn run(p: &mut ArmPlant, ticks: usize) -> [f64; 6] {
+        for _ in 0..ticks {
+            p.step([Some(12.0), Some(-6.0)], 48.0);
+        }
+        let x = p.state();
+        [x[0], x[1], x[2], x[3], x[4], x[5]]
+    }
+
+    fn err(a: &[f64; 6], b: &[f64; 6]) -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    }
+
+    /// Step halving against a 256-substep reference over 0.2 s of open-loop motion (12 V and
+    /// -6 V on the armatures, paper friction): RK4's global error falls 16x per halving
+    /// (accepted: 12..20). A 2 ms tick (h/τe = 0.86 at one substep) so that truncation, not
+    /// rounding, dominates; at the real 50 µs tick the error is already ~1e-13.
+    #[test]
+    fn rk4_converges_at_fourth_order() {
+        let (h, ticks) = (2e-3, 100);
+        let reference = run(&mut plant(Some(LugreParams::PAPER_JOINT), h, 256), ticks);
+        let e: Vec<f64> = [1, 2, 4, 8]
+            .iter()
+            .map(|&n| {
+                err(
+                    &run(&mut plant(Some(LugreParams::PAPER_JOINT), h, n), ticks),
+                    &reference,
+                )
+            })
+            .collect();
+        for w in e.windows(2) {
+            let ratio = w[0] / w[1];
+            assert!((12.0..20.0).contains(&ratio), "errors {e:?}");
+        }
+    }
+
+    /// The stiff set: the substep count rises with the bristle rate (a dt <= 0.5), and the
+    /// default 4 substeps agree with a 64-substep reference to 1e-9.
+    #[test]
+    fn stiff_friction_is_stable_and_accurate() {
+        let stiff = Some(LugreParams::stiff_joint(10.0));
+        let (h, ticks) = (50e-6, 4000);
+        let reference = run(&mut plant(stiff, h, 64), ticks);
+        let mut p = plant(stiff, h, 4);
+        let x = run(&mut p, ticks);
+        assert!(err(&x, &reference) < 1e-9, "{:e}", err(&x, &reference));
+        assert!(x.iter().all(|v| v.is_finite()));
+        // at 0.4 rad/s: a = 1e4 · 0.4 / 0.285 = 1.4e4 /s, 2 a h = 1.4: 4 substeps suffice;
+        // at 10 rad/s the plant takes ceil(2 a h) = 36
+        let mut fast = plant(stiff, h, 4);
+        fast.set_state([0.5, 0.3], [10.0, 0.0]);
+        fast.step([Some(0.0), Some(0.0)], 48.0);
+        assert_eq!(fast.last_substeps(), 36);
     }
 }

@@ -1,0 +1,178 @@
+//! The whole arm in closed loop (host-sim's runner: two firmware-core drives, the arm-level
+//! computed torque, the RK4 plant with LuGre joint friction, sensors with noise).
+
+use host_sim::report::write_trace;
+use host_sim::runner::{Metrics, Runner, TraceRow};
+use host_sim::scenario::{CompensationKind, FrictionSet, Scenario, Structure};
+
+fn scenario(file: &str) -> Scenario {
+    Scenario::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../host-sim/scenarios")
+            .join(file),
+    )
+    .unwrap()
+}
+
+fn run(sc: &Scenario) -> (Vec<TraceRow>, Metrics) {
+    Runner::new(sc).unwrap().run(|_| {})
+}
+
+fn with(mut sc: Scenario, plant: FrictionSet, comp: CompensationKind) -> Scenario {
+    sc.friction.model = Some(FrictionSet::Stiff);
+    sc.friction.plant = plant;
+    sc.friction.compensation = comp;
+    sc
+}
+
+/// The default scenario (seed-1 circle, computed torque, stiff friction): the LuGre observer
+/// takes the task-space error from 0.38 mm RMS to 0.048 mm (7.9x; the friction-free plant gives
+/// 0.050 mm), within the current limit.
+#[test]
+fn lugre_compensation_cuts_the_task_error_on_the_default_scenario() {
+    let sc = Scenario::default_scenario();
+    assert_eq!(sc.control.structure, Structure::ComputedTorque);
+    let (_, none) = run(&with(
+        sc.clone(),
+        FrictionSet::Stiff,
+        CompensationKind::None,
+    ));
+    let (_, lugre) = run(&with(
+        sc.clone(),
+        FrictionSet::Stiff,
+        CompensationKind::Lugre,
+    ));
+    assert!(
+        none.rms_task_error_mm > 3.0 * lugre.rms_task_error_mm,
+        "none {} lugre {}",
+        none.rms_task_error_mm,
+        lugre.rms_task_error_mm
+    );
+    // absolute bound: 0.1 mm RMS, 0.15 mm peak on a 0.25 m circle
+    assert!(
+        lugre.rms_task_error_mm < 0.1 && lugre.max_task_error_mm < 0.15,
+        "{lugre:?}"
+    );
+    for m in [&none, &lugre] {
+        assert!(m.faults.is_empty(), "{:?}", m.faults);
+        assert!(
+            m.peak_current_a.iter().all(|&i| i < sc.motor.current_limit),
+            "{:?}",
+            m.peak_current_a
+        );
+    }
+}
+
+/// With the production cascade (model torque feedforward, LuGre in each velocity loop),
+/// compensation on a friction-free plant costs under 10 % (measured +3 %): the velocity
+/// integrators take up the torque the model assumes. The seed's computed torque has no
+/// integral action, so there the same mistake costs 6.8x (0.344 mm against 0.050 mm): recorded
+/// as a characterisation.
+#[test]
+fn compensation_on_a_friction_free_plant() {
+    let cascade = scenario("cascade.toml");
+    let (_, free) = run(&with(
+        cascade.clone(),
+        FrictionSet::None,
+        CompensationKind::None,
+    ));
+    let (_, comp) = run(&with(cascade, FrictionSet::None, CompensationKind::Lugre));
+    assert!(
+        comp.rms_task_error_mm <= 1.10 * free.rms_task_error_mm,
+        "free {} comp {}",
+        free.rms_task_error_mm,
+        comp.rms_task_error_mm
+    );
+    let ct = Scenario::default_scenario();
+    let (_, free) = run(&with(ct.clone(), FrictionSet::None, CompensationKind::None));
+    let (_, comp) = run(&with(ct, FrictionSet::None, CompensationKind::Lugre));
+    let ratio = comp.rms_task_error_mm / free.rms_task_error_mm;
+    assert!(
+        ratio > 5.0 && ratio < 9.0,
+        "computed torque: free {} comp {}",
+        free.rms_task_error_mm,
+        comp.rms_task_error_mm
+    );
+}
+
+/// Joint step of 0.1 rad at 0.1 s through the cascades, position loop at 3 Hz (current-limited
+/// at 20 A for the first few ms). The design is first order at ωp = 2π·3: no overshoot and 2 %
+/// settling at ln 50 / ωp = 0.21 s (measured 0.21 and 0.24 s). Bounds: overshoot < 2 %,
+/// settling < 0.3 s, final error < 1e-4 rad.
+#[test]
+fn step_scenario_meets_its_bounds() {
+    let sc = scenario("step.toml");
+    let (rows, m) = run(&sc);
+    assert!(m.faults.is_empty(), "{:?}", m.faults);
+    for j in 0..2 {
+        let pts: Vec<(f64, f64)> = rows.iter().map(|r| (r.t, r.q[j])).collect();
+        let f = host_sim::metrics::step_figures(&pts, 0.1, 0.0, 0.1, 0.02);
+        assert!(f.overshoot < 0.02, "joint {j}: {f:?}");
+        assert!(f.settling_time < 0.3, "joint {j}: {f:?}");
+        assert!((f.final_error * 0.1).abs() < 1e-4, "joint {j}: {f:?}");
+    }
+}
+
+/// Each injected fault is detected and reported, and the drive that latched it applied duty 0
+/// in that same tick and every recorded tick after.
+#[test]
+fn injected_faults_are_detected_and_stop_the_drive() {
+    for (file, fault, within) in [
+        ("fault-encoder-freeze.toml", "FollowingError", 1.5),
+        ("fault-current-offset.toml", "OverCurrent", 1e-3),
+        ("fault-hard-stop.toml", "FollowingError", 1.5),
+        ("fault-undervoltage.toml", "UnderVoltage", 1e-3),
+    ] {
+        let sc = scenario(file);
+        let at = sc.faults[0].at();
+        let (rows, m) = run(&sc);
+        let first = m
+            .faults
+            .first()
+            .unwrap_or_else(|| panic!("{file}: no fault"));
+        assert_eq!(format!("{:?}", first.fault), fault, "{file}");
+        assert!(
+            first.t >= at && first.t <= at + within,
+            "{file}: latched at {}",
+            first.t
+        );
+        assert_eq!(first.duty, 0.0, "{file}");
+        for r in rows.iter().filter(|r| r.t > first.t) {
+            assert_eq!(r.duty[first.joint], 0.0, "{file} at {}", r.t);
+        }
+        // the supervisor also stops the other axis from the next tick on
+        for r in rows
+            .iter()
+            .filter(|r| r.t > first.t + 2.0 * sc.simulation.tick)
+        {
+            assert_eq!(
+                r.duty[1 - first.joint],
+                0.0,
+                "{file}: other axis at {}",
+                r.t
+            );
+        }
+    }
+}
+
+#[test]
+fn same_scenario_and_seed_give_a_byte_identical_trace() {
+    let mut sc = Scenario::default_scenario();
+    sc.simulation.duration = 2.0;
+    let dir = std::env::temp_dir().join(format!("servo-trace-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (a, b, c) = (dir.join("a.csv"), dir.join("b.csv"), dir.join("c.csv"));
+    write_trace(&a, &run(&sc).0).unwrap();
+    write_trace(&b, &run(&sc).0).unwrap();
+    sc.simulation.seed = 2;
+    write_trace(&c, &run(&sc).0).unwrap();
+    let (ta, tb, tc) = (
+        std::fs::read(&a).unwrap(),
+        std::fs::read(&b).unwrap(),
+        std::fs::read(&c).unwrap(),
+    );
+    assert!(ta.len() > 10_000);
+    assert_eq!(ta, tb);
+    assert_ne!(ta, tc, "another seed changes the sensor noise");
+    let _ = std::fs::remove_dir_all(&dir);
+}
