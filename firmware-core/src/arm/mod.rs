@@ -353,12 +353,18 @@ impl<T: RealField + Copy> Trig<T> {
     /// ```
     #[inline]
     pub fn advanced(&self, d: &Vector2<T>) -> Self {
+        // multiplications by reciprocal constants: no division (14 cycles each on an M4)
+        let (k6, k20, k12, k30) = (
+            lit::<T>(1.0 / 6.0),
+            lit::<T>(1.0 / 20.0),
+            lit::<T>(1.0 / 12.0),
+            lit::<T>(1.0 / 30.0),
+        );
+        let half = lit::<T>(0.5);
         let sc = |x: T| {
             let x2 = x * x;
-            let s = x * (T::one() - x2 / lit::<T>(6.0) * (T::one() - x2 / lit::<T>(20.0)));
-            let c = T::one()
-                - x2 / lit::<T>(2.0)
-                    * (T::one() - x2 / lit::<T>(12.0) * (T::one() - x2 / lit::<T>(30.0)));
+            let s = x * (T::one() - x2 * k6 * (T::one() - x2 * k20));
+            let c = T::one() - x2 * half * (T::one() - x2 * k12 * (T::one() - x2 * k30));
             (s, c)
         };
         let (sd1, cd1) = sc(d.x);

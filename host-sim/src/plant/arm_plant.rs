@@ -108,13 +108,15 @@ struct Joint {
     kt: f64,
     ke: f64,
     r: f64,
-    l: f64,
     bm_joint: f64,
     friction: Option<[f64; 7]>, // sigma0, sigma1, sigma2, fc, fs, vs, alpha
     vd: Option<f64>,
     cogging: Option<Cogging>,
     thermal: Option<Thermal>,
     stop: Option<HardStop>,
+    inv_l: f64,
+    inv_vs: f64,
+    s0_over_fc: f64,
 }
 
 impl Joint {
@@ -126,7 +128,6 @@ impl Joint {
             kt: f64::from(m.torque_constant),
             ke: f64::from(m.back_emf_constant),
             r: f64::from(m.resistance),
-            l: f64::from(m.inductance),
             bm_joint: n * n * f64::from(m.viscous_friction),
             friction: p.friction.map(|f| {
                 let c = f.curve;
@@ -145,6 +146,13 @@ impl Joint {
             cogging: p.cogging,
             thermal: p.thermal,
             stop: p.hard_stop,
+            inv_l: 1.0 / f64::from(m.inductance),
+            inv_vs: p
+                .friction
+                .map_or(0.0, |f| 1.0 / f64::from(f.curve.stribeck_velocity)),
+            s0_over_fc: p
+                .friction
+                .map_or(0.0, |f| f64::from(f.sigma0) / f64::from(f.curve.coulomb)),
         }
     }
 
@@ -153,16 +161,16 @@ impl Joint {
     fn friction(&self, z: f64, w: f64) -> (f64, f64, f64) {
         match self.friction {
             None => (0.0, 0.0, 0.0),
-            Some([s0, s1, s2, fc, fs, vs, alpha]) => {
-                let r = (w / vs).abs();
+            Some([s0, s1, s2, fc, fs, _, alpha]) => {
+                let r = (w * self.inv_vs).abs();
                 let e = if alpha == 2.0 { r * r } else { r.powf(alpha) };
                 // exp(-40) is below f64 resolution relative to Fc: skip the exponential
-                let g = if e > 40.0 {
-                    fc
+                // exp(-40) is below f64 resolution relative to Fc: skip the exponential
+                let a = if e > 40.0 {
+                    self.s0_over_fc * w.abs()
                 } else {
-                    fc + (fs - fc) * (-e).exp()
+                    s0 * w.abs() / (fc + (fs - fc) * (-e).exp())
                 };
-                let a = s0 * w.abs() / g;
                 let zd = w - a * z;
                 let s1 = self.vd.map_or(s1, |vd| s1 * (-(w / vd) * (w / vd)).exp());
                 (zd, s0 * z + s1 * zd + s2 * w, a)
@@ -321,7 +329,7 @@ impl ArmPlant {
             }
             tau[j] = t;
             let r = jt.resistance(x[8 + j]);
-            dx[4 + j] = (u[j] - r * x[4 + j] - jt.ke * jt.n * w) / jt.l;
+            dx[4 + j] = (u[j] - r * x[4 + j] - jt.ke * jt.n * w) * jt.inv_l;
             dx[6 + j] = zd;
             dx[8 + j] = jt.thermal.map_or(0.0, |th| {
                 (r * x[4 + j] * x[4 + j] - (x[8 + j] - th.ambient) / th.resistance) / th.capacitance
