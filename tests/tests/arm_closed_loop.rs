@@ -176,3 +176,28 @@ fn same_scenario_and_seed_give_a_byte_identical_trace() {
     assert_ne!(ta, tc, "another seed changes the sensor noise");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn every_shipped_scenario_loads_and_a_physical_arm_runs() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/scenarios");
+    let mut n = 0;
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let sc = Scenario::load(&e.unwrap().path()).unwrap();
+        Runner::new(&sc).unwrap();
+        n += 1;
+    }
+    assert!(n >= 8);
+    assert_eq!(
+        Scenario::from_toml(host_sim::scenario::DEFAULT_TOML).unwrap(),
+        Scenario::default_scenario()
+    );
+    // a rigid arm from masses and lengths (1 m links so the seed's circle fits)
+    let text = host_sim::scenario::DEFAULT_TOML.replace(
+        "model = \"paper\"",
+        "model = \"physical\"\nmass = [8.0, 4.0]\nlength = [1.0, 1.0]\ncom = [0.5, 0.5]\ninertia = [0.67, 0.33]",
+    );
+    let mut sc = Scenario::from_toml(&text).unwrap();
+    sc.simulation.duration = 2.0;
+    let (_, m) = run(&sc);
+    assert!(m.faults.is_empty() && m.rms_task_error_mm < 0.5, "{m:?}");
+}

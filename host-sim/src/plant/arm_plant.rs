@@ -470,3 +470,107 @@ mod tests {
         assert_eq!(fast.last_substeps(), 36);
     }
 }
+
+#[cfg(test)]
+mod thermal_and_cogging {
+    use super::*;
+
+    /// Joint 1 stalled against a hard stop at q = 0 with 6 V on its armature: the current
+    /// settles to u / R(T) and the winding to the fixed point
+    /// `T - T_a = R_th u^2 / (R0 (1 + alpha (T - T_a)))`, solved here by Newton's method.
+    #[test]
+    fn winding_heats_to_the_analytic_steady_state() {
+        let motor = MotorParams::SPEC_DEFAULT;
+        let th = Thermal {
+            resistance: 2.0,
+            capacitance: 0.5,
+            ambient: 25.0,
+            alpha: 0.00393,
+        };
+        let stop = HardStop {
+            position: 0.0,
+            direction: 1.0,
+            stiffness: 1e5,
+            damping: 1e3,
+        };
+        let j1 = JointPlant {
+            motor,
+            friction: None,
+            cogging: None,
+            thermal: Some(th),
+            hard_stop: Some(stop),
+        };
+        let j2 = JointPlant {
+            thermal: None,
+            hard_stop: None,
+            ..j1
+        };
+        let mut p = ArmPlant::new(&Arm::paper(), &[j1, j2], 1e-3, 4).unwrap();
+        for _ in 0..8000 {
+            p.step([Some(6.0), Some(0.0)], 48.0);
+        }
+        let (u, r0) = (6.0f64, f64::from(motor.resistance));
+        let mut d = 0.0f64; // T - T_a
+        for _ in 0..50 {
+            let f = d - th.resistance * u * u / (r0 * (1.0 + th.alpha * d));
+            let df = 1.0 + th.resistance * u * u * th.alpha / (r0 * (1.0 + th.alpha * d).powi(2));
+            d -= f / df;
+        }
+        let s = p.joint(0);
+        // 8 s = 8 thermal time constants: within e^-8 = 3e-4 of the steady state
+        assert!(
+            (s.temperature - 25.0 - d).abs() < 1e-3 * d,
+            "T = {}, expected {}",
+            s.temperature,
+            25.0 + d
+        );
+        assert!(
+            (s.i - u / (r0 * (1.0 + th.alpha * d))).abs() < 1e-3,
+            "i = {}",
+            s.i
+        );
+        assert!(s.q.abs() < 1e-2, "the stop holds: q = {}", s.q);
+    }
+
+    /// Cogging on the motor shaft, `A sin(P theta_m + phase)` with `theta_m = N q`, reaches the
+    /// joint as `N A sin(...)`: the plant's acceleration differs from the cogging-free plant's by
+    /// exactly `D^-1` of that torque on both joints.
+    #[test]
+    fn cogging_torque_appears_at_the_joint() {
+        let motor = MotorParams::SPEC_DEFAULT;
+        let cog = Cogging {
+            amplitude: 0.01,
+            poles: 6.0,
+            phase: 0.3,
+        };
+        let j = JointPlant {
+            motor,
+            friction: None,
+            cogging: Some(cog),
+            thermal: None,
+            hard_stop: None,
+        };
+        let p = ArmPlant::new(&Arm::paper(), &[j, j], 1e-3, 4).unwrap();
+        let none = ArmPlant::new(
+            &Arm::paper(),
+            &[JointPlant { cogging: None, ..j }; 2],
+            1e-3,
+            4,
+        )
+        .unwrap();
+        let x = [0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 25.0, 25.0];
+        let q0 = Vector2::new(0.01, 0.0);
+        let base = (q0, Trig::of(&q0));
+        let (a, _) = p.derivative(&x, &[0.0, 0.0], &base);
+        let (b, _) = none.derivative(&x, &[0.0, 0.0], &base);
+        // the difference in joint acceleration is D^-1 [-N A sin(P N q), 0]
+        let tau = Vector2::new(
+            -100.0 * 0.01 * (6.0 * 100.0 * 0.01f64 + 0.3).sin(),
+            -100.0 * 0.01 * 0.3f64.sin(),
+        );
+        let qdd = p.arm().forward_dynamics(&q0, &Vector2::zeros(), &tau)
+            - p.arm()
+                .forward_dynamics(&q0, &Vector2::zeros(), &Vector2::zeros());
+        assert!((a[2] - b[2] - qdd.x).abs() < 1e-12 && (a[3] - b[3] - qdd.y).abs() < 1e-12);
+    }
+}
