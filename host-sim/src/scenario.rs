@@ -5,6 +5,7 @@
 //! the paper arm with SPEC motors (N = 100, 48 V, 20 A) and `stiff` LuGre joint friction.
 //! [`Scenario::validate`] checks every value and names the field and value it rejects.
 
+use firmware_core::motor::MotorParams;
 use serde::{Deserialize, Serialize};
 
 use crate::plant::arm_plant::{Cogging, HardStop, Thermal};
@@ -142,15 +143,17 @@ pub struct Motor {
 }
 
 impl Default for Motor {
+    /// firmware-core's [`MotorParams::SPEC_DEFAULT`], 48 V, 20 A.
     fn default() -> Self {
+        let m = MotorParams::SPEC_DEFAULT;
         Self {
-            resistance: 0.6,
-            inductance: 1.4e-3,
-            torque_constant: 0.056,
-            back_emf_constant: 0.056,
-            rotor_inertia: 3.66e-5,
-            viscous_friction: 0.0,
-            gear_ratio: 100.0,
+            resistance: m.resistance.into(),
+            inductance: m.inductance.into(),
+            torque_constant: m.torque_constant.into(),
+            back_emf_constant: m.back_emf_constant.into(),
+            rotor_inertia: m.rotor_inertia.into(),
+            viscous_friction: m.viscous_friction.into(),
+            gear_ratio: m.gear_ratio.into(),
             bus_voltage: 48.0,
             current_limit: 20.0,
             cogging: None,
