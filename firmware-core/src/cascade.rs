@@ -367,14 +367,23 @@ impl Cascade {
     /// [`Mode::Disabled`].
     pub fn clear_fault(&mut self, m: &Measurement, sp: &Setpoint) -> Result<(), Fault> {
         let w = m.velocity.unwrap_or(self.pll.velocity());
-        let mut x = self.fault_inputs(m, sp, w);
+        let mut x = self.fault_inputs(m, sp, w, self.position_ref(sp));
         x.following_error = Some(sp.position - m.position);
         self.faults.clear(&x)?;
         self.disable();
         Ok(())
     }
 
-    fn fault_inputs(&self, m: &Measurement, sp: &Setpoint, w: f32) -> FaultInputs {
+    /// The position reference after the position limits.
+    fn position_ref(&self, sp: &Setpoint) -> f32 {
+        clamp(
+            sp.position,
+            self.coef.position_limits.0,
+            self.coef.position_limits.1,
+        )
+    }
+
+    fn fault_inputs(&self, m: &Measurement, sp: &Setpoint, w: f32, q_ref: f32) -> FaultInputs {
         FaultInputs {
             measurement_finite: m.position.is_finite()
                 && w.is_finite()
@@ -388,13 +397,7 @@ impl Cascade {
             velocity: w,
             position: m.position,
             bus_voltage: m.bus_voltage,
-            following_error: (self.mode == Mode::Position).then_some(
-                clamp(
-                    sp.position,
-                    self.coef.position_limits.0,
-                    self.coef.position_limits.1,
-                ) - m.position,
-            ),
+            following_error: (self.mode == Mode::Position).then_some(q_ref - m.position),
         }
     }
 
@@ -428,17 +431,17 @@ impl Cascade {
     pub fn tick(&mut self, m: &Measurement, sp: &Setpoint) -> Command {
         let w_pll = self.pll.update(m.position);
         let w = m.velocity.unwrap_or(w_pll);
-        let x = self.fault_inputs(m, sp, w);
+        let q_ref = self.position_ref(sp);
+        let x = self.fault_inputs(m, sp, w, q_ref);
         if self.faults.check(&x).is_some() {
             self.disable();
-            return self.command(0.0, sp, w);
+            return self.command(0.0, q_ref, w);
         }
         if self.mode == Mode::Disabled {
             self.disable();
-            return self.command(0.0, sp, w);
+            return self.command(0.0, q_ref, w);
         }
         let c = self.coef;
-        let q_ref = clamp(sp.position, c.position_limits.0, c.position_limits.1);
         let (w_lo, w_hi) = c.position.output_limits();
         let (i_lo, i_hi) = c.velocity.output_limits();
         let mut torque_ff = clamp((sp.torque + self.friction) * c.amps_per_nm, i_lo, i_hi);
@@ -505,11 +508,11 @@ impl Cascade {
         if !duty.is_finite() {
             self.faults.latch(Fault::Numeric);
             self.disable();
-            return self.command(0.0, sp, w);
+            return self.command(0.0, q_ref, w);
         }
         self.voltage = u;
         self.active = self.mode;
-        self.command(clamp(duty, -c.duty_max, c.duty_max), sp, w)
+        self.command(clamp(duty, -c.duty_max, c.duty_max), q_ref, w)
     }
 
     /// Bumpless transfer into `self.mode` from `self.active`: preload every loop the new mode
@@ -553,17 +556,13 @@ impl Cascade {
         }
     }
 
-    fn command(&self, duty: f32, sp: &Setpoint, w: f32) -> Command {
+    fn command(&self, duty: f32, q_ref: f32, w: f32) -> Command {
         Command {
             duty,
             voltage: self.voltage,
             current_ref: self.current_ref,
             velocity_ref: self.velocity_ref,
-            position_ref: clamp(
-                sp.position,
-                self.coef.position_limits.0,
-                self.coef.position_limits.1,
-            ),
+            position_ref: q_ref,
             velocity: w,
             friction: self.friction,
             mode: self.mode,
