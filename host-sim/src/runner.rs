@@ -18,13 +18,14 @@ use firmware_core::friction::compensation::CompensationConfig;
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
 use firmware_core::motor::MotorParams;
+use firmware_core::pid::{AntiWindup, Gains};
 use firmware_core::trajectory::{Circle, CircleParams, MinimumJerk, Step};
 use nalgebra::Vector2;
 
 use crate::plant::arm_plant::{ArmPlant, JointPlant};
 use crate::scenario::{
-    ArmModel, CompensationKind, ElbowArg, FaultInjection, FrictionSet, Scenario, Structure,
-    Trajectory,
+    ArmModel, CompensationKind, ElbowArg, FaultInjection, FrictionSet, LoopKind, Scenario,
+    Structure, Trajectory,
 };
 use crate::sensors::Sensors;
 
@@ -53,6 +54,23 @@ pub struct TraceRow {
     pub p_d: [f64; 2],
     /// End effector actual, m.
     pub p: [f64; 2],
+    /// Per joint, what the drive measured: encoder angle (rad), PLL speed (rad/s), ADC
+    /// current (A). Not part of trace.csv.
+    pub measured: [[f64; 3]; 2],
+}
+
+/// A step on one loop of one joint, the other joint holding its position: the experiment
+/// `servo-sim tune` optimises.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepExperiment {
+    /// Joint index.
+    pub joint: usize,
+    /// The loop whose reference steps.
+    pub loop_kind: LoopKind,
+    /// Step size: A, rad/s or rad.
+    pub size: f64,
+    /// Time of the step, s.
+    pub at: f64,
 }
 
 /// A fault as observed by a drive.
@@ -194,11 +212,32 @@ pub struct Runner {
     /// Joint angles at start: the encoders count from zero there (homing supplies the offset on
     /// hardware).
     origin: [f32; 2],
+    experiment: Option<StepExperiment>,
+    last_measured: [[f64; 3]; 2],
+    configs: [CascadeConfig; 2],
 }
 
 impl Runner {
     /// Build the plant, sensors and firmware for `scenario` (validated).
     pub fn new(scenario: &Scenario) -> Result<Self, String> {
+        Self::build(scenario, None)
+    }
+
+    /// As [`Runner::new`], but instead of the scenario's trajectory run a step on one loop of
+    /// one joint (cascade structure) while the other joint holds its starting position.
+    pub fn with_step(scenario: &Scenario, step: StepExperiment) -> Result<Self, String> {
+        if step.joint > 1 || !step.size.is_finite() || !step.at.is_finite() {
+            return Err(format!(
+                "step experiment: joint {} size {} at {}",
+                step.joint, step.size, step.at
+            ));
+        }
+        let mut sc = scenario.clone();
+        sc.control.structure = Structure::Cascade;
+        Self::build(&sc, Some(step))
+    }
+
+    fn build(scenario: &Scenario, experiment: Option<StepExperiment>) -> Result<Self, String> {
         scenario.validate()?;
         let sc = scenario;
         let m = &sc.motor;
@@ -272,6 +311,7 @@ impl Runner {
             position_limits: (-10.0, 10.0),
         };
         let mut drives = Vec::new();
+        let mut configs = Vec::new();
         let mut observers = [None, None];
         let mut static_model = [None, None];
         for j in 0..2 {
@@ -285,6 +325,30 @@ impl Runner {
                 voltage_limit: m.bus_voltage as f32,
             };
             let mut cfg = CascadeConfig::tuned(&motor, &tuning, h as f32, faults);
+            for g in sc.gains.iter().filter(|g| g.joint == j) {
+                let pid = match g.loop_kind {
+                    LoopKind::Current => &mut cfg.current_loop,
+                    LoopKind::Velocity => &mut cfg.velocity_loop,
+                    LoopKind::Position => &mut cfg.position_loop,
+                };
+                let ti = g.ti.unwrap_or(f64::INFINITY) as f32;
+                pid.gains = Gains::Ideal {
+                    kp: g.kp as f32,
+                    ti,
+                    td: g.td as f32,
+                };
+                pid.anti_windup = if ti.is_finite() {
+                    AntiWindup::BackCalculation {
+                        tracking_time: ti.max(h as f32 * 20.0),
+                    }
+                } else {
+                    AntiWindup::Clamping
+                };
+                if g.loop_kind == LoopKind::Current {
+                    // the setpoint weight cancels R i_ref for the bandwidth design only
+                    pid.setpoint_weight = 1.0;
+                }
+            }
             cfg.velocity_divider = sc.simulation.velocity_divider;
             cfg.position_divider = sc.simulation.position_divider;
             let static_fr = model[j].map(|p| StaticFriction::Stribeck {
@@ -323,6 +387,7 @@ impl Runner {
                 }
             }
             drives.push(Cascade::new(&cfg).map_err(|e| format!("control: {e}"))?);
+            configs.push(cfg);
         }
         let encoders = [0, 1].map(|_| {
             Encoder::new(&EncoderConfig {
@@ -377,16 +442,32 @@ impl Runner {
             latched: [false; 2],
             bridge_on: [true; 2],
             origin: [r0.q.x, r0.q.y],
+            experiment,
+            last_measured: [[0.0; 3]; 2],
+            configs: [configs[0], configs[1]],
         };
         me.pending.sort_by(|a, b| a.at().total_cmp(&b.at()));
         let mode = match sc.control.structure {
             Structure::Cascade => Mode::Position,
             Structure::ComputedTorque => Mode::Current,
         };
-        for d in &mut me.drives {
+        for (j, d) in me.drives.iter_mut().enumerate() {
+            let mode = match experiment {
+                Some(e) if e.joint == j => match e.loop_kind {
+                    LoopKind::Current => Mode::Current,
+                    LoopKind::Velocity => Mode::Velocity,
+                    LoopKind::Position => Mode::Position,
+                },
+                _ => mode,
+            };
             d.set_mode(mode).map_err(|f| format!("{f:?}"))?;
         }
         Ok(me)
+    }
+
+    /// The cascade configuration of joint `j`'s drive (gains as designed or overridden).
+    pub fn cascade_config(&self, j: usize) -> &CascadeConfig {
+        &self.configs[j.min(1)]
     }
 
     /// Ticks in the scenario.
@@ -435,6 +516,27 @@ impl Runner {
 
     /// The arm-level work at the position rate: reference, model torque, friction estimate.
     fn arm_task(&mut self, t: f64, meas: &[Measurement; 2]) {
+        if let Some(e) = self.experiment {
+            let on = if t >= e.at { e.size as f32 } else { 0.0 };
+            let hold = |q: f32| Setpoint {
+                position: q,
+                ..Setpoint::default()
+            };
+            let mut sp = [hold(self.origin[0]), hold(self.origin[1])];
+            sp[e.joint] = match e.loop_kind {
+                LoopKind::Current => Setpoint {
+                    current: on,
+                    ..Setpoint::default()
+                },
+                LoopKind::Velocity => Setpoint {
+                    velocity: on,
+                    ..Setpoint::default()
+                },
+                LoopKind::Position => hold(self.origin[e.joint] + on),
+            };
+            self.setpoints = sp;
+            return;
+        }
         let r = self.reference.joint(t as f32);
         self.reference_now = r;
         match self.scenario.control.structure {
@@ -517,6 +619,13 @@ impl Runner {
                 bus_voltage: self.sensors.bus(self.bus),
             };
         }
+        self.last_measured = meas.map(|m| {
+            [
+                f64::from(m.position),
+                f64::from(m.velocity.unwrap_or(0.0)),
+                f64::from(m.current),
+            ]
+        });
         let np = u64::from(self.scenario.simulation.position_divider);
         if (self.tick - 1).is_multiple_of(np) {
             self.arm_task(t, &meas);
@@ -596,6 +705,7 @@ impl Runner {
             friction_estimate: self.friction_estimate.map(f64::from),
             p_d: [p_d.x, p_d.y],
             p: [p.x, p.y],
+            measured: self.last_measured,
         })
     }
 

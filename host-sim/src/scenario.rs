@@ -42,6 +42,39 @@ pub struct Scenario {
     /// Injected faults.
     #[serde(default)]
     pub faults: Vec<FaultInjection>,
+    /// Hand-set (or tuned) gains replacing the bandwidth-derived ones of one loop.
+    #[serde(default)]
+    pub gains: Vec<GainOverride>,
+}
+
+/// One of a drive's loops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LoopKind {
+    /// Current PI.
+    Current,
+    /// Velocity PI.
+    Velocity,
+    /// Position P/PID.
+    Position,
+}
+
+/// Ideal-form gains `kp (1 + 1/(Ti s) + Td s)` for one loop of one joint.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainOverride {
+    /// Joint index, 0 or 1.
+    pub joint: usize,
+    /// Which loop.
+    #[serde(rename = "loop")]
+    pub loop_kind: LoopKind,
+    /// Proportional gain (V/A, A/(rad/s) or (rad/s)/rad).
+    pub kp: f64,
+    /// Integral time, s; omitted for no integral action.
+    pub ti: Option<f64>,
+    /// Derivative time, s.
+    #[serde(default)]
+    pub td: f64,
 }
 
 fn default_name() -> String {
@@ -510,6 +543,29 @@ impl Scenario {
                 finite(start, "trajectory.start")?;
                 positive(duration, "trajectory.duration")?;
             }
+        }
+        for (k, g) in self.gains.iter().enumerate() {
+            check(
+                g.joint < 2,
+                &format!("gains[{k}].joint"),
+                g.joint,
+                "must be 0 or 1",
+            )?;
+            check(
+                g.kp.is_finite() && g.kp >= 0.0,
+                &format!("gains[{k}].kp"),
+                g.kp,
+                "must be finite and >= 0",
+            )?;
+            if let Some(ti) = g.ti {
+                positive(ti, &format!("gains[{k}].ti"))?;
+            }
+            check(
+                g.td.is_finite() && g.td >= 0.0,
+                &format!("gains[{k}].td"),
+                g.td,
+                "must be finite and >= 0",
+            )?;
         }
         for (k, f) in self.faults.iter().enumerate() {
             finite(f.at(), &format!("faults[{k}].at"))?;

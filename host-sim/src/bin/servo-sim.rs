@@ -13,7 +13,7 @@ use host_sim::joint::{Feedback, JointLoop, Sample};
 use host_sim::metrics::step_figures;
 use host_sim::report::{self, Staging};
 use host_sim::runner::{Metrics, Runner, TraceRow};
-use host_sim::scenario::{CompensationKind, FrictionSet, Scenario};
+use host_sim::scenario::{CompensationKind, FrictionSet, LoopKind, Scenario};
 use indicatif::{ProgressBar, ProgressStyle};
 use plotters::style::{BLACK, BLUE, GREEN, MAGENTA, RED};
 
@@ -34,6 +34,8 @@ enum Command {
     Run(RunArgs),
     /// Compensation none, static and lugre on the friction plant plus a friction-free reference.
     Compare(CompareArgs),
+    /// Tune one loop's (kp, Ti, Td) by gradient descent on a step-response cost (second seed).
+    Tune(TuneArgs),
     /// Step response of one joint (SPEC motor, default cascade tuning).
     Step(StepArgs),
     /// The classic LuGre experiments (1995 paper) on a unit mass with firmware-core's discrete
@@ -66,6 +68,32 @@ struct CompareArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+}
+
+#[derive(clap::Args, Clone)]
+struct TuneArgs {
+    /// Scenario file (TOML); the embedded default if omitted.
+    scenario: Option<PathBuf>,
+    /// The loop to tune.
+    #[arg(long = "loop", value_enum)]
+    loop_kind: LoopArg,
+    /// Joint index (0: shoulder, 1: elbow).
+    #[arg(long)]
+    joint: usize,
+    /// Output directory (tuned.toml, tune.png, tune.json).
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Start from the scenario's gains scaled by this factor on kp (and its inverse on Ti);
+    /// the default 0.3 is a deliberately poor start.
+    #[arg(long, default_value_t = 0.3)]
+    start_scale: f64,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LoopArg {
+    Current,
+    Velocity,
+    Position,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -181,6 +209,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Some(Command::Run(a)) => run(&a),
         Some(Command::Compare(a)) => compare(&a),
+        Some(Command::Tune(a)) => tune(&a),
         Some(Command::Step(a)) => step(&a),
         Some(Command::Friction(a)) => friction(&a),
         None => compare(&CompareArgs {
@@ -548,6 +577,112 @@ fn compare(a: &CompareArgs) -> Result<(), String> {
         print_case(name, m, *wall);
     }
     for f in files {
+        println!("  wrote {}", f.display());
+    }
+    Ok(())
+}
+
+fn tune(a: &TuneArgs) -> Result<(), String> {
+    use host_sim::tuning::{self, LoopGains};
+    let sc = load_scenario(&a.scenario)?;
+    if a.joint > 1 {
+        return Err(format!("--joint {}: must be 0 or 1", a.joint));
+    }
+    if !(a.start_scale.is_finite() && a.start_scale > 0.0) {
+        return Err(format!("--start-scale {}: must be > 0", a.start_scale));
+    }
+    let lk = match a.loop_kind {
+        LoopArg::Current => LoopKind::Current,
+        LoopArg::Velocity => LoopKind::Velocity,
+        LoopArg::Position => LoopKind::Position,
+    };
+    let design = tuning::scenario_gains(&sc, a.joint, lk)?;
+    // a P-only loop gets an integral time to tune too: 10 time constants of its bandwidth
+    let ti = if design.ti.is_finite() {
+        design.ti
+    } else {
+        10.0 / design.kp
+    };
+    let start = LoopGains {
+        kp: a.start_scale * design.kp,
+        ti: ti / a.start_scale,
+        td: 1e-4 * ti,
+    };
+    let mut staging = Staging::new(&a.out)?;
+    println!(
+        "servo-sim tune: {} joint {} {:?} loop, from kp {:.4e} Ti {:.4e} Td {:.4e}",
+        sc.name, a.joint, lk, start.kp, start.ti, start.td
+    );
+    println!(
+        "  {:>4} {:>12} {:>12} {:>12} {:>10} {:>8}",
+        "iter", "kp", "Ti [s]", "Td [s]", "cost", "step"
+    );
+    let t = tuning::tune(&sc, a.joint, lk, start, |it| {
+        println!(
+            "  {:>4} {:>12.5e} {:>12.5e} {:>12.5e} {:>10.5} {:>8.4}",
+            it.k, it.gains.kp, it.gains.ti, it.gains.td, it.cost, it.step
+        );
+    })?;
+    let show = |name: &str, g: &LoopGains, i: &tuning::Indicators| {
+        println!(
+            "  {name:<8} overshoot {:>6.2} %  rise {:>8.4} s  settling {:>8.4} s  e_ss {:>9.2e}  ITAE {:>9.3e}  sat {:>5.3}  cost {:.4}  (kp {:.4e}, Ti {:.4e}, Td {:.4e})",
+            i.overshoot_pct,
+            i.rise_time,
+            i.settling_time,
+            i.steady_state_error,
+            i.itae,
+            i.saturation,
+            i.cost,
+            g.kp,
+            g.ti,
+            g.td
+        );
+    };
+    show("initial", &t.initial.0, &t.initial.1);
+    show("tuned", &t.tuned.0, &t.tuned.1);
+    println!(
+        "  cost {:.4} -> {:.4} ({:.1} % lower) in {} simulations",
+        t.initial.1.cost,
+        t.tuned.1.cost,
+        100.0 * (1.0 - t.tuned.1.cost / t.initial.1.cost),
+        t.simulations
+    );
+    std::fs::write(
+        staging.path("tuned.toml"),
+        tuning::toml_block(a.joint, lk, &t.tuned.0),
+    )
+    .map_err(|e| e.to_string())?;
+    let summary = serde_json::json!({"joint": a.joint, "loop": format!("{lk:?}").to_lowercase(),
+        "iterations": t.iterations, "initial": {"gains": t.initial.0, "indicators": t.initial.1},
+        "tuned": {"gains": t.tuned.0, "indicators": t.tuned.1}, "simulations": t.simulations});
+    std::fs::write(
+        staging.path("tune.json"),
+        serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n",
+    )
+    .map_err(|e| e.to_string())?;
+    let (e, _) = tuning::experiment(a.joint, lk);
+    let reference: Vec<(f64, f64)> = t
+        .tuned
+        .2
+        .iter()
+        .map(|p| (p.0, if p.0 >= e.at { e.size } else { 0.0 }))
+        .collect();
+    report::figure(
+        &staging.path("tune.png"),
+        (1000, 500),
+        &[(
+            "Step response: initial vs tuned",
+            "t [s]",
+            "measured",
+            vec![
+                ("reference", BLACK, reference),
+                ("initial", RED, t.initial.2.clone()),
+                ("tuned", BLUE, t.tuned.2.clone()),
+            ],
+            false,
+        )],
+    )?;
+    for f in staging.commit()? {
         println!("  wrote {}", f.display());
     }
     Ok(())

@@ -1,0 +1,88 @@
+//! PID tuning by gradient descent (second seed) on the step scenario, through the drive's own
+//! measurements.
+
+use host_sim::scenario::{LoopKind, Scenario};
+use host_sim::tuning::{LoopGains, scenario_gains, toml_block, tune};
+
+fn step_scenario() -> Scenario {
+    Scenario::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/scenarios/step.toml"),
+    )
+    .unwrap()
+}
+
+/// A deliberately poor start (kp x0.3, Ti x3.3 of the bandwidth design), position loop of the
+/// shoulder: the cost falls by at least 30 % (measured 79.7 %: 2.001 -> 0.406), the tuned
+/// loop neither faults nor exceeds the current limit, and the tuned kp lands near the 3 Hz
+/// design's ωp = 18.85 /s (measured 19.3).
+#[test]
+fn tuning_the_position_loop_from_a_poor_start() {
+    let sc = step_scenario();
+    let design = scenario_gains(&sc, 0, LoopKind::Position).unwrap();
+    assert!((design.kp - std::f64::consts::TAU * 3.0).abs() < 1e-4);
+    let ti = 10.0 / design.kp;
+    let start = LoopGains {
+        kp: 0.3 * design.kp,
+        ti: ti / 0.3,
+        td: 1e-4 * ti,
+    };
+    let t = tune(&sc, 0, LoopKind::Position, start, |_| {}).unwrap();
+    let (c0, c1) = (t.initial.1.cost, t.tuned.1.cost);
+    assert!(c1 < 0.7 * c0, "cost {c0} -> {c1}");
+    assert!(
+        !t.tuned.1.faulted && t.tuned.1.peak_current <= sc.motor.current_limit * 1.01,
+        "{:?}",
+        t.tuned.1
+    );
+    assert!(
+        t.tuned.1.settling_time < t.initial.1.settling_time && t.tuned.1.overshoot_pct < 2.0,
+        "{:?}",
+        t.tuned.1
+    );
+    assert!(
+        (t.tuned.0.kp / design.kp - 1.0).abs() < 0.25,
+        "{:?}",
+        t.tuned.0
+    );
+    // iterations never increase the cost
+    assert!(t.iterations.windows(2).all(|w| w[1].cost < w[0].cost));
+}
+
+/// The current loop from kp x0.3 / Ti x3.3: cost down at least 30 % (measured 90.8 %), and the
+/// search is deterministic: the same scenario and seed give the same gains to the bit.
+#[test]
+fn tuning_the_current_loop_is_deterministic_and_its_block_loads() {
+    let sc = step_scenario();
+    let design = scenario_gains(&sc, 1, LoopKind::Current).unwrap();
+    let start = LoopGains {
+        kp: 0.3 * design.kp,
+        ti: design.ti / 0.3,
+        td: 1e-4 * design.ti,
+    };
+    let a = tune(&sc, 1, LoopKind::Current, start, |_| {}).unwrap();
+    let b = tune(&sc, 1, LoopKind::Current, start, |_| {}).unwrap();
+    assert_eq!(a.tuned.0, b.tuned.0);
+    assert_eq!(a.iterations.len(), b.iterations.len());
+    assert!(
+        a.tuned.1.cost < 0.7 * a.initial.1.cost,
+        "{} -> {}",
+        a.initial.1.cost,
+        a.tuned.1.cost
+    );
+    assert!(!a.tuned.1.faulted && a.tuned.1.peak_current <= sc.motor.current_limit * 1.01);
+    // the TOML block is a scenario fragment as is
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/scenarios/step.toml"),
+    )
+    .unwrap();
+    let with = Scenario::from_toml(&format!(
+        "{text}\n{}",
+        toml_block(1, LoopKind::Current, &a.tuned.0)
+    ))
+    .unwrap();
+    let g = scenario_gains(&with, 1, LoopKind::Current).unwrap();
+    assert!(
+        (g.kp / a.tuned.0.kp - 1.0).abs() < 1e-6 && (g.ti / a.tuned.0.ti - 1.0).abs() < 1e-6,
+        "{g:?}"
+    );
+}
