@@ -11,6 +11,7 @@
 
 pub mod friction_lab;
 pub mod friction_params;
+pub mod identify;
 pub mod joint;
 pub mod metrics;
 pub mod plant;

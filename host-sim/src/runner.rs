@@ -59,6 +59,17 @@ pub struct TraceRow {
     pub measured: [[f64; 3]; 2],
 }
 
+/// A reference signal on one loop of one joint (A, rad/s, or rad from the start position), the
+/// other joint holding its position: the experiments of `servo-sim tune` and `identify`.
+pub struct Excitation {
+    /// Joint index.
+    pub joint: usize,
+    /// The loop the signal drives.
+    pub loop_kind: LoopKind,
+    /// The reference at time t (s).
+    pub signal: Box<dyn Fn(f64) -> f64>,
+}
+
 /// A step on one loop of one joint, the other joint holding its position: the experiment
 /// `servo-sim tune` optimises.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -212,9 +223,10 @@ pub struct Runner {
     /// Joint angles at start: the encoders count from zero there (homing supplies the offset on
     /// hardware).
     origin: [f32; 2],
-    experiment: Option<StepExperiment>,
+    experiment: Option<Excitation>,
     last_measured: [[f64; 3]; 2],
     configs: [CascadeConfig; 2],
+    truth_friction: [Option<LugreParams>; 2],
 }
 
 impl Runner {
@@ -226,18 +238,40 @@ impl Runner {
     /// As [`Runner::new`], but instead of the scenario's trajectory run a step on one loop of
     /// one joint (cascade structure) while the other joint holds its starting position.
     pub fn with_step(scenario: &Scenario, step: StepExperiment) -> Result<Self, String> {
-        if step.joint > 1 || !step.size.is_finite() || !step.at.is_finite() {
+        if !step.size.is_finite() || !step.at.is_finite() {
             return Err(format!(
-                "step experiment: joint {} size {} at {}",
-                step.joint, step.size, step.at
+                "step experiment: size {} at {}",
+                step.size, step.at
             ));
+        }
+        let StepExperiment {
+            joint,
+            loop_kind,
+            size,
+            at,
+        } = step;
+        Self::with_excitation(
+            scenario,
+            Excitation {
+                joint,
+                loop_kind,
+                signal: Box::new(move |t| if t >= at { size } else { 0.0 }),
+            },
+        )
+    }
+
+    /// As [`Runner::new`], but drive one loop of one joint with `e.signal(t)` (cascade
+    /// structure; evaluated at the position rate) while the other joint holds its position.
+    pub fn with_excitation(scenario: &Scenario, e: Excitation) -> Result<Self, String> {
+        if e.joint > 1 {
+            return Err(format!("excitation: joint {} must be 0 or 1", e.joint));
         }
         let mut sc = scenario.clone();
         sc.control.structure = Structure::Cascade;
-        Self::build(&sc, Some(step))
+        Self::build(&sc, Some(e))
     }
 
-    fn build(scenario: &Scenario, experiment: Option<StepExperiment>) -> Result<Self, String> {
+    fn build(scenario: &Scenario, experiment: Option<Excitation>) -> Result<Self, String> {
         scenario.validate()?;
         let sc = scenario;
         let m = &sc.motor;
@@ -288,7 +322,12 @@ impl Runner {
             s => s,
         });
         let model: [Option<LugreParams>; 2] =
-            [0, 1].map(|j| friction_params(model_set, inertia[j] as f32));
+            [0, 1].map(
+                |j| match sc.friction.identified.iter().find(|f| f.joint == j) {
+                    Some(f) => Some(f.params()),
+                    None => friction_params(model_set, inertia[j] as f32),
+                },
+            );
         let joints = [0, 1].map(|j| JointPlant {
             motor,
             friction: truth[j],
@@ -445,6 +484,7 @@ impl Runner {
             experiment,
             last_measured: [[0.0; 3]; 2],
             configs: [configs[0], configs[1]],
+            truth_friction: truth,
         };
         me.pending.sort_by(|a, b| a.at().total_cmp(&b.at()));
         let mode = match sc.control.structure {
@@ -452,7 +492,7 @@ impl Runner {
             Structure::ComputedTorque => Mode::Current,
         };
         for (j, d) in me.drives.iter_mut().enumerate() {
-            let mode = match experiment {
+            let mode = match &me.experiment {
                 Some(e) if e.joint == j => match e.loop_kind {
                     LoopKind::Current => Mode::Current,
                     LoopKind::Velocity => Mode::Velocity,
@@ -463,6 +503,11 @@ impl Runner {
             d.set_mode(mode).map_err(|f| format!("{f:?}"))?;
         }
         Ok(me)
+    }
+
+    /// The plant's true friction parameters at joint `j` (`None` for a friction-free plant).
+    pub fn true_friction(&self, j: usize) -> Option<LugreParams> {
+        self.truth_friction[j.min(1)]
     }
 
     /// The cascade configuration of joint `j`'s drive (gains as designed or overridden).
@@ -516,8 +561,8 @@ impl Runner {
 
     /// The arm-level work at the position rate: reference, model torque, friction estimate.
     fn arm_task(&mut self, t: f64, meas: &[Measurement; 2]) {
-        if let Some(e) = self.experiment {
-            let on = if t >= e.at { e.size as f32 } else { 0.0 };
+        if let Some(e) = &self.experiment {
+            let on = (e.signal)(t) as f32;
             let hold = |q: f32| Setpoint {
                 position: q,
                 ..Setpoint::default()

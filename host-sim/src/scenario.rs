@@ -220,7 +220,7 @@ pub enum CompensationKind {
 }
 
 /// Friction section.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Friction {
     /// The plant's joint friction.
@@ -233,6 +233,48 @@ pub struct Friction {
     /// LuGre observer gain k, 1/s.
     #[serde(default = "gain")]
     pub observer_gain: f64,
+    /// Per-joint parameter sets (e.g. from `servo-sim identify`) that replace `model` for the
+    /// compensation of that joint.
+    #[serde(default)]
+    pub identified: Vec<IdentifiedFriction>,
+}
+
+/// A joint's LuGre parameters, as `servo-sim identify` writes them.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct IdentifiedFriction {
+    /// Joint index.
+    pub joint: usize,
+    /// sigma0.
+    pub sigma0: f64,
+    /// sigma1.
+    pub sigma1: f64,
+    /// sigma2.
+    pub sigma2: f64,
+    /// Fc.
+    pub coulomb: f64,
+    /// Fs.
+    pub stiction: f64,
+    /// vs.
+    pub stribeck_velocity: f64,
+}
+
+impl IdentifiedFriction {
+    /// As firmware-core parameters.
+    pub fn params(&self) -> firmware_core::friction::lugre::LugreParams {
+        firmware_core::friction::lugre::LugreParams {
+            sigma0: self.sigma0 as f32,
+            sigma1: self.sigma1 as f32,
+            sigma2: self.sigma2 as f32,
+            curve: firmware_core::friction::Stribeck {
+                coulomb: self.coulomb as f32,
+                stiction: self.stiction as f32,
+                stribeck_velocity: self.stribeck_velocity as f32,
+                alpha: 2.0,
+            },
+            damping_velocity: None,
+        }
+    }
 }
 
 fn gain() -> f64 {
@@ -543,6 +585,17 @@ impl Scenario {
                 finite(start, "trajectory.start")?;
                 positive(duration, "trajectory.duration")?;
             }
+        }
+        for (k, f) in self.friction.identified.iter().enumerate() {
+            check(
+                f.joint < 2,
+                &format!("friction.identified[{k}].joint"),
+                f.joint,
+                "must be 0 or 1",
+            )?;
+            f.params()
+                .validate()
+                .map_err(|e| format!("friction.identified[{k}].{}: {e}", e.field))?;
         }
         for (k, g) in self.gains.iter().enumerate() {
             check(

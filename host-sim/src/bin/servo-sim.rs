@@ -36,6 +36,8 @@ enum Command {
     Compare(CompareArgs),
     /// Tune one loop's (kp, Ti, Td) by gradient descent on a step-response cost (second seed).
     Tune(TuneArgs),
+    /// Identify a joint's LuGre friction (Stribeck curve, sigma0, sigma1) through the drive.
+    Identify(IdentifyArgs),
     /// Step response of one joint (SPEC motor, default cascade tuning).
     Step(StepArgs),
     /// The classic LuGre experiments (1995 paper) on a unit mass with firmware-core's discrete
@@ -87,6 +89,18 @@ struct TuneArgs {
     /// the default 0.3 is a deliberately poor start.
     #[arg(long, default_value_t = 0.3)]
     start_scale: f64,
+}
+
+#[derive(clap::Args, Clone)]
+struct IdentifyArgs {
+    /// Scenario file (TOML); the embedded default if omitted.
+    scenario: Option<PathBuf>,
+    /// Joint index (0: shoulder, 1: elbow).
+    #[arg(long)]
+    joint: usize,
+    /// Output directory (identified.toml, identify.json, stribeck.png).
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -210,6 +224,7 @@ fn main() -> ExitCode {
         Some(Command::Run(a)) => run(&a),
         Some(Command::Compare(a)) => compare(&a),
         Some(Command::Tune(a)) => tune(&a),
+        Some(Command::Identify(a)) => identify(&a),
         Some(Command::Step(a)) => step(&a),
         Some(Command::Friction(a)) => friction(&a),
         None => compare(&CompareArgs {
@@ -679,6 +694,118 @@ fn tune(a: &TuneArgs) -> Result<(), String> {
                 ("initial", RED, t.initial.2.clone()),
                 ("tuned", BLUE, t.tuned.2.clone()),
             ],
+            false,
+        )],
+    )?;
+    for f in staging.commit()? {
+        println!("  wrote {}", f.display());
+    }
+    Ok(())
+}
+
+fn identify(a: &IdentifyArgs) -> Result<(), String> {
+    use host_sim::identify;
+    let sc = load_scenario(&a.scenario)?;
+    if a.joint > 1 {
+        return Err(format!("--joint {}: must be 0 or 1", a.joint));
+    }
+    let truth = Runner::new(&sc)?.true_friction(a.joint);
+    let mut staging = Staging::new(&a.out)?;
+    println!(
+        "servo-sim identify: {} joint {} (plant friction {})",
+        sc.name,
+        a.joint,
+        set_name(sc.friction.plant)
+    );
+    let id = identify::identify(&sc, a.joint, |k, n| eprint!("\r  experiment {}/{n}", k + 1))?;
+    eprintln!();
+    let p = id.params;
+    let rows = [
+        (
+            "Fc [N m]",
+            f64::from(p.curve.coulomb),
+            truth.map(|t| f64::from(t.curve.coulomb)),
+        ),
+        (
+            "Fs [N m]",
+            f64::from(p.curve.stiction),
+            truth.map(|t| f64::from(t.curve.stiction)),
+        ),
+        (
+            "vs [rad/s]",
+            f64::from(p.curve.stribeck_velocity),
+            truth.map(|t| f64::from(t.curve.stribeck_velocity)),
+        ),
+        (
+            "sigma2 [N m s/rad]",
+            f64::from(p.sigma2),
+            truth.map(|t| f64::from(t.sigma2)),
+        ),
+        (
+            "sigma0 [N m/rad]",
+            f64::from(p.sigma0),
+            truth.map(|t| f64::from(t.sigma0)),
+        ),
+        (
+            "sigma1 [N m s/rad]",
+            f64::from(p.sigma1),
+            truth.map(|t| f64::from(t.sigma1)),
+        ),
+    ];
+    println!(
+        "  {:<20} {:>12} {:>12} {:>9}",
+        "parameter", "identified", "true", "error"
+    );
+    for (name, v, t) in rows {
+        match t {
+            Some(t) => println!(
+                "  {name:<20} {v:>12.5e} {t:>12.5e} {:>8.2} %",
+                100.0 * (v / t - 1.0)
+            ),
+            None => println!("  {name:<20} {v:>12.5e} {:>12} {:>9}", "-", "-"),
+        }
+    }
+    println!(
+        "  Stribeck fit: {} points, RMS residual {:.2e} N m",
+        id.points.len(),
+        id.fit_rms
+    );
+    std::fs::write(
+        staging.path("identified.toml"),
+        identify::toml_block(a.joint, &p),
+    )
+    .map_err(|e| e.to_string())?;
+    let json = serde_json::json!({"joint": a.joint, "points": id.points, "fit_rms": id.fit_rms,
+        "identified": {"sigma0": p.sigma0, "sigma1": p.sigma1, "sigma2": p.sigma2, "coulomb": p.curve.coulomb,
+            "stiction": p.curve.stiction, "stribeck_velocity": p.curve.stribeck_velocity}});
+    std::fs::write(
+        staging.path("identify.json"),
+        serde_json::to_string_pretty(&json).map_err(|e| e.to_string())? + "\n",
+    )
+    .map_err(|e| e.to_string())?;
+    // measured points against the fitted curve, log speed axis as ln(v)
+    let pts: Vec<(f64, f64)> = id
+        .points
+        .iter()
+        .map(|c| (c.v.log10(), c.friction))
+        .collect();
+    let curve: Vec<(f64, f64)> = (0..200)
+        .map(|k| {
+            let lv = -3.5 + 3.5 * f64::from(k) / 199.0;
+            (
+                lv,
+                f64::from(p.curve.steady_state(10f64.powf(lv) as f32, p.sigma2)),
+            )
+        })
+        .collect();
+    report::figure(
+        &staging.path("stribeck.png"),
+        (900, 600),
+        &[(
+            "Stribeck curve: measured (through the drive) vs fitted",
+            "log10 v [rad/s]",
+            "friction [N m]",
+            vec![("fitted", BLUE, curve), ("measured", RED, pts)],
             false,
         )],
     )?;

@@ -1,0 +1,76 @@
+//! Friction identification through the drive (velocity-mode Stribeck sweep, presliding
+//! sinusoid), with the default scenario's sensor noise (12-bit ADC, 0.02 A rms) on the `stiff`
+//! set, and compensation with the identified parameters.
+
+use firmware_core::friction::lugre::LugreParams;
+use host_sim::identify::identify;
+use host_sim::runner::Runner;
+use host_sim::scenario::{IdentifiedFriction, Scenario};
+
+fn rel(a: f32, b: f32) -> f64 {
+    (f64::from(a) / f64::from(b) - 1.0).abs()
+}
+
+/// Measured (both joints): Fc +0.06 / +0.08 %, Fs -1.3 / -1.2 %, sigma2 +0.5 / +0.6 %,
+/// vs +3.2 / +3.8 %, sigma0 -23 / -18 % (presliding at Fs/2 is softer than the bristle
+/// stiffness; the linear fit reads the secant). sigma1 is poorly observable (+15 / +77 %) and
+/// not asserted. With the identified sets the LuGre compensation of the default scenario keeps
+/// the task error within 20 % of the true sets' (measured +10 %: 0.0534 against 0.0484 mm).
+#[test]
+fn identification_recovers_the_stiff_set_and_compensates_as_well() {
+    let sc = Scenario::default_scenario();
+    let runner = Runner::new(&sc).unwrap();
+    let mut with = sc.clone();
+    for j in 0..2 {
+        let truth: LugreParams = runner.true_friction(j).unwrap();
+        let id = identify(&sc, j, |_, _| {}).unwrap().params;
+        let (c, t) = (id.curve, truth.curve);
+        assert!(
+            rel(c.coulomb, t.coulomb) < 0.05,
+            "joint {j} Fc {} vs {}",
+            c.coulomb,
+            t.coulomb
+        );
+        assert!(
+            rel(c.stiction, t.stiction) < 0.05,
+            "joint {j} Fs {} vs {}",
+            c.stiction,
+            t.stiction
+        );
+        assert!(
+            rel(id.sigma2, truth.sigma2) < 0.05,
+            "joint {j} sigma2 {} vs {}",
+            id.sigma2,
+            truth.sigma2
+        );
+        assert!(
+            rel(c.stribeck_velocity, t.stribeck_velocity) < 0.20,
+            "joint {j} vs {} vs {}",
+            c.stribeck_velocity,
+            t.stribeck_velocity
+        );
+        assert!(
+            rel(id.sigma0, truth.sigma0) < 0.30,
+            "joint {j} sigma0 {} vs {}",
+            id.sigma0,
+            truth.sigma0
+        );
+        with.friction.identified.push(IdentifiedFriction {
+            joint: j,
+            sigma0: id.sigma0.into(),
+            sigma1: id.sigma1.into(),
+            sigma2: id.sigma2.into(),
+            coulomb: c.coulomb.into(),
+            stiction: c.stiction.into(),
+            stribeck_velocity: c.stribeck_velocity.into(),
+        });
+    }
+    let (_, true_model) = Runner::new(&sc).unwrap().run(|_| {});
+    let (_, identified) = Runner::new(&with).unwrap().run(|_| {});
+    assert!(
+        identified.rms_task_error_mm <= 1.2 * true_model.rms_task_error_mm,
+        "identified {} vs true {}",
+        identified.rms_task_error_mm,
+        true_model.rms_task_error_mm
+    );
+}
