@@ -202,3 +202,37 @@ fn bad_scenario_names_field_and_value_exits_2_and_writes_nothing() {
         }
     }
 }
+
+#[test]
+fn tune_writes_a_gain_block_a_scenario_accepts() {
+    let d = tmpdir("tune");
+    let scen = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/step.toml");
+    let out = servo_sim_in(
+        &d,
+        &[
+            "tune", scen, "--loop", "current", "--joint", "1", "--out", "t",
+        ],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        s.contains("initial") && s.contains("tuned") && s.contains("% lower"),
+        "{s}"
+    );
+    let block = std::fs::read_to_string(d.join("t/tuned.toml")).unwrap();
+    let text = std::fs::read_to_string(scen).unwrap() + "\n" + &block;
+    host_sim::scenario::Scenario::from_toml(&text).unwrap();
+    assert!(is_png(&d.join("t/tune.png")));
+    let out = servo_sim_in(
+        &d,
+        &[
+            "tune", scen, "--loop", "current", "--joint", "2", "--out", "u",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(!d.join("u").exists());
+}
