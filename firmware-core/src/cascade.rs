@@ -441,14 +441,20 @@ impl Cascade {
             self.disable();
             return self.command(0.0, q_ref, w);
         }
-        let c = self.coef;
-        let (w_lo, w_hi) = c.position.output_limits();
-        let (i_lo, i_hi) = c.velocity.output_limits();
-        let mut torque_ff = clamp((sp.torque + self.friction) * c.amps_per_nm, i_lo, i_hi);
+        let (w_lo, w_hi) = self.coef.position.output_limits();
+        let (i_lo, i_hi) = self.coef.velocity.output_limits();
+        let mut torque_ff = clamp(
+            (sp.torque + self.friction) * self.coef.amps_per_nm,
+            i_lo,
+            i_hi,
+        );
         let w_ff = clamp(sp.velocity, w_lo, w_hi);
         if self.mode != self.active {
             self.transfer(m, q_ref, w_ff, torque_ff, w);
         }
+        // borrowed, not copied: the coefficients are a few hundred bytes
+        let c = &self.coef;
+        let duty_max = c.duty_max;
 
         let position_due = self.position_countdown == 0;
         self.position_countdown = if position_due {
@@ -512,13 +518,13 @@ impl Cascade {
         }
         self.voltage = u;
         self.active = self.mode;
-        self.command(clamp(duty, -c.duty_max, c.duty_max), q_ref, w)
+        self.command(clamp(duty, -duty_max, duty_max), q_ref, w)
     }
 
     /// Bumpless transfer into `self.mode` from `self.active`: preload every loop the new mode
     /// brings in so that its first output equals the reference being held.
     fn transfer(&mut self, m: &Measurement, q_ref: f32, w_ff: f32, torque_ff: f32, w: f32) {
-        let c = self.coef;
+        let c = &self.coef;
         if self.active == Mode::Disabled {
             // from rest: the loops start from zero; nothing is being held
             self.current.reset();
