@@ -500,7 +500,25 @@ impl Cascade {
             Mode::Current => self.current_ref = clamp(sp.current, i_lo, i_hi),
             _ => {}
         }
-        // current loop: u = PI(i_ref - i) + R i_ref + Ke N w, limited to what the bus delivers
+        let duty = self.current_loop(m, w);
+        if !duty.is_finite() {
+            self.faults.latch(Fault::Numeric);
+            self.disable();
+            return self.command(0.0, q_ref, w);
+        }
+        self.active = self.mode;
+        self.command(clamp(duty, -duty_max, duty_max), q_ref, w)
+    }
+
+    /// The current loop alone, on the held current reference:
+    /// `u = PI(i_ref - i) + R i_ref + Ke N w`, limited to `±duty_max V_bus`; stores the voltage
+    /// and returns the duty `u / V_bus` (not yet clamped, NaN only for a non-finite bus
+    /// voltage). [`Cascade::tick`] calls it every tick; it carries no fault checks of its own,
+    /// so a caller that runs it apart from `tick` (e.g. in a faster interrupt) must only do so
+    /// between ticks that passed the fault monitor.
+    #[inline]
+    pub fn current_loop(&mut self, m: &Measurement, w: f32) -> f32 {
+        let c = &self.coef;
         let v_bus = c.duty_max * m.bus_voltage;
         let ff = c.resistance * self.current_ref + c.back_emf * w;
         let u = c.current.update_limited(
@@ -510,15 +528,8 @@ impl Cascade {
             ff,
             (-v_bus, v_bus),
         );
-        let duty = u / m.bus_voltage;
-        if !duty.is_finite() {
-            self.faults.latch(Fault::Numeric);
-            self.disable();
-            return self.command(0.0, q_ref, w);
-        }
         self.voltage = u;
-        self.active = self.mode;
-        self.command(clamp(duty, -duty_max, duty_max), q_ref, w)
+        u / m.bus_voltage
     }
 
     /// Bumpless transfer into `self.mode` from `self.active`: preload every loop the new mode

@@ -199,6 +199,8 @@ impl Lugre {
         let next = match self.scheme {
             // φ(x) = 1 - x/2 + x^2/6 - ..., truncation below 1e-10 relative for x < 1e-3
             Scheme::Zoh if x < 1e-3 => z + h * (u - a * z) * (1.0 - x * (0.5 - x * (1.0 / 6.0))),
+            // e^-24 = 3.8e-11 is below f32 resolution: the state is at its steady value
+            Scheme::Zoh if x > 24.0 => u / a,
             Scheme::Zoh => z + (u / a - z) * -expm1(-x),
             Scheme::BackwardEuler => (z + h * u) / (1.0 + x),
         };

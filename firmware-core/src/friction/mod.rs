@@ -62,6 +62,11 @@ impl Stribeck {
         } else {
             powf(r, self.alpha)
         };
+        // e^-24 = 3.8e-11: beyond it the Stribeck term is below half an f32 ulp of g for any
+        // Fs/Fc < 790, so the exponential (60+ instructions on an M4) is skipped exactly
+        if e > 24.0 {
+            return self.coulomb;
+        }
         self.coulomb + (self.stiction - self.coulomb) * exp(-e)
     }
 

@@ -213,6 +213,12 @@ fn run(elf_path: &str) -> Result<Value, String> {
         push("cascade_tick_full", case, full, base);
         push("cascade_tick_current_only", case, current, base);
         push(
+            "current_loop_step",
+            case,
+            emu.call(sym("bench_current_loop")?, arg)?,
+            base,
+        );
+        push(
             "lugre_observer_step",
             case,
             emu.call(sym("bench_lugre_observer")?, arg)?,

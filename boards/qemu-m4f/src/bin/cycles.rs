@@ -162,6 +162,16 @@ pub extern "C" fn bench_cascade_tick(case: u32) {
     }
 }
 
+/// The current loop alone (PI, feedforward, bus limit, duty), as an ADC interrupt would run it.
+#[unsafe(no_mangle)]
+#[inline(never)]
+pub extern "C" fn bench_current_loop(case: u32) {
+    if let Some(b) = bench() {
+        let (m, _) = measurement(case);
+        b.sink += b.axis.current_loop(&m, m.velocity.unwrap_or(0.0));
+    }
+}
+
 /// One LuGre observer update (the compensation's step).
 #[unsafe(no_mangle)]
 #[inline(never)]
@@ -234,7 +244,8 @@ static BENCH_AXIS_BYTES: u32 = core::mem::size_of::<Cascade>() as u32;
 
 /// Keeps every entry point (and its symbol) in the linked image.
 #[used]
-static ENTRIES: [extern "C" fn(u32); 5] = [
+static ENTRIES: [extern "C" fn(u32); 6] = [
+    bench_current_loop,
     bench_cascade_tick,
     bench_lugre_observer,
     bench_computed_torque,
@@ -249,6 +260,7 @@ fn main() -> ! {
         bench_reset_axis();
         bench_cascade_tick(case);
         bench_cascade_tick(case);
+        bench_current_loop(case);
         bench_lugre_observer(case);
         bench_computed_torque(case);
         bench_fault_monitor(case);
