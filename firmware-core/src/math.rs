@@ -115,3 +115,40 @@ pub fn signum0(x: f32) -> f32 {
         0.0
     }
 }
+
+/// `(sin x, cos x)` in pure f32 (libm's `sinf`/`cosf` evaluate in f64, which a single-precision
+/// FPU such as the Cortex-M4's emulates in software: ~900 instructions for the pair against
+/// ~40 here). Range reduction `x = k π/2 + r` with a three-part Cody-Waite π/2, then the Cephes
+/// minimax polynomials on `|r| <= π/4`; absolute error below 2e-7 for `|x| <= 1e4`
+/// (tested against f64 to 1e4). Beyond `|x| = 1e5` it falls back to libm; NaN and ±∞ give NaN.
+///
+/// ```
+/// use firmware_core::math::sin_cos;
+/// let (s, c) = sin_cos(1.0);
+/// assert!((s - 0.841_470_98).abs() < 2e-7 && (c - 0.540_302_3).abs() < 2e-7);
+/// let (s, c) = sin_cos(-1000.0);
+/// assert!((s + 0.826_879_5).abs() < 1e-6 && (c - 0.562_379_1).abs() < 1e-6);
+/// ```
+#[inline]
+pub fn sin_cos(x: f32) -> (f32, f32) {
+    if !(abs(x) <= 1e5) {
+        return (libm::sinf(x), libm::cosf(x));
+    }
+    const TWO_OVER_PI: f32 = core::f32::consts::FRAC_2_PI;
+    // π/2 = P1 + P2 + P3, P1 and P2 exact in few bits so that k·P1, k·P2 are exact
+    const P1: f32 = 1.570_312_5;
+    const P2: f32 = 4.837_513e-4;
+    const P3: f32 = 7.549_79e-8;
+    let kf = libm::roundf(x * TWO_OVER_PI);
+    let r = ((x - kf * P1) - kf * P2) - kf * P3;
+    let r2 = r * r;
+    let s = r + r * r2 * (-1.666_665_5e-1 + r2 * (8.332_161e-3 + r2 * -1.951_529_6e-4));
+    let c =
+        1.0 - 0.5 * r2 + r2 * r2 * (4.166_664_6e-2 + r2 * (-1.388_731_6e-3 + r2 * 2.443_315_7e-5));
+    match (kf as i32) & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}

@@ -6,11 +6,11 @@
 //! * [`MinimumJerk`]: joint-space point-to-point, `q(τ) = q0 + Δ (10 τ^3 - 15 τ^4 + 6 τ^5)`.
 //! * [`Step`]: a joint-space step at a given time.
 
-use nalgebra::{RealField, Vector2};
+use nalgebra::Vector2;
 
 use crate::arm::computed_torque::JointReference;
 use crate::arm::kinematics::Elbow;
-use crate::arm::{Arm, lit, non_negative, positive};
+use crate::arm::{Arm, ArmScalar, lit, non_negative, positive};
 use crate::error::{ConfigError, ErrorKind};
 
 /// A task-space reference: position, velocity, acceleration (m, m/s, m/s^2).
@@ -55,7 +55,7 @@ pub struct Circle<T> {
     omega: T,
 }
 
-impl<T: RealField + Copy> Circle<T> {
+impl<T: ArmScalar> Circle<T> {
     /// Validate: finite fields, `radius, period, margin > 0`, `ramp_time >= 0`, and the whole
     /// circle inside the arm's workspace with the margin (`OutOfRange("radius")` otherwise).
     pub fn new(arm: &Arm<T>, c: &CircleParams<T>) -> Result<Self, ConfigError> {
@@ -109,7 +109,7 @@ impl<T: RealField + Copy> Circle<T> {
     /// Task-space reference at time `t` (s; clamped to `t >= 0`).
     pub fn task(&self, t: T) -> TaskReference<T> {
         let (phi, w, a) = self.phase(t);
-        let (s, c) = phi.sin_cos();
+        let (s, c) = phi.sin_cos_fast();
         let r = self.c.radius;
         let tangent = Vector2::new(-s, c);
         let radial = Vector2::new(c, s);
@@ -163,7 +163,7 @@ pub struct MinimumJerk<T: nalgebra::Scalar> {
     duration: T,
 }
 
-impl<T: RealField + Copy> MinimumJerk<T> {
+impl<T: ArmScalar> MinimumJerk<T> {
     /// From `from` to `to` (rad) starting at `start` (s) and lasting `duration` (s, `> 0`).
     pub fn new(
         from: Vector2<T>,
@@ -231,7 +231,7 @@ pub struct Step<T: nalgebra::Scalar> {
     pub at: T,
 }
 
-impl<T: RealField + Copy> Step<T> {
+impl<T: ArmScalar> Step<T> {
     /// Reference at `t` (zero velocity and acceleration).
     pub fn sample(&self, t: T) -> JointReference<T> {
         let q = if t >= self.at { self.to } else { self.from };

@@ -9,9 +9,9 @@
 //! feedforward form `tau_ff = D(q_d) qdd_d + C(q_d, qd_d) qd_d + g(q_d)` is what per-joint
 //! cascades receive through their torque-feedforward input.
 
-use nalgebra::{RealField, Vector2};
+use nalgebra::Vector2;
 
-use super::{Arm, positive};
+use super::{Arm, ArmScalar, positive};
 use crate::error::ConfigError;
 
 /// A joint-space reference: position, velocity and acceleration (rad, rad/s, rad/s^2).
@@ -35,7 +35,7 @@ pub struct ComputedTorque<T> {
     kv: [T; 2],
 }
 
-impl<T: RealField + Copy> ComputedTorque<T> {
+impl<T: ArmScalar> ComputedTorque<T> {
     /// Gains per joint: `kp` (1/s^2) and `kv` (1/s), all `> 0`. `kp = ω^2, kv = 2ω` gives each
     /// joint a critically damped error with bandwidth ω.
     pub fn new(arm: Arm<T>, kp: [T; 2], kv: [T; 2]) -> Result<Self, ConfigError> {

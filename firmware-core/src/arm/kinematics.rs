@@ -9,9 +9,9 @@
 //! `det J = a1 a2 sin q2`: the arm is singular stretched out or folded (`q2 = 0, π`). Velocity
 //! maps near a singularity switch to damped least squares, stay finite, and say so.
 
-use nalgebra::{Matrix2, RealField, Vector2};
+use nalgebra::{Matrix2, Vector2};
 
-use super::{Arm, lit};
+use super::{Arm, ArmScalar, lit};
 
 /// Which of the two inverse-kinematics solutions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -55,7 +55,7 @@ pub enum Conditioning {
     NearSingular,
 }
 
-impl<T: RealField + Copy> Arm<T> {
+impl<T: ArmScalar> Arm<T> {
     /// End-effector position, m.
     ///
     /// ```
@@ -66,24 +66,24 @@ impl<T: RealField + Copy> Arm<T> {
     /// ```
     pub fn forward_kinematics(&self, q: &Vector2<T>) -> Vector2<T> {
         let [a1, a2] = self.a;
-        let (s1, c1) = q.x.sin_cos();
-        let (s12, c12) = (q.x + q.y).sin_cos();
+        let (s1, c1) = q.x.sin_cos_fast();
+        let (s12, c12) = (q.x + q.y).sin_cos_fast();
         Vector2::new(a1 * c1 + a2 * c12, a1 * s1 + a2 * s12)
     }
 
     /// Jacobian `dp/dq`.
     pub fn jacobian(&self, q: &Vector2<T>) -> Matrix2<T> {
         let [a1, a2] = self.a;
-        let (s1, c1) = q.x.sin_cos();
-        let (s12, c12) = (q.x + q.y).sin_cos();
+        let (s1, c1) = q.x.sin_cos_fast();
+        let (s12, c12) = (q.x + q.y).sin_cos_fast();
         Matrix2::new(-a1 * s1 - a2 * s12, -a2 * s12, a1 * c1 + a2 * c12, a2 * c12)
     }
 
     /// Time derivative of the Jacobian, `dJ/dt` along `qd`.
     pub fn jacobian_rate(&self, q: &Vector2<T>, qd: &Vector2<T>) -> Matrix2<T> {
         let [a1, a2] = self.a;
-        let (s1, c1) = q.x.sin_cos();
-        let (s12, c12) = (q.x + q.y).sin_cos();
+        let (s1, c1) = q.x.sin_cos_fast();
+        let (s12, c12) = (q.x + q.y).sin_cos_fast();
         let w12 = qd.x + qd.y;
         Matrix2::new(
             -a1 * c1 * qd.x - a2 * c12 * w12,

@@ -25,16 +25,37 @@ pub mod kinematics;
 
 use nalgebra::{Matrix2, RealField, Vector2};
 
+/// The arm's scalar: nalgebra's [`RealField`] plus a sine/cosine suited to the target (pure
+/// f32 for `f32`, see [`crate::math::sin_cos`]; the standard one for `f64`).
+pub trait ArmScalar: RealField + Copy {
+    /// `(sin x, cos x)`.
+    fn sin_cos_fast(self) -> (Self, Self);
+}
+
+impl ArmScalar for f32 {
+    #[inline]
+    fn sin_cos_fast(self) -> (f32, f32) {
+        crate::math::sin_cos(self)
+    }
+}
+
+impl ArmScalar for f64 {
+    #[inline]
+    fn sin_cos_fast(self) -> (f64, f64) {
+        nalgebra::ComplexField::sin_cos(self)
+    }
+}
+
 use crate::error::{ConfigError, ErrorKind};
 
 /// `x` as the scalar type.
 #[inline]
-pub(crate) fn lit<T: RealField + Copy>(x: f64) -> T {
+pub(crate) fn lit<T: ArmScalar>(x: f64) -> T {
     nalgebra::convert(x)
 }
 
 /// `x` is finite and `> 0`.
-pub(crate) fn positive<T: RealField + Copy>(x: T, name: &'static str) -> Result<T, ConfigError> {
+pub(crate) fn positive<T: ArmScalar>(x: T, name: &'static str) -> Result<T, ConfigError> {
     if !x.is_finite() {
         Err(ConfigError::new(ErrorKind::NonFinite, name))
     } else if x > T::zero() {
@@ -45,10 +66,7 @@ pub(crate) fn positive<T: RealField + Copy>(x: T, name: &'static str) -> Result<
 }
 
 /// `x` is finite and `>= 0`.
-pub(crate) fn non_negative<T: RealField + Copy>(
-    x: T,
-    name: &'static str,
-) -> Result<T, ConfigError> {
+pub(crate) fn non_negative<T: ArmScalar>(x: T, name: &'static str) -> Result<T, ConfigError> {
     if !x.is_finite() {
         Err(ConfigError::new(ErrorKind::NonFinite, name))
     } else if x >= T::zero() {
@@ -83,7 +101,7 @@ pub struct Arm<T> {
     a: [T; 2],
 }
 
-impl<T: RealField + Copy> Arm<T> {
+impl<T: ArmScalar> Arm<T> {
     /// The first seed's arm: the coefficients of SPEC section 2, a1 = a2 = 1 m, g = 9.8 m/s^2.
     ///
     /// ```
@@ -322,12 +340,12 @@ pub struct Trig<T> {
     pub c12: T,
 }
 
-impl<T: RealField + Copy> Trig<T> {
+impl<T: ArmScalar> Trig<T> {
     /// Two `sin_cos` evaluations; `q1 + q2` by the addition formulas.
     #[inline]
     pub fn of(q: &Vector2<T>) -> Self {
-        let (s1, c1) = q.x.sin_cos();
-        let (s2, c2) = q.y.sin_cos();
+        let (s1, c1) = q.x.sin_cos_fast();
+        let (s2, c2) = q.y.sin_cos_fast();
         Self {
             s1,
             c1,

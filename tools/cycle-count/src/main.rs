@@ -86,6 +86,8 @@ fn cycles(hw1: u16, hw2: u16, wide: bool, taken: bool) -> u64 {
 
 struct Emu<'a> {
     uc: Unicorn<'a, ()>,
+    /// Addresses executed by the last call (for `CYCLE_PROFILE`).
+    last_trace: Vec<u64>,
 }
 
 impl Emu<'_> {
@@ -115,7 +117,13 @@ impl Emu<'_> {
             .symbols()
             .filter_map(|s| Some((s.name().ok()?.to_string(), s.address())))
             .collect();
-        Ok((Self { uc }, symbols))
+        Ok((
+            Self {
+                uc,
+                last_trace: Vec::new(),
+            },
+            symbols,
+        ))
     }
 
     /// Call `addr(arg)` and count what it executes.
@@ -138,6 +146,7 @@ impl Emu<'_> {
         uc.remove_hook(hook).map_err(|e| format!("{e:?}"))?;
         r.map_err(|e| format!("emulation of {addr:#x} failed: {e:?}"))?;
         let trace = trace.borrow();
+        self.last_trace = trace.iter().map(|p| p.0).collect();
         let read16 = |uc: &Unicorn<()>, a: u64| -> u16 {
             let mut b = [0u8; 2];
             let _ = uc.mem_read(a, &mut b);
@@ -204,6 +213,38 @@ fn run(elf_path: &str) -> Result<Value, String> {
             "budget_pct_40khz": 100.0 * cyc as f64 / (CLOCK_HZ / 40e3)}),
         );
     };
+    // CYCLE_PROFILE=bench_fn prints where that entry's instructions go (case 1), by symbol
+    if let Ok(name) = std::env::var("CYCLE_PROFILE") {
+        emu.call(sym("bench_reset_axis")?, 0)?;
+        emu.call(sym(&name)?, 1)?;
+        let file = object::File::parse(&*elf).map_err(|e| e.to_string())?;
+        let mut funcs: Vec<(u64, u64, String)> = file
+            .symbols()
+            .filter(|s| s.kind() == object::SymbolKind::Text && s.size() > 0)
+            .map(|s| {
+                (
+                    s.address() & !1,
+                    s.size(),
+                    s.name().unwrap_or("?").to_string(),
+                )
+            })
+            .collect();
+        funcs.sort();
+        let mut hist: BTreeMap<String, u64> = BTreeMap::new();
+        for a in &emu.last_trace {
+            let f = funcs
+                .iter()
+                .rev()
+                .find(|f| f.0 <= *a && *a < f.0 + f.1)
+                .map_or("?".to_string(), |f| f.2.clone());
+            *hist.entry(f).or_default() += 1;
+        }
+        let mut v: Vec<_> = hist.into_iter().collect();
+        v.sort_by(|a, b| b.1.cmp(&a.1));
+        for (f, n) in v.iter().take(15) {
+            eprintln!("{n:>8}  {f}");
+        }
+    }
     for (k, case) in CASES.iter().enumerate() {
         let arg = k as u64;
         let base = emu.call(sym("bench_empty")?, arg)?;

@@ -1,0 +1,33 @@
+//! The pure-f32 sine/cosine against f64.
+
+use firmware_core::math::sin_cos;
+
+/// 2e6 points over [-1e4, 1e4] (every f32 arithmetic error included): max absolute error of
+/// each below 2e-7 for |x| <= 100 and below 1e-6 up to 1e4, where the f32 argument itself is
+/// only known to 1e-3 ulp-relative (the reduction error k·P3 rounding grows with k).
+#[test]
+fn sin_cos_matches_f64() {
+    let mut worst_small = 0.0f64;
+    let mut worst_large = 0.0f64;
+    for i in -1_000_000..=1_000_000 {
+        let x = i as f32 * 1e-2;
+        let (s, c) = sin_cos(x);
+        let xd = f64::from(x);
+        let e = (f64::from(s) - xd.sin())
+            .abs()
+            .max((f64::from(c) - xd.cos()).abs());
+        if x.abs() <= 100.0 {
+            worst_small = worst_small.max(e);
+        } else {
+            worst_large = worst_large.max(e);
+        }
+    }
+    assert!(worst_small < 2e-7, "{worst_small:e}");
+    assert!(worst_large < 1e-6, "{worst_large:e}");
+    let (s, c) = sin_cos(f32::NAN);
+    assert!(s.is_nan() && c.is_nan());
+    let (s, c) = sin_cos(3e7);
+    assert!(
+        (f64::from(s) - 3e7f64.sin()).abs() < 1e-6 && (f64::from(c) - 3e7f64.cos()).abs() < 1e-6
+    );
+}
