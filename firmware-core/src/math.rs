@@ -131,7 +131,7 @@ pub fn signum0(x: f32) -> f32 {
 /// ```
 #[inline]
 pub fn sin_cos(x: f32) -> (f32, f32) {
-    if !(abs(x) <= 1e5) {
+    if abs(x) > 1e5 || x.is_nan() {
         return (libm::sinf(x), libm::cosf(x));
     }
     const TWO_OVER_PI: f32 = core::f32::consts::FRAC_2_PI;
