@@ -209,7 +209,7 @@ fn unforced_physical_arm_conserves_energy() {
     assert!((d * qdd + arm.coriolis(&q, &qd) * qd + arm.gravity(&q) - tau).norm() < 1e-10);
 }
 
-fn seed_circle<T: nalgebra::RealField + Copy>(arm: &Arm<T>) -> Circle<T> {
+fn seed_circle<T: firmware_core::arm::ArmScalar>(arm: &Arm<T>) -> Circle<T> {
     let c = |x: f64| nalgebra::convert::<f64, T>(x);
     Circle::new(
         arm,

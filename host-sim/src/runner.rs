@@ -122,7 +122,7 @@ enum Reference<T: nalgebra::Scalar> {
     MinJerk(MinimumJerk<T>),
 }
 
-impl<T: nalgebra::RealField + Copy> Reference<T> {
+impl<T: firmware_core::arm::ArmScalar> Reference<T> {
     fn joint(&self, t: T) -> JointReference<T> {
         match self {
             Self::Circle(c) => c.joint(t),
