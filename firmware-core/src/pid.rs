@@ -269,10 +269,18 @@ impl PidCoefficients {
         ff: f32,
         limits: (f32, f32),
     ) -> f32 {
-                // plain comparisons (f32::max/min carry NaN handling: ~5 instructions each on an M4); a
+        // plain comparisons (f32::max/min carry NaN handling: ~5 instructions each on an M4); a
         // NaN runtime limit leaves the configured one in force
-        let lo = if limits.0 > self.out.0 { limits.0 } else { self.out.0 };
-        let hi = if limits.1 < self.out.1 { limits.1 } else { self.out.1 };
+        let lo = if limits.0 > self.out.0 {
+            limits.0
+        } else {
+            self.out.0
+        };
+        let hi = if limits.1 < self.out.1 {
+            limits.1
+        } else {
+            self.out.1
+        };
         if !state.primed {
             state.y_prev = y;
             state.primed = true;
