@@ -14,6 +14,8 @@
 #![no_std]
 #![no_main]
 
+mod panic_never;
+
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug::{self, EXIT_FAILURE, EXIT_SUCCESS};
 use firmware_core::arm::Arm;
@@ -309,23 +311,4 @@ impl Line {
             cortex_m_semihosting::syscall1!(WRITE0, self.buf.as_ptr());
         }
     }
-}
-
-#[cfg(not(debug_assertions))]
-#[panic_handler]
-fn panic(_: &core::panic::PanicInfo) -> ! {
-    unsafe extern "Rust" {
-        /// Deliberately undefined: referencing it makes any surviving panic path a link error.
-        fn firmware_core_panic_path_remains_in_the_control_code() -> !;
-    }
-    // SAFETY: never runs; the link fails first if this handler is reachable.
-    unsafe { firmware_core_panic_path_remains_in_the_control_code() }
-}
-
-#[cfg(debug_assertions)]
-#[panic_handler]
-fn panic(_: &core::panic::PanicInfo) -> ! {
-    debug::exit(EXIT_FAILURE);
-    #[allow(clippy::empty_loop)]
-    loop {}
 }

@@ -14,6 +14,9 @@
 #![no_std]
 #![no_main]
 
+#[path = "../panic_never.rs"]
+mod panic_never;
+
 use core::mem::MaybeUninit;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug::{self, EXIT_FAILURE, EXIT_SUCCESS};
@@ -267,25 +270,6 @@ fn main() -> ! {
         bench_empty(case);
     }
     debug::exit(if ok { EXIT_SUCCESS } else { EXIT_FAILURE });
-    #[allow(clippy::empty_loop)]
-    loop {}
-}
-
-#[cfg(not(debug_assertions))]
-#[panic_handler]
-fn panic(_: &core::panic::PanicInfo) -> ! {
-    unsafe extern "Rust" {
-        /// Deliberately undefined: a surviving panic path is a link error.
-        fn firmware_core_panic_path_remains_in_the_control_code() -> !;
-    }
-    // SAFETY: never runs; the link fails first if this handler is reachable.
-    unsafe { firmware_core_panic_path_remains_in_the_control_code() }
-}
-
-#[cfg(debug_assertions)]
-#[panic_handler]
-fn panic(_: &core::panic::PanicInfo) -> ! {
-    debug::exit(EXIT_FAILURE);
     #[allow(clippy::empty_loop)]
     loop {}
 }
