@@ -262,9 +262,9 @@ pub fn identify(
 
 /// The identified set as a scenario block (`[[friction.identified]]`, per joint).
 pub fn toml_block(joint: usize, p: &LugreParams) -> String {
-    let c = &p.curve;
+    let entry = crate::scenario::IdentifiedFriction::from_params(joint, p);
     format!(
-        "[[friction.identified]]\njoint = {joint}\nsigma0 = {:e}\nsigma1 = {:e}\nsigma2 = {:e}\ncoulomb = {:e}\nstiction = {:e}\nstribeck_velocity = {:e}\n",
-        p.sigma0, p.sigma1, p.sigma2, c.coulomb, c.stiction, c.stribeck_velocity
+        "[[friction.identified]]\n{}",
+        toml::to_string(&entry).unwrap_or_default()
     )
 }

@@ -260,6 +260,20 @@ pub struct IdentifiedFriction {
 }
 
 impl IdentifiedFriction {
+    /// Joint `joint`'s entry for `p` (alpha 2 and constant damping, as `identify` fits them).
+    pub fn from_params(joint: usize, p: &firmware_core::friction::lugre::LugreParams) -> Self {
+        let c = &p.curve;
+        Self {
+            joint,
+            sigma0: p.sigma0.into(),
+            sigma1: p.sigma1.into(),
+            sigma2: p.sigma2.into(),
+            coulomb: c.coulomb.into(),
+            stiction: c.stiction.into(),
+            stribeck_velocity: c.stribeck_velocity.into(),
+        }
+    }
+
     /// As firmware-core parameters.
     pub fn params(&self) -> firmware_core::friction::lugre::LugreParams {
         firmware_core::friction::lugre::LugreParams {

@@ -302,13 +302,12 @@ pub fn scenario_gains(
 
 /// The TOML block a scenario accepts as is (append it to the scenario file).
 pub fn toml_block(joint: usize, loop_kind: LoopKind, g: &LoopGains) -> String {
-    let name = match loop_kind {
-        LoopKind::Current => "current",
-        LoopKind::Velocity => "velocity",
-        LoopKind::Position => "position",
+    let entry = GainOverride {
+        joint,
+        loop_kind,
+        kp: g.kp,
+        ti: Some(g.ti),
+        td: g.td,
     };
-    format!(
-        "[[gains]]\njoint = {joint}\nloop = \"{name}\"\nkp = {:e}\nti = {:e}\ntd = {:e}\n",
-        g.kp, g.ti, g.td
-    )
+    format!("[[gains]]\n{}", toml::to_string(&entry).unwrap_or_default())
 }

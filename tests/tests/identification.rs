@@ -55,15 +55,9 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
             id.sigma0,
             truth.sigma0
         );
-        with.friction.identified.push(IdentifiedFriction {
-            joint: j,
-            sigma0: id.sigma0.into(),
-            sigma1: id.sigma1.into(),
-            sigma2: id.sigma2.into(),
-            coulomb: c.coulomb.into(),
-            stiction: c.stiction.into(),
-            stribeck_velocity: c.stribeck_velocity.into(),
-        });
+        with.friction
+            .identified
+            .push(IdentifiedFriction::from_params(j, &id));
     }
     let (_, true_model) = Runner::new(&sc).unwrap().run(|_| {});
     let (_, identified) = Runner::new(&with).unwrap().run(|_| {});
