@@ -39,6 +39,30 @@ pub enum Mode {
     Position,
 }
 
+impl Mode {
+    /// A stable one-byte code for links and logs: 0 disabled, 1 current, 2 velocity, 3 position.
+    pub const fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// The mode with `code`, `None` for an unknown code.
+    ///
+    /// ```
+    /// use firmware_core::cascade::Mode;
+    /// assert_eq!(Mode::from_code(Mode::Position.code()), Some(Mode::Position));
+    /// assert_eq!(Mode::from_code(4), None);
+    /// ```
+    pub const fn from_code(code: u8) -> Option<Mode> {
+        match code {
+            0 => Some(Mode::Disabled),
+            1 => Some(Mode::Current),
+            2 => Some(Mode::Velocity),
+            3 => Some(Mode::Position),
+            _ => None,
+        }
+    }
+}
+
 /// Cascade configuration. Validated by [`Cascade::new`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -372,6 +396,14 @@ impl Cascade {
         self.faults.clear(&x)?;
         self.disable();
         Ok(())
+    }
+
+    /// Latch `fault` from outside the monitor (e.g. [`Fault::Watchdog`]) and go to the safe
+    /// state at once: the axis is disabled and every tick outputs duty 0 until
+    /// [`Cascade::clear_fault`]. A fault already latched is kept.
+    pub fn trip(&mut self, fault: Fault) {
+        self.faults.latch(fault);
+        self.disable();
     }
 
     /// The position reference after the position limits.

@@ -15,6 +15,7 @@
 //! | [`Fault::FollowingError`] | position mode and `|q_ref - q| > following_error` |
 //! | [`Fault::SustainedOverCurrent`] | `|i| > current_sustained` for `sustained_ticks` consecutive ticks |
 //! | [`Fault::Numeric`] | a computed command turned non-finite (reported by the cascade) |
+//! | [`Fault::Watchdog`] | inputs stopped arriving (raised by the caller) |
 
 use crate::error::{ConfigError, check};
 use crate::math::abs;
@@ -43,6 +44,44 @@ pub enum Fault {
     PositionLimit,
     /// A computed command was non-finite (never applied).
     Numeric,
+    /// No valid measurement or command arrived within the watchdog period (raised by the
+    /// caller through [`crate::cascade::Cascade::trip`], e.g. when a link to a host goes silent).
+    Watchdog,
+}
+
+impl Fault {
+    /// Every fault, in code order.
+    pub const ALL: [Fault; 11] = [
+        Fault::NonFiniteMeasurement,
+        Fault::NonFiniteSetpoint,
+        Fault::OverCurrent,
+        Fault::SustainedOverCurrent,
+        Fault::FollowingError,
+        Fault::OverSpeed,
+        Fault::UnderVoltage,
+        Fault::OverVoltage,
+        Fault::PositionLimit,
+        Fault::Numeric,
+        Fault::Watchdog,
+    ];
+
+    /// A stable one-byte code for links and logs: `1 + ` the index in [`Fault::ALL`] (0 is
+    /// left for "no fault").
+    ///
+    /// ```
+    /// use firmware_core::fault::Fault;
+    /// assert_eq!(Fault::OverCurrent.code(), 3);
+    /// assert_eq!(Fault::from_code(3), Some(Fault::OverCurrent));
+    /// assert_eq!(Fault::from_code(0), None);
+    /// ```
+    pub const fn code(self) -> u8 {
+        self as u8 + 1
+    }
+
+    /// The fault with `code`, `None` for 0 or an unknown code.
+    pub fn from_code(code: u8) -> Option<Fault> {
+        Self::ALL.get(usize::from(code).wrapping_sub(1)).copied()
+    }
 }
 
 /// Fault thresholds. SI units, joint side.

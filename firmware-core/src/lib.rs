@@ -14,6 +14,7 @@
 //! | [`fault`] | per-tick fault detection with a latched safe state |
 //! | [`friction`] | Stribeck curve, static models, the LuGre model with a stable discrete update, its observer |
 //! | [`trajectory`] | task-space circle, minimum-jerk and step references, O(1) at any time |
+//! | [`servo`] | the two-joint stack: encoders, reference, arm feedforward or computed torque, both cascades, supervisor |
 //! | [`telemetry`] | fixed-capacity single-producer single-consumer ring of per-tick snapshots |
 //!
 //! The `micromath` feature swaps libm for micromath's approximations; the `defmt` feature derives
@@ -34,6 +35,7 @@ pub mod friction;
 pub mod math;
 pub mod motor;
 pub mod pid;
+pub mod servo;
 pub mod telemetry;
 pub mod trajectory;
 

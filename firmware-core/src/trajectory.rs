@@ -242,3 +242,76 @@ impl<T: ArmScalar> Step<T> {
         }
     }
 }
+
+/// Which reference a controller follows, as configured (validated by [`Reference::new`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum ReferenceConfig<T: nalgebra::Scalar> {
+    /// A task-space [`Circle`].
+    Circle(CircleParams<T>),
+    /// A joint-space [`Step`].
+    Step(Step<T>),
+    /// A joint-space [`MinimumJerk`] move: from, to (rad), start, duration (s).
+    MinimumJerk {
+        /// Start position, rad.
+        from: Vector2<T>,
+        /// End position, rad.
+        to: Vector2<T>,
+        /// Start time, s.
+        start: T,
+        /// Duration, s, `> 0`.
+        duration: T,
+    },
+}
+
+/// One of the references above, validated; [`Reference::joint`] samples it at any time in O(1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Reference<T: nalgebra::Scalar> {
+    /// A task-space circle through inverse kinematics.
+    Circle(Circle<T>),
+    /// A joint-space step.
+    Step(Step<T>),
+    /// A joint-space minimum-jerk move.
+    MinimumJerk(MinimumJerk<T>),
+}
+
+impl<T: ArmScalar> Reference<T> {
+    /// Validate `cfg` (for a circle: against `arm`'s workspace).
+    ///
+    /// ```
+    /// use firmware_core::arm::Arm;
+    /// use firmware_core::trajectory::{Reference, ReferenceConfig, Step};
+    /// use nalgebra::Vector2;
+    /// let step = Step { from: Vector2::new(0.0f64, 0.0), to: Vector2::new(0.1, -0.1), at: 0.5 };
+    /// let r = Reference::new(&ReferenceConfig::Step(step), &Arm::paper()).unwrap();
+    /// assert_eq!(r.joint(0.4).q.x, 0.0);
+    /// assert_eq!(r.joint(0.5).q.y, -0.1);
+    /// ```
+    pub fn new(cfg: &ReferenceConfig<T>, arm: &Arm<T>) -> Result<Self, ConfigError> {
+        Ok(match *cfg {
+            ReferenceConfig::Circle(c) => Self::Circle(Circle::new(arm, &c)?),
+            ReferenceConfig::Step(s) => {
+                if !(s.from.iter().chain(s.to.iter()).all(|x| x.is_finite()) && s.at.is_finite()) {
+                    return Err(ConfigError::new(ErrorKind::NonFinite, "step"));
+                }
+                Self::Step(s)
+            }
+            ReferenceConfig::MinimumJerk {
+                from,
+                to,
+                start,
+                duration,
+            } => Self::MinimumJerk(MinimumJerk::new(from, to, start, duration)?),
+        })
+    }
+
+    /// Joint reference (position, velocity, acceleration) at `t`, s.
+    pub fn joint(&self, t: T) -> JointReference<T> {
+        match self {
+            Self::Circle(c) => c.joint(t),
+            Self::Step(s) => s.sample(t),
+            Self::MinimumJerk(m) => m.sample(t),
+        }
+    }
+}

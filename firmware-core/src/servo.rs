@@ -1,0 +1,356 @@
+//! The two-joint servo stack: everything a two-axis arm drive runs in one control tick.
+//!
+//! [`ArmServo::tick`] takes the raw samples of one tick (two encoder counters, two phase
+//! currents, the bus voltage) and returns both axes' commands:
+//!
+//! 1. encoders: wrap-safe count decoding and the tracking PLL, `q = q0 + θ_m / N`;
+//! 2. every `position_divider` ticks, the arm task at `t_k = k h` (`k` = 1 for the first tick):
+//!    the reference `r(t_k)` and
+//!    * [`Structure::Cascade`]: position, velocity and the model torque
+//!      `τ_ff = D(q_d) q̈_d + C(q_d, q̇_d) q̇_d + g(q_d)` as each joint's position-mode setpoint;
+//!    * [`Structure::ComputedTorque`]: eq. 11 of the first seed,
+//!      `τ = D(q)(q̈_d + Kv ė + Kp e) + C q̇ + g + F̂` with `F̂` from a LuGre observer or a static
+//!      model (per joint), sent to each drive's current loop as `i_ref = τ / (N Kt)`;
+//! 3. both [`Cascade`]s;
+//! 4. the supervisor: a fault on one axis disables the other (one joint alone cannot hold the
+//!    arm's motion).
+//!
+//! O(1), fixed memory, no panics; construction validates everything.
+//!
+//! Time is kept as a tick count and evaluated as `k as f32 * h`: exact up to `k = 2^24` (14 min
+//! at 20 kHz), after which the reference time coarsens to a few ticks.
+
+use nalgebra::Vector2;
+
+use crate::arm::Arm;
+use crate::arm::computed_torque::{ComputedTorque, JointReference};
+use crate::cascade::{Cascade, CascadeConfig, Command, Measurement, Mode, Setpoint};
+use crate::error::{ConfigError, ErrorKind, check};
+use crate::estimate::{Encoder, EncoderConfig};
+use crate::fault::Fault;
+use crate::friction::StaticFriction;
+use crate::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
+use crate::trajectory::{Reference, ReferenceConfig};
+
+/// How the arm-level controller drives the two axes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Structure {
+    /// Each axis in position mode with velocity and model-torque feedforward.
+    Cascade,
+    /// Eq. 11 computed torque at the position rate; the axes run their current loops only.
+    ComputedTorque,
+}
+
+/// Joint friction estimate added to the computed torque ([`Structure::ComputedTorque`] only;
+/// the cascade structure compensates inside each [`Cascade`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum ArmFriction {
+    /// No friction term.
+    None,
+    /// A static model evaluated at the reference velocity.
+    Static(StaticFriction),
+    /// The LuGre observer, driven by the measured velocity and the position error, updated at
+    /// the position rate.
+    Lugre(ObserverConfig),
+}
+
+/// Configuration of the whole stack.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct ArmServoConfig {
+    /// Each joint's drive (its `tick_period` is the stack's tick, its `position_divider` the
+    /// arm task's divider).
+    pub drives: [CascadeConfig; 2],
+    /// Each joint's encoder (motor shaft).
+    pub encoders: [EncoderConfig; 2],
+    /// Joint angles at which the encoders read zero, rad (homing).
+    pub origin: [f32; 2],
+    /// Arm model with the reflected rotor inertia.
+    pub arm: Arm<f32>,
+    /// The reference the arm follows.
+    pub reference: ReferenceConfig<f32>,
+    /// Control structure.
+    pub structure: Structure,
+    /// Computed-torque gains `Kp` (1/s^2) and `Kv` (1/s) per joint.
+    pub computed_torque_gains: ([f32; 2], [f32; 2]),
+    /// Friction terms for [`Structure::ComputedTorque`].
+    pub friction: [ArmFriction; 2],
+}
+
+/// The raw samples of one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct ServoInputs {
+    /// Each encoder's counter register as read (only the configured counter bits are used).
+    pub encoder: [u32; 2],
+    /// Each armature current, A.
+    pub current: [f32; 2],
+    /// Bus voltage, V.
+    pub bus_voltage: f32,
+}
+
+/// What one tick produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct ServoOutputs {
+    /// Each axis' command (duty 0 and the fault when latched).
+    pub commands: [Command; 2],
+    /// The measurements the drives saw (decoded angle, PLL speed), SI.
+    pub measurements: [Measurement; 2],
+    /// Friction estimate per joint, N m (the cascade's compensation or the computed-torque
+    /// term).
+    pub friction: [f32; 2],
+    /// The reference sampled at the last arm task.
+    pub reference: JointReference<f32>,
+}
+
+/// The two-joint stack's state.
+#[derive(Debug, Clone)]
+pub struct ArmServo {
+    drives: [Cascade; 2],
+    encoders: [Encoder; 2],
+    origin: [f32; 2],
+    reference: Reference<f32>,
+    ct: ComputedTorque<f32>,
+    structure: Structure,
+    observers: [Option<LugreObserver>; 2],
+    observer_state: [ObserverState; 2],
+    static_model: [Option<StaticFriction>; 2],
+    amps_per_nm: f32,
+    tick_period: f32,
+    position_divider: u32,
+    /// Ticks done.
+    tick: u32,
+    countdown: u32,
+    setpoints: [Setpoint; 2],
+    now: JointReference<f32>,
+    friction: [f32; 2],
+}
+
+impl ArmServo {
+    /// Validate `cfg` and build the stack with both axes enabled in the structure's mode
+    /// (position for [`Structure::Cascade`], current for [`Structure::ComputedTorque`]),
+    /// holding the reference's start.
+    ///
+    /// Errors: the drive's, encoder's, reference's or observer's own, within `drives`,
+    /// `encoders`, `reference`, `friction`; `OutOfRange("drives")` if the joints differ in
+    /// tick period or divider; `NonFinite("origin")`.
+    pub fn new(cfg: &ArmServoConfig) -> Result<Self, ConfigError> {
+        let [c0, c1] = &cfg.drives;
+        let d0 = Cascade::new(c0).map_err(|e| e.within("drives"))?;
+        let d1 = Cascade::new(c1).map_err(|e| e.within("drives"))?;
+        if c0.tick_period != c1.tick_period
+            || c0.position_divider != c1.position_divider
+            || c0.motor.current_for_torque(1.0) != c1.motor.current_for_torque(1.0)
+        {
+            return Err(ConfigError::new(ErrorKind::OutOfRange, "drives"));
+        }
+        let [e0, e1] = &cfg.encoders;
+        let e0 = Encoder::new(e0).map_err(|e| e.within("encoders"))?;
+        let e1 = Encoder::new(e1).map_err(|e| e.within("encoders"))?;
+        check::finite(cfg.origin[0], "origin")?;
+        check::finite(cfg.origin[1], "origin")?;
+        let reference =
+            Reference::new(&cfg.reference, &cfg.arm).map_err(|e| e.within("reference"))?;
+        let (kp, kv) = cfg.computed_torque_gains;
+        let ct = ComputedTorque::new(cfg.arm, kp, kv)?;
+        let hp = c0.tick_period * c0.position_divider as f32;
+        let mut observers = [None, None];
+        let mut static_model = [None, None];
+        if cfg.structure == Structure::ComputedTorque {
+            for ((f, o), s) in cfg
+                .friction
+                .iter()
+                .zip(observers.iter_mut())
+                .zip(static_model.iter_mut())
+            {
+                match f {
+                    ArmFriction::None => {}
+                    ArmFriction::Static(m) => {
+                        m.validate().map_err(|e| e.within("friction"))?;
+                        *s = Some(*m);
+                    }
+                    ArmFriction::Lugre(c) => {
+                        *o = Some(LugreObserver::new(c, hp).map_err(|e| e.within("friction"))?);
+                    }
+                }
+            }
+        }
+        let now = reference.joint(0.0);
+        let mut me = Self {
+            drives: [d0, d1],
+            encoders: [e0, e1],
+            origin: cfg.origin,
+            reference,
+            ct,
+            structure: cfg.structure,
+            observers,
+            observer_state: [ObserverState::default(); 2],
+            static_model,
+            amps_per_nm: c0.motor.current_for_torque(1.0),
+            tick_period: c0.tick_period,
+            position_divider: c0.position_divider,
+            tick: 0,
+            countdown: 0,
+            setpoints: [Setpoint::default(); 2],
+            now,
+            friction: [0.0; 2],
+        };
+        let mode = match cfg.structure {
+            Structure::Cascade => Mode::Position,
+            Structure::ComputedTorque => Mode::Current,
+        };
+        for d in &mut me.drives {
+            // a fresh axis has no fault latched, so this cannot be refused
+            let _ = d.set_mode(mode);
+        }
+        me.setpoints = [now.q.x, now.q.y].map(|q| Setpoint {
+            position: q,
+            ..Setpoint::default()
+        });
+        Ok(me)
+    }
+
+    /// Joint `j`'s drive (0 or 1; any other index is joint 1).
+    pub fn drive(&self, j: usize) -> &Cascade {
+        if j == 0 { &self.drives[0] } else { &self.drives[1] }
+    }
+
+    /// Request a mode on joint `j` (as [`Cascade::set_mode`]).
+    pub fn set_mode(&mut self, j: usize, mode: Mode) -> Result<(), Fault> {
+        let d = if j == 0 {
+            &mut self.drives[0]
+        } else {
+            &mut self.drives[1]
+        };
+        d.set_mode(mode)
+    }
+
+    /// Latch `fault` on both axes (e.g. [`Fault::Watchdog`] when the inputs stop arriving).
+    pub fn trip(&mut self, fault: Fault) {
+        for d in &mut self.drives {
+            d.trip(fault);
+        }
+    }
+
+    /// Ticks done.
+    pub const fn ticks(&self) -> u32 {
+        self.tick
+    }
+
+    /// One tick with the arm task's own setpoints.
+    pub fn tick(&mut self, x: &ServoInputs) -> ServoOutputs {
+        self.run(x, None)
+    }
+
+    /// One tick with the setpoints given instead of the arm task's (experiments, jogging);
+    /// the reference is not sampled.
+    pub fn tick_with(&mut self, x: &ServoInputs, setpoints: &[Setpoint; 2]) -> ServoOutputs {
+        self.run(x, Some(setpoints))
+    }
+
+    fn run(&mut self, x: &ServoInputs, external: Option<&[Setpoint; 2]>) -> ServoOutputs {
+        self.tick = self.tick.saturating_add(1);
+        let [m0, m1] = [0, 1].map(|j| {
+            let (enc, origin, current) = if j == 0 {
+                (&mut self.encoders[0], self.origin[0], x.current[0])
+            } else {
+                (&mut self.encoders[1], self.origin[1], x.current[1])
+            };
+            let raw = if j == 0 { x.encoder[0] } else { x.encoder[1] };
+            let est = enc.update(raw);
+            Measurement {
+                position: origin + est.position,
+                velocity: Some(est.velocity),
+                current,
+                bus_voltage: x.bus_voltage,
+            }
+        });
+        let meas = [m0, m1];
+        let due = self.countdown == 0;
+        self.countdown = if due {
+            self.position_divider
+        } else {
+            self.countdown
+        }
+        .saturating_sub(1);
+        match external {
+            Some(sp) => self.setpoints = *sp,
+            None if due => self.arm_task(&meas),
+            None => {}
+        }
+        let [s0, s1] = self.setpoints;
+        let c0 = self.drives[0].tick(&m0, &s0);
+        let c1 = self.drives[1].tick(&m1, &s1);
+        if c0.fault.is_some() || c1.fault.is_some() {
+            for d in &mut self.drives {
+                if d.fault().is_none() && d.mode() != Mode::Disabled {
+                    let _ = d.set_mode(Mode::Disabled);
+                }
+            }
+        }
+        if self.structure == Structure::Cascade {
+            self.friction = [c0.friction, c1.friction];
+        }
+        ServoOutputs {
+            commands: [c0, c1],
+            measurements: meas,
+            friction: self.friction,
+            reference: self.now,
+        }
+    }
+
+    /// The arm task at `t_k = k h`.
+    fn arm_task(&mut self, m: &[Measurement; 2]) {
+        let t = self.tick as f32 * self.tick_period;
+        let r = self.reference.joint(t);
+        self.now = r;
+        match self.structure {
+            Structure::Cascade => {
+                let ff = self.ct.feedforward(&r);
+                self.setpoints = [(r.q.x, r.qd.x, ff.x), (r.q.y, r.qd.y, ff.y)].map(
+                    |(position, velocity, torque)| Setpoint {
+                        position,
+                        velocity,
+                        torque,
+                        current: 0.0,
+                    },
+                );
+            }
+            Structure::ComputedTorque => {
+                let [m0, m1] = m;
+                let q = Vector2::new(m0.position, m1.position);
+                let qd = Vector2::new(m0.velocity.unwrap_or(0.0), m1.velocity.unwrap_or(0.0));
+                let e = q - r.q;
+                let mut fhat = [0.0f32; 2];
+                for (j, ((f, obs), (st, sm))) in fhat
+                    .iter_mut()
+                    .zip(self.observers.iter())
+                    .zip(self.observer_state.iter_mut().zip(self.static_model.iter()))
+                    .enumerate()
+                {
+                    let (qdj, ej, vref) = if j == 0 {
+                        (qd.x, e.x, r.qd.x)
+                    } else {
+                        (qd.y, e.y, r.qd.y)
+                    };
+                    *f = match (obs, sm) {
+                        (Some(o), _) => o.update(st, qdj, ej).force,
+                        (None, Some(s)) => s.force(vref),
+                        (None, None) => 0.0,
+                    };
+                }
+                self.friction = fhat;
+                let tau = self.ct.torque(&q, &qd, &r, &Vector2::new(fhat[0], fhat[1]));
+                let k = self.amps_per_nm;
+                self.setpoints = [(r.q.x, tau.x), (r.q.y, tau.y)].map(|(position, t)| Setpoint {
+                    position,
+                    current: t * k,
+                    ..Setpoint::default()
+                });
+            }
+        }
+    }
+}

@@ -1,0 +1,15 @@
+//! `servo-link`: the framed binary link between a host and a drive running firmware-core's
+//! two-joint stack ([`firmware_core::servo`]), as used by processor-in-the-loop runs.
+//!
+//! * [`frame`]: byte framing with length, header CRC-8 and CRC-16, a streaming O(1) decoder;
+//! * [`message`]: the setup, measurement and command messages (postcard) and how a setup
+//!   becomes the stack's configuration, shared by the host build and the firmware so that both
+//!   derive the same gains.
+//!
+//! `#![no_std]`, no heap, no panics on any input.
+#![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod frame;
+pub mod message;
