@@ -37,6 +37,13 @@ pub fn sqrt(x: f32) -> f32 {
     libm::sqrtf(x)
 }
 
+/// `atan2(y, x)`, four-quadrant, rad (libm, with or without `micromath`: the inverse
+/// kinematics run it at the position rate and need its accuracy).
+#[inline]
+pub fn atan2(y: f32, x: f32) -> f32 {
+    libm::atan2f(y, x)
+}
+
 /// `e^x` (`micromath` feature: micromath's approximation, else libm).
 #[inline]
 pub fn exp(x: f32) -> f32 {

@@ -215,7 +215,11 @@ impl ArmServo {
 
     /// Joint `j`'s drive (0 or 1; any other index is joint 1).
     pub fn drive(&self, j: usize) -> &Cascade {
-        if j == 0 { &self.drives[0] } else { &self.drives[1] }
+        if j == 0 {
+            &self.drives[0]
+        } else {
+            &self.drives[1]
+        }
     }
 
     /// Request a mode on joint `j` (as [`Cascade::set_mode`]).

@@ -73,7 +73,7 @@ impl<T: ArmScalar> Circle<T> {
             }
         }
         let [a1, a2] = arm.lengths();
-        let d = (c.centre[0] * c.centre[0] + c.centre[1] * c.centre[1]).sqrt();
+        let d = (c.centre[0] * c.centre[0] + c.centre[1] * c.centre[1]).sqrt_portable();
         if d - r < (a1 - a2).abs() + margin || d + r > a1 + a2 - margin {
             return Err(ConfigError::new(ErrorKind::OutOfRange, "radius"));
         }

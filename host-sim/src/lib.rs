@@ -8,12 +8,16 @@
 //! | [`friction_params`] | named friction sets and TOML parameter files for the CLI |
 //! | [`joint`] | one joint's closed loop: cascade, one-tick computation delay, sensors, plant |
 //! | [`metrics`] | step-response figures (overshoot, rise, settling) |
+//! | [`runner`] | the whole arm's closed loop: plant, sensors, firmware stack, one-tick delay |
+//! | [`scenario`] | TOML scenarios, validated with the field and value named |
+//! | [`pil`] | processor in the loop: the stack in QEMU over the emulated UART |
 
 pub mod friction_lab;
 pub mod friction_params;
 pub mod identify;
 pub mod joint;
 pub mod metrics;
+pub mod pil;
 pub mod plant;
 pub mod report;
 pub mod runner;

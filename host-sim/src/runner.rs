@@ -6,21 +6,18 @@
 #![allow(clippy::needless_range_loop)] // per-joint arrays side by side read best by index
 
 use firmware_core::arm::Arm;
-use firmware_core::arm::computed_torque::{ComputedTorque, JointReference};
-use firmware_core::arm::kinematics::Elbow;
-use firmware_core::cascade::{
-    Cascade, CascadeConfig, Command, Measurement, Mode, Setpoint, Tuning,
-};
-use firmware_core::estimate::{Encoder, EncoderConfig};
-use firmware_core::fault::{Fault, FaultConfig};
-use firmware_core::friction::StaticFriction;
-use firmware_core::friction::compensation::CompensationConfig;
+use firmware_core::cascade::{CascadeConfig, Mode, Setpoint};
+use firmware_core::fault::Fault;
 use firmware_core::friction::lugre::LugreParams;
-use firmware_core::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
 use firmware_core::motor::MotorParams;
-use firmware_core::pid::{AntiWindup, Gains};
-use firmware_core::trajectory::{Circle, CircleParams, MinimumJerk, Step};
+use firmware_core::servo::{ArmServo, ServoInputs};
+use firmware_core::trajectory::Reference;
 use nalgebra::Vector2;
+use servo_link::frame::Stats;
+use servo_link::message::{
+    CommandFrame, CompensationSetup, FaultSetup, GainSetup, LoopSetup, LugreSetup,
+    MeasurementFrame, MotorSetup, ReferenceSetup, Setup,
+};
 
 use crate::plant::arm_plant::{ArmPlant, JointPlant};
 use crate::scenario::{
@@ -116,68 +113,55 @@ pub struct Metrics {
     pub ticks: u64,
 }
 
-enum Reference<T: nalgebra::Scalar> {
-    Circle(Circle<T>),
-    Step(Step<T>),
-    MinJerk(MinimumJerk<T>),
+/// The scenario's trajectory in scalar `T`.
+fn reference_setup(tr: &Trajectory) -> ReferenceSetup<f64> {
+    match *tr {
+        Trajectory::Circle {
+            centre,
+            radius,
+            period,
+            start_phase,
+            ramp_time,
+            elbow,
+        } => ReferenceSetup::Circle {
+            centre,
+            radius,
+            period,
+            start_phase,
+            ramp_time,
+            elbow_positive: elbow == ElbowArg::Positive,
+        },
+        Trajectory::Step { from, to, at } => ReferenceSetup::Step { from, to, at },
+        Trajectory::MinJerk {
+            from,
+            to,
+            start,
+            duration,
+        } => ReferenceSetup::MinimumJerk {
+            from,
+            to,
+            start,
+            duration,
+        },
+    }
 }
 
-impl<T: firmware_core::arm::ArmScalar> Reference<T> {
-    fn joint(&self, t: T) -> JointReference<T> {
-        match self {
-            Self::Circle(c) => c.joint(t),
-            Self::Step(s) => s.sample(t),
-            Self::MinJerk(m) => m.sample(t),
-        }
-    }
-
-    /// The scenario's trajectory on `arm`, in scalar `T`.
-    fn new(tr: &Trajectory, arm: &Arm<T>) -> Result<Self, String> {
-        let c = |x: f64| nalgebra::convert::<f64, T>(x);
-        let v = |a: [f64; 2]| Vector2::new(c(a[0]), c(a[1]));
-        Ok(match *tr {
-            Trajectory::Circle {
-                centre,
-                radius,
-                period,
-                start_phase,
-                ramp_time,
-                elbow,
-            } => {
-                let params = CircleParams {
-                    centre: centre.map(c),
-                    radius: c(radius),
-                    period: c(period),
-                    start_phase: c(start_phase),
-                    ramp_time: c(ramp_time),
-                    elbow: match elbow {
-                        ElbowArg::Positive => Elbow::Positive,
-                        ElbowArg::Negative => Elbow::Negative,
-                    },
-                    margin: c(0.02),
-                };
-                Self::Circle(Circle::new(arm, &params).map_err(|e| {
-                    format!(
-                        "trajectory.{}: {e} (the circle must stay 2 cm inside the workspace)",
-                        e.field
-                    )
-                })?)
-            }
-            Trajectory::Step { from, to, at } => Self::Step(Step {
-                from: v(from),
-                to: v(to),
-                at: c(at),
-            }),
-            Trajectory::MinJerk {
-                from,
-                to,
-                start,
-                duration,
-            } => Self::MinJerk(
-                MinimumJerk::new(v(from), v(to), c(start), c(duration))
-                    .map_err(|e| format!("trajectory.{}: {e}", e.field))?,
-            ),
-        })
+/// A firmware [`ConfigError`](firmware_core::ConfigError) as the scenario field it came from.
+fn scenario_error(e: firmware_core::ConfigError, sc: &Scenario) -> String {
+    match e.scope {
+        "reference" => format!(
+            "trajectory.{}: {e} (the circle must stay 2 cm inside the workspace)",
+            e.field
+        ),
+        "motor" => format!("motor.{}: {e}", e.field),
+        "encoders" if e.field == "bandwidth" => format!(
+            "control.pll_bandwidth = {}: must be at most {} rad/s",
+            sc.control.pll_bandwidth,
+            0.5 / sc.simulation.tick
+        ),
+        "arm" => format!("arm: {e}"),
+        "friction" => format!("friction: {e}"),
+        _ => format!("control: {e}"),
     }
 }
 
@@ -191,27 +175,30 @@ pub fn friction_params(set: FrictionSet, inertia: f32) -> Option<LugreParams> {
     }
 }
 
+/// A drive reached over a link (processor in the loop): it answers each tick's measurement
+/// frame with its command frame.
+pub trait RemoteDrive {
+    /// Exchange one tick's frames.
+    fn exchange(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String>;
+}
+
 /// Everything one simulation needs.
 pub struct Runner {
     scenario: Scenario,
     plant: ArmPlant,
     sensors: Sensors,
-    drives: [Cascade; 2],
-    encoders: [Encoder; 2],
-    reference: Reference<f32>,
+    /// The firmware stack, built in this process (also when a remote drive runs it: that
+    /// validates the setup and keeps the configuration for inspection).
+    servo: ArmServo,
+    setup: Setup,
     truth: Reference<f64>,
     samples: u64,
-    ct: ComputedTorque<f32>,
-    observers: [Option<LugreObserver>; 2],
-    observer_state: [ObserverState; 2],
-    static_model: [Option<StaticFriction>; 2],
-    motor: MotorParams,
     duty: [f32; 2],
     bus: f64,
     tick: u64,
     h: f64,
+    /// Experiment setpoints, refreshed at the position rate.
     setpoints: [Setpoint; 2],
-    reference_now: JointReference<f32>,
     friction_estimate: [f32; 2],
     pending: Vec<FaultInjection>,
     metrics: Metrics,
@@ -305,13 +292,6 @@ impl Runner {
             .map_err(|e| format!("arm.{}: {e}", e.field))?,
         };
         let reflected = f64::from(motor.reflected_inertia());
-        let arm32 = Arm::<f32>::from_coefficients(
-            arm64.coefficients().map(|x| x as f32),
-            arm64.gravity_coefficients().map(|x| x as f32),
-            arm64.lengths().map(|x| x as f32),
-        )
-        .and_then(|a| a.with_reflected_inertia([reflected as f32; 2]))
-        .map_err(|e| format!("arm: {e}"))?;
         // inertia seen by each joint's velocity loop: the largest D_jj, rotor included
         let [p1, p2, _, p4] = arm64.coefficients();
         let inertia = [p1 + 2.0 * p2.abs() + reflected, p4 + reflected];
@@ -340,169 +320,127 @@ impl Runner {
         let sensors = Sensors::new(&sc.sensors, sc.simulation.seed)?;
         let c = &sc.control;
         let tau = std::f64::consts::TAU;
-        let faults = FaultConfig {
-            current_trip: (1.5 * m.current_limit) as f32,
-            current_sustained: (0.9 * m.current_limit) as f32,
-            sustained_ticks: (1.0 / h) as u32,
-            following_error: 0.2,
-            overspeed: (0.95 * m.bus_voltage / (m.back_emf_constant * m.gear_ratio)) as f32,
-            bus_voltage: ((0.5 * m.bus_voltage) as f32, (1.25 * m.bus_voltage) as f32),
-            position_limits: (-10.0, 10.0),
+        let mut gains = [None; 6];
+        for (slot, g) in gains.iter_mut().zip(&sc.gains) {
+            *slot = Some(GainSetup {
+                joint: g.joint as u8,
+                loop_kind: match g.loop_kind {
+                    LoopKind::Current => LoopSetup::Current,
+                    LoopKind::Velocity => LoopSetup::Velocity,
+                    LoopKind::Position => LoopSetup::Position,
+                },
+                kp: g.kp as f32,
+                ti: g.ti.map_or(0.0, |t| t as f32),
+                td: g.td as f32,
+            });
+        }
+        let reference64 = reference_setup(&sc.trajectory);
+        let truth_reference = Reference::new(&reference64.config(), plant.arm())
+            .map_err(|e| scenario_error(e.within("reference"), sc))?;
+        let r0 = truth_reference.joint(0.0);
+        let origin = [r0.q.x as f32, r0.q.y as f32];
+        let setup = Setup {
+            tick_period: h as f32,
+            velocity_divider: sc.simulation.velocity_divider,
+            position_divider: sc.simulation.position_divider,
+            motor: MotorSetup {
+                resistance: motor.resistance,
+                inductance: motor.inductance,
+                torque_constant: motor.torque_constant,
+                back_emf_constant: motor.back_emf_constant,
+                rotor_inertia: motor.rotor_inertia,
+                viscous_friction: motor.viscous_friction,
+                gear_ratio: motor.gear_ratio,
+            },
+            current_limit: m.current_limit as f32,
+            bus_voltage: m.bus_voltage as f32,
+            velocity_limit: (0.8 * m.bus_voltage / (m.back_emf_constant * m.gear_ratio)) as f32,
+            bandwidth: [
+                (tau * c.current_bandwidth_hz) as f32,
+                (tau * c.velocity_bandwidth_hz) as f32,
+                (tau * c.position_bandwidth_hz) as f32,
+            ],
+            joint_inertia: inertia.map(|x| x as f32),
+            faults: FaultSetup {
+                current_trip: (1.5 * m.current_limit) as f32,
+                current_sustained: (0.9 * m.current_limit) as f32,
+                sustained_ticks: (1.0 / h) as u32,
+                following_error: 0.2,
+                overspeed: (0.95 * m.bus_voltage / (m.back_emf_constant * m.gear_ratio)) as f32,
+                bus_voltage: ((0.5 * m.bus_voltage) as f32, (1.25 * m.bus_voltage) as f32),
+                position_limits: (-10.0, 10.0),
+            },
+            gains,
+            computed_torque: sc.control.structure == Structure::ComputedTorque,
+            computed_torque_bandwidth: (tau * c.computed_torque_bandwidth_hz) as f32,
+            compensation: match sc.friction.compensation {
+                CompensationKind::None => CompensationSetup::None,
+                CompensationKind::Static => CompensationSetup::Static,
+                CompensationKind::Lugre => CompensationSetup::Lugre,
+            },
+            observer_gain: sc.friction.observer_gain as f32,
+            friction_model: model.map(|p| p.map(LugreSetup::from)),
+            encoder_counts: sc.sensors.encoder_counts,
+            pll_bandwidth: c.pll_bandwidth as f32,
+            origin,
+            arm: (
+                arm64.coefficients().map(|x| x as f32),
+                arm64.gravity_coefficients().map(|x| x as f32),
+                arm64.lengths().map(|x| x as f32),
+            ),
+            reference: reference64.map(|x| x as f32),
         };
-        let mut drives = Vec::new();
-        let mut configs = Vec::new();
-        let mut observers = [None, None];
-        let mut static_model = [None, None];
-        for j in 0..2 {
-            let tuning = Tuning {
-                current_bandwidth: (tau * c.current_bandwidth_hz) as f32,
-                velocity_bandwidth: (tau * c.velocity_bandwidth_hz) as f32,
-                position_bandwidth: (tau * c.position_bandwidth_hz) as f32,
-                joint_inertia: inertia[j] as f32,
-                current_limit: m.current_limit as f32,
-                velocity_limit: (0.8 * m.bus_voltage / (m.back_emf_constant * m.gear_ratio)) as f32,
-                voltage_limit: m.bus_voltage as f32,
-            };
-            let mut cfg = CascadeConfig::tuned(&motor, &tuning, h as f32, faults);
-            for g in sc.gains.iter().filter(|g| g.joint == j) {
-                let pid = match g.loop_kind {
-                    LoopKind::Current => &mut cfg.current_loop,
-                    LoopKind::Velocity => &mut cfg.velocity_loop,
-                    LoopKind::Position => &mut cfg.position_loop,
-                };
-                let ti = g.ti.unwrap_or(f64::INFINITY) as f32;
-                pid.gains = Gains::Ideal {
-                    kp: g.kp as f32,
-                    ti,
-                    td: g.td as f32,
-                };
-                pid.anti_windup = if ti.is_finite() {
-                    AntiWindup::BackCalculation {
-                        tracking_time: ti.max(h as f32 * 20.0),
+        let cfg = setup.servo_config().map_err(|e| scenario_error(e, sc))?;
+        let mut servo = ArmServo::new(&cfg).map_err(|e| scenario_error(e, sc))?;
+        // start at rest on the reference
+        plant.set_state([r0.q.x, r0.q.y], [0.0; 2]);
+        if let Some(e) = &experiment {
+            for j in 0..2 {
+                let mode = if e.joint == j {
+                    match e.loop_kind {
+                        LoopKind::Current => Mode::Current,
+                        LoopKind::Velocity => Mode::Velocity,
+                        LoopKind::Position => Mode::Position,
                     }
                 } else {
-                    AntiWindup::Clamping
+                    Mode::Position
                 };
-                if g.loop_kind == LoopKind::Current {
-                    // the setpoint weight cancels R i_ref for the bandwidth design only
-                    pid.setpoint_weight = 1.0;
-                }
+                servo.set_mode(j, mode).map_err(|f| format!("{f:?}"))?;
             }
-            cfg.velocity_divider = sc.simulation.velocity_divider;
-            cfg.position_divider = sc.simulation.position_divider;
-            let static_fr = model[j].map(|p| StaticFriction::Stribeck {
-                curve: p.curve,
-                viscous: p.sigma2,
-                band: 1e-3,
-            });
-            let cascade_comp = match (sc.control.structure, sc.friction.compensation, model[j]) {
-                (Structure::Cascade, CompensationKind::Lugre, Some(p)) => {
-                    CompensationConfig::lugre(p, sc.friction.observer_gain as f32)
-                }
-                (Structure::Cascade, CompensationKind::Static, Some(_)) => {
-                    static_fr.map_or(CompensationConfig::None, CompensationConfig::static_model)
-                }
-                _ => CompensationConfig::None,
-            };
-            cfg.friction = cascade_comp;
-            if sc.control.structure == Structure::ComputedTorque {
-                let hp = (h * f64::from(sc.simulation.position_divider)) as f32;
-                match (sc.friction.compensation, model[j]) {
-                    (CompensationKind::Lugre, Some(p)) => {
-                        observers[j] = Some(
-                            LugreObserver::new(
-                                &ObserverConfig {
-                                    params: p,
-                                    gain: sc.friction.observer_gain as f32,
-                                    scheme: Default::default(),
-                                },
-                                hp,
-                            )
-                            .map_err(|e| format!("friction: {e}"))?,
-                        );
-                    }
-                    (CompensationKind::Static, Some(_)) => static_model[j] = static_fr,
-                    _ => {}
-                }
-            }
-            drives.push(Cascade::new(&cfg).map_err(|e| format!("control: {e}"))?);
-            configs.push(cfg);
         }
-        let encoders = [0, 1].map(|_| {
-            Encoder::new(&EncoderConfig {
-                counts_per_rev: sc.sensors.encoder_counts,
-                counter_bits: 16,
-                ratio: motor.gear_ratio,
-                bandwidth: c.pll_bandwidth as f32,
-                sample_time: h as f32,
-            })
-        });
-        let [Ok(e0), Ok(e1)] = encoders else {
-            return Err(format!(
-                "control.pll_bandwidth = {}: must be at most {} rad/s",
-                c.pll_bandwidth,
-                0.5 / h
-            ));
-        };
-        let reference = Reference::new(&sc.trajectory, &arm32)?;
-        let truth_reference = Reference::new(&sc.trajectory, plant.arm())?;
-        let w = (tau * c.computed_torque_bandwidth_hz) as f32;
-        let ct = ComputedTorque::new(arm32, [w * w; 2], [2.0 * w; 2])
-            .map_err(|e| format!("control: {e}"))?;
-        // start at rest on the reference
-        let r0 = reference.joint(0.0);
-        plant.set_state([f64::from(r0.q.x), f64::from(r0.q.y)], [0.0; 2]);
-        let [d0, d1]: [Cascade; 2] = drives.try_into().map_err(|_| "drives".to_string())?;
-        let mut me = Self {
+        let mut pending = sc.faults.clone();
+        pending.sort_by(|a, b| a.at().total_cmp(&b.at()));
+        Ok(Self {
             scenario: sc.clone(),
             plant,
             sensors,
-            drives: [d0, d1],
-            encoders: [e0, e1],
-            reference,
+            servo,
+            setup,
             truth: truth_reference,
             samples: 0,
-            ct,
-            observers,
-            observer_state: [ObserverState::default(); 2],
-            static_model,
-            motor,
             duty: [0.0; 2],
             bus: m.bus_voltage,
             tick: 0,
             h,
             setpoints: [Setpoint::default(); 2],
-            reference_now: r0,
             friction_estimate: [0.0; 2],
-            pending: sc.faults.clone(),
+            pending,
             metrics: Metrics::default(),
             err_sq: 0.0,
             joint_err_sq: [0.0; 2],
             latched: [false; 2],
             bridge_on: [true; 2],
-            origin: [r0.q.x, r0.q.y],
+            origin,
             experiment,
             last_measured: [[0.0; 3]; 2],
-            configs: [configs[0], configs[1]],
+            configs: cfg.drives,
             truth_friction: truth,
-        };
-        me.pending.sort_by(|a, b| a.at().total_cmp(&b.at()));
-        let mode = match sc.control.structure {
-            Structure::Cascade => Mode::Position,
-            Structure::ComputedTorque => Mode::Current,
-        };
-        for (j, d) in me.drives.iter_mut().enumerate() {
-            let mode = match &me.experiment {
-                Some(e) if e.joint == j => match e.loop_kind {
-                    LoopKind::Current => Mode::Current,
-                    LoopKind::Velocity => Mode::Velocity,
-                    LoopKind::Position => Mode::Position,
-                },
-                _ => mode,
-            };
-            d.set_mode(mode).map_err(|f| format!("{f:?}"))?;
-        }
-        Ok(me)
+        })
+    }
+
+    /// What the drive is sent at start: its configuration in primitive form.
+    pub fn setup(&self) -> &Setup {
+        &self.setup
     }
 
     /// The plant's true friction parameters at joint `j` (`None` for a friction-free plant).
@@ -559,87 +497,58 @@ impl Runner {
         }
     }
 
-    /// The arm-level work at the position rate: reference, model torque, friction estimate.
-    fn arm_task(&mut self, t: f64, meas: &[Measurement; 2]) {
-        if let Some(e) = &self.experiment {
-            let on = (e.signal)(t) as f32;
-            let hold = |q: f32| Setpoint {
-                position: q,
+    /// The experiment's setpoints at `t` (position rate).
+    fn experiment_setpoints(&mut self, t: f64) {
+        let Some(e) = &self.experiment else { return };
+        let on = (e.signal)(t) as f32;
+        let hold = |q: f32| Setpoint {
+            position: q,
+            ..Setpoint::default()
+        };
+        let mut sp = [hold(self.origin[0]), hold(self.origin[1])];
+        sp[e.joint] = match e.loop_kind {
+            LoopKind::Current => Setpoint {
+                current: on,
                 ..Setpoint::default()
-            };
-            let mut sp = [hold(self.origin[0]), hold(self.origin[1])];
-            sp[e.joint] = match e.loop_kind {
-                LoopKind::Current => Setpoint {
-                    current: on,
-                    ..Setpoint::default()
-                },
-                LoopKind::Velocity => Setpoint {
-                    velocity: on,
-                    ..Setpoint::default()
-                },
-                LoopKind::Position => hold(self.origin[e.joint] + on),
-            };
-            self.setpoints = sp;
-            return;
-        }
-        let r = self.reference.joint(t as f32);
-        self.reference_now = r;
-        match self.scenario.control.structure {
-            Structure::Cascade => {
-                let ff = self.ct.feedforward(&r);
-                self.setpoints = [
-                    Setpoint {
-                        position: r.q.x,
-                        velocity: r.qd.x,
-                        torque: ff.x,
-                        current: 0.0,
-                    },
-                    Setpoint {
-                        position: r.q.y,
-                        velocity: r.qd.y,
-                        torque: ff.y,
-                        current: 0.0,
-                    },
-                ];
-            }
-            Structure::ComputedTorque => {
-                let q = Vector2::new(meas[0].position, meas[1].position);
-                let qd = Vector2::new(
-                    meas[0].velocity.unwrap_or(0.0),
-                    meas[1].velocity.unwrap_or(0.0),
-                );
-                let mut fhat = [0.0f32; 2];
-                for j in 0..2 {
-                    fhat[j] = if let Some(obs) = &self.observers[j] {
-                        obs.update(&mut self.observer_state[j], qd[j], q[j] - r.q[j])
-                            .force
-                    } else if let Some(sm) = &self.static_model[j] {
-                        sm.force(r.qd[j])
-                    } else {
-                        0.0
-                    };
-                }
-                self.friction_estimate = fhat;
-                let tau = self.ct.torque(&q, &qd, &r, &Vector2::new(fhat[0], fhat[1]));
-                let kt = self.motor.joint_torque_constant();
-                self.setpoints = [
-                    Setpoint {
-                        position: r.q.x,
-                        current: tau.x / kt,
-                        ..Setpoint::default()
-                    },
-                    Setpoint {
-                        position: r.q.y,
-                        current: tau.y / kt,
-                        ..Setpoint::default()
-                    },
-                ];
-            }
-        }
+            },
+            LoopKind::Velocity => Setpoint {
+                velocity: on,
+                ..Setpoint::default()
+            },
+            LoopKind::Position => hold(self.origin[e.joint] + on),
+        };
+        self.setpoints = sp;
     }
 
     /// One control tick; returns the row when the tick is recorded.
     pub fn step(&mut self) -> Option<TraceRow> {
+        // the in-process stack has no link to fail
+        self.advance(None).unwrap_or_default()
+    }
+
+    /// One control tick with the firmware in `drive` (processor in the loop) instead of in
+    /// this process; `Err` when the link failed. Not for experiments.
+    pub fn step_remote(&mut self, drive: &mut dyn RemoteDrive) -> Result<Option<TraceRow>, String> {
+        if self.experiment.is_some() {
+            return Err("a remote drive runs scenarios, not experiments".into());
+        }
+        self.advance(Some(drive))
+    }
+
+    /// The duties the drives computed in the last tick.
+    pub fn last_duty(&self) -> [f32; 2] {
+        self.duty
+    }
+
+    /// Metrics so far.
+    pub fn metrics(&self) -> &Metrics {
+        &self.metrics
+    }
+
+    fn advance(
+        &mut self,
+        remote: Option<&mut dyn RemoteDrive>,
+    ) -> Result<Option<TraceRow>, String> {
         let t = (self.tick + 1) as f64 * self.h;
         // plant over [t - h, t] under the duty of the previous tick
         let u = [0, 1].map(|j| self.bridge_on[j].then_some(f64::from(self.duty[j]) * self.bus));
@@ -647,68 +556,61 @@ impl Runner {
         self.tick += 1;
         self.inject(t);
         // sample
-        let mut meas = [Measurement {
-            position: 0.0,
-            velocity: None,
-            current: 0.0,
-            bus_voltage: 0.0,
-        }; 2];
+        let bus = self.sensors.bus(self.bus);
+        let mut frame = MeasurementFrame {
+            seq: self.tick as u32,
+            bus_voltage: bus,
+            ..MeasurementFrame::default()
+        };
         for j in 0..2 {
-            let raw = self.sensors.encoder(j, self.plant.motor_angle(j));
-            let est = self.encoders[j].update(raw);
-            let st = self.plant.joint(j);
-            meas[j] = Measurement {
-                position: self.origin[j] + est.position,
-                velocity: Some(est.velocity),
-                current: self.sensors.current(j, st.i),
-                bus_voltage: self.sensors.bus(self.bus),
-            };
+            frame.encoder[j] = self.sensors.encoder(j, self.plant.motor_angle(j)) as u16;
+            frame.current[j] = self.sensors.current(j, self.plant.joint(j).i);
         }
-        self.last_measured = meas.map(|m| {
+        let np = u64::from(self.scenario.simulation.position_divider);
+        if self.experiment.is_some() && (self.tick - 1).is_multiple_of(np) {
+            self.experiment_setpoints(t);
+        }
+        let cmd = match remote {
+            Some(r) => r.exchange(&frame)?,
+            None => {
+                let x = ServoInputs::from(&frame);
+                let out = if self.experiment.is_some() {
+                    self.servo.tick_with(&x, &self.setpoints)
+                } else {
+                    self.servo.tick(&x)
+                };
+                CommandFrame::from_outputs(frame.seq, &out, Stats::default(), 0, 0)
+            }
+        };
+        self.last_measured = [0, 1].map(|j| {
             [
-                f64::from(m.position),
-                f64::from(m.velocity.unwrap_or(0.0)),
-                f64::from(m.current),
+                f64::from(cmd.position[j]),
+                f64::from(cmd.velocity[j]),
+                f64::from(frame.current[j]),
             ]
         });
-        let np = u64::from(self.scenario.simulation.position_divider);
-        if (self.tick - 1).is_multiple_of(np) {
-            self.arm_task(t, &meas);
-        }
-        let mut cmds = [Command::default(); 2];
         for j in 0..2 {
-            cmds[j] = self.drives[j].tick(&meas[j], &self.setpoints[j]);
-            self.duty[j] = cmds[j].duty;
-            if let (Some(f), false) = (cmds[j].fault, self.latched[j]) {
+            self.duty[j] = cmd.duty[j];
+            if let (Some(f), false) = (cmd.fault(j), self.latched[j]) {
                 self.latched[j] = true;
                 self.metrics.faults.push(FaultEvent {
                     joint: j,
                     fault: f,
                     t,
-                    duty: f64::from(cmds[j].duty),
+                    duty: f64::from(cmd.duty[j]),
                 });
             }
         }
-        // the arm supervisor: a fault on one axis disables the other too (one joint alone
-        // cannot hold the arm's motion); a disabled axis turns its bridge off (coasts)
-        if self.latched.iter().any(|&l| l) {
-            for d in &mut self.drives {
-                if d.fault().is_none() && d.mode() != Mode::Disabled {
-                    let _ = d.set_mode(Mode::Disabled);
-                }
-            }
-        }
-        self.bridge_on = [0, 1].map(|j| cmds[j].mode != Mode::Disabled);
-        if self.scenario.control.structure == Structure::Cascade {
-            self.friction_estimate = [cmds[0].friction, cmds[1].friction];
-        }
-        self.account(t, &cmds)
+        // a disabled axis turns its bridge off (the motor coasts)
+        self.bridge_on = [0, 1].map(|j| cmd.mode(j) != Some(Mode::Disabled));
+        self.friction_estimate = cmd.friction;
+        Ok(self.account(t, &cmd))
     }
 
     /// Errors are measured on the recorded ticks (every `trace_decimation`), against the
     /// reference evaluated in f64 at the same instant: the true continuous reference, not the
     /// firmware's sampled one.
-    fn account(&mut self, t: f64, cmds: &[Command; 2]) -> Option<TraceRow> {
+    fn account(&mut self, t: f64, cmd: &CommandFrame) -> Option<TraceRow> {
         let st = [self.plant.joint(0), self.plant.joint(1)];
         let m = &mut self.metrics;
         m.ticks = self.tick;
@@ -744,7 +646,7 @@ impl Runner {
             q: [q.x, q.y],
             qd: [st[0].w, st[1].w],
             i: [st[0].i, st[1].i],
-            duty: [f64::from(cmds[0].duty), f64::from(cmds[1].duty)],
+            duty: cmd.duty.map(f64::from),
             tau: [st[0].torque, st[1].torque],
             friction: [st[0].friction, st[1].friction],
             friction_estimate: self.friction_estimate.map(f64::from),

@@ -39,6 +39,8 @@ pub enum Kind {
     Measurement = 3,
     /// Drive → host: [`crate::message::CommandFrame`], the answer to each measurement.
     Command = 4,
+    /// Host → drive: end of session (empty payload); the drive reports and stops.
+    Stop = 5,
 }
 
 impl Kind {
@@ -49,6 +51,7 @@ impl Kind {
             2 => Some(Self::SetupReply),
             3 => Some(Self::Measurement),
             4 => Some(Self::Command),
+            5 => Some(Self::Stop),
             _ => None,
         }
     }
@@ -60,6 +63,7 @@ impl Kind {
             Self::SetupReply => 64,
             Self::Measurement => 32,
             Self::Command => 96,
+            Self::Stop => 0,
         }
     }
 }
@@ -89,7 +93,11 @@ pub enum LinkError {
 /// }
 /// assert_eq!(got, Some((Kind::Measurement, (7, 1.5))));
 /// ```
-pub fn encode<T: Serialize>(kind: Kind, msg: &T, buf: &mut [u8; MAX_FRAME]) -> Result<usize, LinkError> {
+pub fn encode<T: Serialize>(
+    kind: Kind,
+    msg: &T,
+    buf: &mut [u8; MAX_FRAME],
+) -> Result<usize, LinkError> {
     let (head, rest) = buf.split_at_mut(HEADER);
     let limit = kind.max_len();
     let body = rest.get_mut(..limit).ok_or(LinkError::TooLong)?;
@@ -97,7 +105,13 @@ pub fn encode<T: Serialize>(kind: Kind, msg: &T, buf: &mut [u8; MAX_FRAME]) -> R
         .map_err(|_| LinkError::TooLong)?
         .len();
     let [lo, hi] = (len as u16).to_le_bytes();
-    head.copy_from_slice(&[SYNC, kind as u8, lo, hi, CRC8.checksum(&[kind as u8, lo, hi])]);
+    head.copy_from_slice(&[
+        SYNC,
+        kind as u8,
+        lo,
+        hi,
+        CRC8.checksum(&[kind as u8, lo, hi]),
+    ]);
     let end = HEADER + len;
     let crc = CRC16.checksum(buf.get(1..end).ok_or(LinkError::TooLong)?);
     let tail = buf.get_mut(end..end + TRAILER).ok_or(LinkError::TooLong)?;
@@ -195,11 +209,19 @@ impl Decoder {
                 let len = usize::from(u16::from_le_bytes([lo, hi]));
                 match Kind::from_u8(k) {
                     Some(kind) if CRC8.checksum(&[k, lo, hi]) == b && len <= kind.max_len() => {
-                        self.state = State::Body { kind, len, at: HEADER };
+                        self.state = State::Body {
+                            kind,
+                            len,
+                            at: HEADER,
+                        };
                     }
                     _ => {
                         self.stats.bad_header = self.stats.bad_header.wrapping_add(1);
-                        self.state = if b == SYNC { State::Header(1) } else { State::Hunt };
+                        self.state = if b == SYNC {
+                            State::Header(1)
+                        } else {
+                            State::Hunt
+                        };
                     }
                 }
                 None
@@ -210,7 +232,11 @@ impl Decoder {
                 }
                 let end = HEADER + len;
                 if at + 1 < end + TRAILER {
-                    self.state = State::Body { kind, len, at: at + 1 };
+                    self.state = State::Body {
+                        kind,
+                        len,
+                        at: at + 1,
+                    };
                     return None;
                 }
                 self.state = State::Hunt;

@@ -11,8 +11,8 @@
 //! model, arm, trajectory) rather than the derived gains: the host build and the firmware then
 //! derive the same configuration by the same code.
 
-use firmware_core::arm::Arm;
 use firmware_core::arm::kinematics::Elbow;
+use firmware_core::arm::{Arm, ArmScalar};
 use firmware_core::cascade::{CascadeConfig, Mode, Tuning};
 use firmware_core::error::{ConfigError, ErrorKind};
 use firmware_core::estimate::EncoderConfig;
@@ -23,7 +23,7 @@ use firmware_core::friction::observer::ObserverConfig;
 use firmware_core::friction::{StaticFriction, Stribeck};
 use firmware_core::motor::MotorParams;
 use firmware_core::pid::{AntiWindup, Gains};
-use firmware_core::servo::{ArmFriction, ArmServoConfig, Structure};
+use firmware_core::servo::{ArmFriction, ArmServoConfig, ServoInputs, ServoOutputs, Structure};
 use firmware_core::trajectory::{CircleParams, ReferenceConfig, Step};
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
@@ -123,21 +123,31 @@ pub enum CompensationSetup {
     Lugre,
 }
 
-/// The reference (rad, m, s).
+/// The reference (rad, m, s), in scalar `T` (`f32` on the link; the host also builds it in
+/// `f64` for its truth reference).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[allow(missing_docs)]
-pub enum ReferenceSetup {
+pub enum ReferenceSetup<T> {
     Circle {
-        centre: [f32; 2],
-        radius: f32,
-        period: f32,
-        start_phase: f32,
-        ramp_time: f32,
+        centre: [T; 2],
+        radius: T,
+        period: T,
+        start_phase: T,
+        ramp_time: T,
         /// Elbow branch: `true` for positive `q2`.
         elbow_positive: bool,
     },
-    Step { from: [f32; 2], to: [f32; 2], at: f32 },
-    MinimumJerk { from: [f32; 2], to: [f32; 2], start: f32, duration: f32 },
+    Step {
+        from: [T; 2],
+        to: [T; 2],
+        at: T,
+    },
+    MinimumJerk {
+        from: [T; 2],
+        to: [T; 2],
+        start: T,
+        duration: T,
+    },
 }
 
 /// Everything the drive needs to build its two-joint stack.
@@ -184,7 +194,7 @@ pub struct Setup {
     /// Arm coefficients `p1..p4` (kg m²), gravity `g1, g2` (N m), lengths `a1, a2` (m).
     pub arm: ([f32; 4], [f32; 2], [f32; 2]),
     /// The reference.
-    pub reference: ReferenceSetup,
+    pub reference: ReferenceSetup<f32>,
 }
 
 /// [`FaultConfig`] as sent.
@@ -245,20 +255,33 @@ impl Setup {
                 current_bandwidth: wc,
                 velocity_bandwidth: wv,
                 position_bandwidth: wp,
-                joint_inertia: if j == 0 { self.joint_inertia[0] } else { self.joint_inertia[1] },
+                joint_inertia: if j == 0 {
+                    self.joint_inertia[0]
+                } else {
+                    self.joint_inertia[1]
+                },
                 current_limit: self.current_limit,
                 velocity_limit: self.velocity_limit,
                 voltage_limit: self.bus_voltage,
             };
             let mut cfg = CascadeConfig::tuned(&motor, &tuning, h, self.faults.into());
-            for g in self.gains.iter().flatten().filter(|g| usize::from(g.joint) == j) {
+            for g in self
+                .gains
+                .iter()
+                .flatten()
+                .filter(|g| usize::from(g.joint) == j)
+            {
                 let pid = match g.loop_kind {
                     LoopSetup::Current => &mut cfg.current_loop,
                     LoopSetup::Velocity => &mut cfg.velocity_loop,
                     LoopSetup::Position => &mut cfg.position_loop,
                 };
                 let ti = if g.ti > 0.0 { g.ti } else { f32::INFINITY };
-                pid.gains = Gains::Ideal { kp: g.kp, ti, td: g.td };
+                pid.gains = Gains::Ideal {
+                    kp: g.kp,
+                    ti,
+                    td: g.td,
+                };
                 pid.anti_windup = if ti.is_finite() {
                     AntiWindup::BackCalculation {
                         tracking_time: if ti > 20.0 * h { ti } else { 20.0 * h },
@@ -308,7 +331,10 @@ impl Setup {
             .map_err(|e| e.within("arm"))?;
         let w = self.computed_torque_bandwidth;
         if !(w.is_finite() && w > 0.0) {
-            return Err(ConfigError::new(ErrorKind::NonPositive, "computed_torque_bandwidth"));
+            return Err(ConfigError::new(
+                ErrorKind::NonPositive,
+                "computed_torque_bandwidth",
+            ));
         }
         Ok(ArmServoConfig {
             drives: [drive(0), drive(1)],
@@ -323,7 +349,11 @@ impl Setup {
     }
 
     fn model(&self, j: usize) -> Option<LugreParams> {
-        let m = if j == 0 { self.friction_model[0] } else { self.friction_model[1] };
+        let m = if j == 0 {
+            self.friction_model[0]
+        } else {
+            self.friction_model[1]
+        };
         m.map(LugreParams::from)
     }
 }
@@ -338,11 +368,48 @@ pub fn static_model(p: &LugreParams) -> StaticFriction {
     }
 }
 
-impl ReferenceSetup {
+impl<T: ArmScalar> ReferenceSetup<T> {
+    /// The same reference with every number converted by `f`.
+    pub fn map<U>(&self, f: impl Fn(T) -> U) -> ReferenceSetup<U> {
+        match *self {
+            Self::Circle {
+                centre,
+                radius,
+                period,
+                start_phase,
+                ramp_time,
+                elbow_positive,
+            } => ReferenceSetup::Circle {
+                centre: [f(centre[0]), f(centre[1])],
+                radius: f(radius),
+                period: f(period),
+                start_phase: f(start_phase),
+                ramp_time: f(ramp_time),
+                elbow_positive,
+            },
+            Self::Step { from, to, at } => ReferenceSetup::Step {
+                from: [f(from[0]), f(from[1])],
+                to: [f(to[0]), f(to[1])],
+                at: f(at),
+            },
+            Self::MinimumJerk {
+                from,
+                to,
+                start,
+                duration,
+            } => ReferenceSetup::MinimumJerk {
+                from: [f(from[0]), f(from[1])],
+                to: [f(to[0]), f(to[1])],
+                start: f(start),
+                duration: f(duration),
+            },
+        }
+    }
+
     /// As the firmware's reference configuration (a circle keeps [`CIRCLE_MARGIN`] from the
     /// workspace boundary).
-    pub fn config(&self) -> ReferenceConfig<f32> {
-        let v = |a: [f32; 2]| Vector2::new(a[0], a[1]);
+    pub fn config(&self) -> ReferenceConfig<T> {
+        let v = |a: [T; 2]| Vector2::new(a[0], a[1]);
         match *self {
             Self::Circle {
                 centre,
@@ -362,7 +429,7 @@ impl ReferenceSetup {
                 } else {
                     Elbow::Negative
                 },
-                margin: CIRCLE_MARGIN,
+                margin: nalgebra::convert(f64::from(CIRCLE_MARGIN)),
             }),
             Self::Step { from, to, at } => ReferenceConfig::Step(Step {
                 from: v(from),
@@ -447,6 +514,9 @@ pub struct CommandFrame {
     pub link: Stats,
     /// Measurements refused as late (sequence out of order).
     pub late: u32,
+    /// Frames with a good CRC refused: payload not a valid message, or a kind the drive does
+    /// not take.
+    pub malformed: u32,
 }
 
 impl CommandFrame {
@@ -458,5 +528,42 @@ impl CommandFrame {
     /// The fault of axis `j`.
     pub fn fault(&self, j: usize) -> Option<Fault> {
         self.fault.get(j).and_then(|&c| Fault::from_code(c))
+    }
+}
+
+impl From<&MeasurementFrame> for ServoInputs {
+    fn from(m: &MeasurementFrame) -> Self {
+        Self {
+            encoder: m.encoder.map(u32::from),
+            current: m.current,
+            bus_voltage: m.bus_voltage,
+        }
+    }
+}
+
+impl CommandFrame {
+    /// The answer to measurement `seq` from the stack's outputs (`link`, `late`: the drive's
+    /// receive counters).
+    pub fn from_outputs(
+        seq: u32,
+        o: &ServoOutputs,
+        link: Stats,
+        late: u32,
+        malformed: u32,
+    ) -> Self {
+        let [c0, c1] = &o.commands;
+        let [m0, m1] = &o.measurements;
+        Self {
+            seq,
+            duty: [c0.duty, c1.duty],
+            mode: [c0.mode.code(), c1.mode.code()],
+            fault: [c0.fault, c1.fault].map(|f| f.map_or(0, Fault::code)),
+            position: [m0.position, m1.position],
+            velocity: [m0.velocity.unwrap_or(0.0), m1.velocity.unwrap_or(0.0)],
+            friction: o.friction,
+            link,
+            late,
+            malformed,
+        }
     }
 }

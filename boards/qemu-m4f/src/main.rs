@@ -15,6 +15,9 @@
 #![no_main]
 
 mod panic_never;
+mod report;
+
+use report::{fault_name, line};
 
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug::{self, EXIT_FAILURE, EXIT_SUCCESS};
@@ -23,7 +26,6 @@ use firmware_core::arm::computed_torque::ComputedTorque;
 use firmware_core::arm::kinematics::Elbow;
 use firmware_core::cascade::{Cascade, CascadeConfig, Measurement, Mode, Setpoint};
 use firmware_core::estimate::{Encoder, EncoderConfig};
-use firmware_core::fault::Fault;
 use firmware_core::friction::compensation::CompensationConfig;
 use firmware_core::friction::lugre::{Lugre, LugreParams, LugreState, Scheme};
 use firmware_core::motor::MotorParams;
@@ -232,83 +234,4 @@ fn run() -> Result<(), ()> {
         .text(if ok { "RESULT PASS" } else { "RESULT FAIL" })
         .emit();
     if ok { Ok(()) } else { Err(()) }
-}
-
-fn fault_name(f: Option<Fault>) -> &'static str {
-    match f {
-        None => "none",
-        Some(Fault::NonFiniteMeasurement) => "non-finite-measurement",
-        Some(Fault::NonFiniteSetpoint) => "non-finite-setpoint",
-        Some(Fault::OverCurrent) => "over-current",
-        Some(Fault::SustainedOverCurrent) => "sustained-over-current",
-        Some(Fault::FollowingError) => "following-error",
-        Some(Fault::OverSpeed) => "over-speed",
-        Some(Fault::UnderVoltage) => "under-voltage",
-        Some(Fault::OverVoltage) => "over-voltage",
-        Some(Fault::PositionLimit) => "position-limit",
-        Some(Fault::Numeric) => "numeric",
-    }
-}
-
-/// A line of text for semihosting, built without `core::fmt` (which carries panic paths).
-struct Line {
-    buf: [u8; 96],
-    len: usize,
-}
-
-fn line() -> Line {
-    Line {
-        buf: [0; 96],
-        len: 0,
-    }
-}
-
-impl Line {
-    fn push(&mut self, b: u8) {
-        // keep the last byte as the NUL terminator
-        if self.len + 1 < self.buf.len() {
-            if let Some(slot) = self.buf.get_mut(self.len) {
-                *slot = b;
-                self.len += 1;
-            }
-        }
-    }
-
-    fn text(mut self, s: &str) -> Self {
-        for &b in s.as_bytes() {
-            self.push(b);
-        }
-        self
-    }
-
-    fn int(mut self, v: i64) -> Self {
-        if v < 0 {
-            self.push(b'-');
-        }
-        let mut n = v.unsigned_abs();
-        let mut digits = [0u8; 20];
-        let mut count = 0;
-        loop {
-            if let Some(d) = digits.get_mut(count) {
-                *d = b'0' + (n % 10) as u8;
-                count += 1;
-            }
-            n /= 10;
-            if n == 0 || count >= digits.len() {
-                break;
-            }
-        }
-        for d in digits.iter().take(count).rev() {
-            self.push(*d);
-        }
-        self
-    }
-
-    fn emit(mut self) {
-        self.push(b'\n');
-        // SAFETY: SYS_WRITE0 reads a NUL-terminated string; `push` never writes the last byte.
-        unsafe {
-            cortex_m_semihosting::syscall1!(WRITE0, self.buf.as_ptr());
-        }
-    }
 }

@@ -126,13 +126,13 @@ impl<T: ArmScalar> Arm<T> {
         let c2 = ((r2 - a1 * a1 - a2 * a2) / den)
             .max(-T::one())
             .min(T::one());
-        let s2 = (plus.max(T::zero()) * minus.max(T::zero())).sqrt();
+        let s2 = (plus.max(T::zero()) * minus.max(T::zero())).sqrt_portable();
         let s2 = match elbow {
             Elbow::Positive => s2,
             Elbow::Negative => -s2,
         };
-        let q1 = p.y.atan2(p.x) - (a2 * s2).atan2(a1 + a2 * c2);
-        Ok(Vector2::new(q1, s2.atan2(c2)))
+        let q1 = p.y.atan2_portable(p.x) - (a2 * s2).atan2_portable(a1 + a2 * c2);
+        Ok(Vector2::new(q1, s2.atan2_portable(c2)))
     }
 
     /// `|sin q2|` below which velocity maps use damped least squares: `1e-3`.
@@ -145,7 +145,7 @@ impl<T: ArmScalar> Arm<T> {
     /// `λ = 1e-3 (a1 + a2)` instead. Always finite for finite inputs.
     pub fn joint_velocity(&self, q: &Vector2<T>, xdot: &Vector2<T>) -> (Vector2<T>, Conditioning) {
         let j = self.jacobian(q);
-        if q.y.sin().abs() >= Self::singular_sin() {
+        if q.y.sin_cos_fast().0.abs() >= Self::singular_sin() {
             let det = j.m11 * j.m22 - j.m12 * j.m21;
             let v = Vector2::new(
                 j.m22 * xdot.x - j.m12 * xdot.y,

@@ -25,11 +25,17 @@ pub mod kinematics;
 
 use nalgebra::{Matrix2, RealField, Vector2};
 
-/// The arm's scalar: nalgebra's [`RealField`] plus a sine/cosine suited to the target (pure
-/// f32 for `f32`, see [`crate::math::sin_cos`]; the standard one for `f64`).
+/// The arm's scalar: nalgebra's [`RealField`] plus the transcendental functions the arm code
+/// uses, routed so that `f32` gives the same bits on every target: [`crate::math`] (pure f32
+/// sine/cosine, libm square root and arctangent) rather than nalgebra's, which call the host's
+/// C library when nalgebra's `std` feature is on. `f64` uses nalgebra's.
 pub trait ArmScalar: RealField + Copy {
     /// `(sin x, cos x)`.
     fn sin_cos_fast(self) -> (Self, Self);
+    /// `sqrt x`.
+    fn sqrt_portable(self) -> Self;
+    /// `atan2(self, x)`, four-quadrant.
+    fn atan2_portable(self, x: Self) -> Self;
 }
 
 impl ArmScalar for f32 {
@@ -37,12 +43,28 @@ impl ArmScalar for f32 {
     fn sin_cos_fast(self) -> (f32, f32) {
         crate::math::sin_cos(self)
     }
+    #[inline]
+    fn sqrt_portable(self) -> f32 {
+        crate::math::sqrt(self)
+    }
+    #[inline]
+    fn atan2_portable(self, x: f32) -> f32 {
+        crate::math::atan2(self, x)
+    }
 }
 
 impl ArmScalar for f64 {
     #[inline]
     fn sin_cos_fast(self) -> (f64, f64) {
         nalgebra::ComplexField::sin_cos(self)
+    }
+    #[inline]
+    fn sqrt_portable(self) -> f64 {
+        nalgebra::ComplexField::sqrt(self)
+    }
+    #[inline]
+    fn atan2_portable(self, x: f64) -> f64 {
+        nalgebra::RealField::atan2(self, x)
     }
 }
 
@@ -227,7 +249,7 @@ impl<T: ArmScalar> Arm<T> {
     /// Time derivative of D along the motion, `dD/dq2 · qd2`.
     #[inline]
     pub fn inertia_rate(&self, q: &Vector2<T>, qd: &Vector2<T>) -> Matrix2<T> {
-        let r = -self.p[1] * q.y.sin() * qd.y;
+        let r = -self.p[1] * q.y.sin_cos_fast().0 * qd.y;
         Matrix2::new(lit::<T>(2.0) * r, r, r, T::zero())
     }
 
@@ -260,7 +282,7 @@ impl<T: ArmScalar> Arm<T> {
     /// `g1 (1 - cos q1) + g2 (1 - cos(q1 + q2))`.
     pub fn potential_energy(&self, q: &Vector2<T>) -> T {
         let one = T::one();
-        self.g[0] * (one - q.x.cos()) + self.g[1] * (one - (q.x + q.y).cos())
+        self.g[0] * (one - q.x.sin_cos_fast().1) + self.g[1] * (one - (q.x + q.y).sin_cos_fast().1)
     }
 
     /// Kinetic energy `qd' D qd / 2`, J.

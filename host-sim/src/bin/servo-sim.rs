@@ -11,6 +11,7 @@ use firmware_core::cascade::{CascadeConfig, Mode, Setpoint};
 use firmware_core::friction::lugre::Scheme;
 use host_sim::joint::{Feedback, JointLoop, Sample};
 use host_sim::metrics::step_figures;
+use host_sim::pil;
 use host_sim::report::{self, Staging};
 use host_sim::runner::{Metrics, Runner, TraceRow};
 use host_sim::scenario::{CompensationKind, FrictionSet, LoopKind, Scenario};
@@ -58,6 +59,20 @@ struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Processor in the loop: run the firmware stack inside QEMU (boards/qemu-m4f, binary
+    /// `pil`) over the emulated UART, compare with the same scenario run in this process, and
+    /// fail if the joint trajectories differ by more than --pil-tolerance.
+    #[arg(long)]
+    pil: bool,
+    /// The PIL firmware ELF [default: the board crate's release build].
+    #[arg(long, requires = "pil")]
+    firmware: Option<PathBuf>,
+    /// The QEMU executable.
+    #[arg(long, default_value = "qemu-system-arm", requires = "pil")]
+    qemu: String,
+    /// Largest joint-angle difference between the PIL and the host run accepted, rad.
+    #[arg(long, default_value_t = 1e-5, requires = "pil")]
+    pil_tolerance: f64,
 }
 
 #[derive(clap::Args, Clone, Default)]
@@ -449,16 +464,37 @@ fn run(a: &RunArgs) -> Result<(), String> {
         };
     }
     sc.validate()?;
+    if !(a.pil_tolerance.is_finite() && a.pil_tolerance >= 0.0) {
+        return Err(format!(
+            "--pil-tolerance {}: must be finite and >= 0",
+            a.pil_tolerance
+        ));
+    }
     let mut staging = Staging::new(&a.out)?;
-    let (rows, m, wall) = simulate(&sc, a.quiet, "run")?;
+    let (rows, m, wall, pil) = if a.pil {
+        let firmware = a.firmware.clone().unwrap_or_else(pil::default_firmware);
+        let pb = progress(Runner::new(&sc)?.total_ticks(), a.quiet, "pil");
+        let (rows, m, r) = pil::compare(&sc, &a.qemu, &firmware, |f| {
+            pb.set_position((f * 1000.0) as u64)
+        })?;
+        pb.finish_and_clear();
+        let wall = r.wall_seconds;
+        (rows, m, wall, Some(r))
+    } else {
+        let (rows, m, wall) = simulate(&sc, a.quiet, "run")?;
+        (rows, m, wall, None)
+    };
     report::write_trace(&staging.path("trace.csv"), &rows)?;
-    let case = report::case_json(
+    let mut case = report::case_json(
         &sc.name,
         comp_name(sc.friction.compensation),
         set_name(sc.friction.plant),
         &m,
         wall,
     );
+    if let Some(r) = &pil {
+        case["pil"] = pil_json(r, a.pil_tolerance);
+    }
     std::fs::write(
         staging.path("summary.json"),
         serde_json::to_string_pretty(&case).map_err(|e| e.to_string())? + "\n",
@@ -479,7 +515,67 @@ fn run(a: &RunArgs) -> Result<(), String> {
     for f in files {
         println!("  wrote {}", f.display());
     }
+    if let Some(r) = &pil {
+        let d = &r.drive;
+        println!(
+            "  PIL (QEMU mps2-an386, Cortex-M4F): {} ticks in {:.1} s ({:.0} us/tick); \
+             max |q_pil - q_host| = {:.3e} / {:.3e} rad, max |duty difference| = {:.3e} / {:.3e}, \
+             {} ticks with differing duty",
+            r.ticks,
+            r.wall_seconds,
+            r.wall_seconds * 1e6 / r.ticks.max(1) as f64,
+            r.max_joint_difference_rad[0],
+            r.max_joint_difference_rad[1],
+            r.max_duty_difference[0],
+            r.max_duty_difference[1],
+            r.differing_ticks
+        );
+        println!(
+            "  link: drive received {} frames (skipped {} bytes, {} bad headers, {} bad CRCs, {} late, \
+             {} malformed); host retransmitted {}, dropped {} stale replies",
+            d.link.frames,
+            d.link.skipped,
+            d.link.bad_header,
+            d.link.bad_crc,
+            d.late,
+            d.malformed,
+            r.host.retransmissions,
+            r.host.stale_replies
+        );
+        let worst = r.max_joint_difference_rad[0].max(r.max_joint_difference_rad[1]);
+        if !(worst <= a.pil_tolerance) {
+            return Err(format!(
+                "PIL: the joint trajectories differ by {worst:.3e} rad, over --pil-tolerance {:e}",
+                a.pil_tolerance
+            ));
+        }
+    }
     Ok(())
+}
+
+fn pil_json(r: &pil::PilReport, tolerance: f64) -> serde_json::Value {
+    let d = &r.drive;
+    serde_json::json!({
+        "ticks": r.ticks,
+        "max_joint_difference_rad": r.max_joint_difference_rad,
+        "max_duty_difference": r.max_duty_difference,
+        "differing_ticks": r.differing_ticks,
+        "tolerance_rad": tolerance,
+        "wall_seconds": r.wall_seconds,
+        "us_per_tick": r.wall_seconds * 1e6 / r.ticks.max(1) as f64,
+        "drive_link": {
+            "frames": d.link.frames,
+            "skipped_bytes": d.link.skipped,
+            "bad_header": d.link.bad_header,
+            "bad_crc": d.link.bad_crc,
+            "late": d.late,
+            "malformed": d.malformed,
+        },
+        "host_link": {
+            "retransmissions": r.host.retransmissions,
+            "stale_replies": r.host.stale_replies,
+        },
+    })
 }
 
 fn compare(a: &CompareArgs) -> Result<(), String> {

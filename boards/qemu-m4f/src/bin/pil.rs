@@ -1,0 +1,204 @@
+//! Processor-in-the-loop firmware: firmware-core's two-joint stack ([`ArmServo`]) on the
+//! emulated Cortex-M4F, fed by the host simulator over UART0 one frame per control tick
+//! (`servo-sim run --pil`).
+//!
+//! Protocol ([`servo_link`]): the host sends a `Setup`, the drive builds its stack and answers
+//! a `SetupReply`; then for each tick `k` the host sends `MeasurementFrame { seq: k }` and the
+//! drive runs one tick and answers `CommandFrame { seq: k }`. A retransmitted `k − 1` gets the
+//! stored answer again; any other sequence is counted late and refused; frames with bad
+//! framing, CRC or payload are counted and dropped (the decoder resynchronises). If no valid
+//! measurement arrives for [`WATCHDOG_S`] once ticks have started, both axes trip
+//! [`Fault::Watchdog`]: duty 0 from then on, and every later answer carries the fault. `Stop`
+//! ends the session: the counters go out over semihosting and QEMU exits 0.
+//!
+//! Time comes from SysTick on the core clock (25 MHz on mps2-an386), polled: no interrupts.
+#![no_std]
+#![no_main]
+
+#[path = "../panic_never.rs"]
+mod panic_never;
+#[path = "../report.rs"]
+mod report;
+#[path = "../uart.rs"]
+mod uart;
+
+use cortex_m::peripheral::SYST;
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m_rt::entry;
+use cortex_m_semihosting::debug::{self, EXIT_SUCCESS};
+use firmware_core::fault::Fault;
+use firmware_core::servo::{ArmServo, ServoInputs};
+use report::{fault_name, line};
+use servo_link::frame::{Decoder, Kind, MAX_FRAME, decode, encode};
+use servo_link::message::{CommandFrame, MeasurementFrame, Setup, SetupError, SetupReply};
+
+/// Core clock of the MPS2 AN386, Hz.
+const CORE_HZ: u32 = 25_000_000;
+/// Silence after which the axes trip, s.
+pub const WATCHDOG_S: f32 = 0.5;
+const WATCHDOG_COUNTS: u32 = (WATCHDOG_S * CORE_HZ as f32) as u32;
+const SYST_MASK: u32 = 0x00ff_ffff;
+
+/// Elapsed core-clock counts from the free-running 24-bit SysTick, polled more often than its
+/// 0.67 s wrap.
+struct Clock {
+    last: u32,
+}
+
+impl Clock {
+    fn start(syst: &mut SYST) -> Self {
+        syst.set_clock_source(SystClkSource::Core);
+        syst.set_reload(SYST_MASK);
+        syst.clear_current();
+        syst.enable_counter();
+        Self {
+            last: SYST::get_current(),
+        }
+    }
+
+    /// Counts since the previous call (SysTick counts down).
+    fn lap(&mut self) -> u32 {
+        let now = SYST::get_current();
+        let d = self.last.wrapping_sub(now) & SYST_MASK;
+        self.last = now;
+        d
+    }
+}
+
+struct Session {
+    servo: Option<ArmServo>,
+    /// Sequence number the next tick must carry.
+    expected: u32,
+    last: Option<CommandFrame>,
+    late: u32,
+    malformed: u32,
+    /// Counts since the last valid measurement, once ticking.
+    silence: u32,
+    tripped: bool,
+}
+
+#[entry]
+fn main() -> ! {
+    let uart = uart::Uart::uart0(16);
+    let mut clock = cortex_m::Peripherals::take().map(|mut p| Clock::start(&mut p.SYST));
+    let mut decoder = Decoder::new();
+    let mut out = [0u8; MAX_FRAME];
+    let mut s = Session {
+        servo: None,
+        expected: 1,
+        last: None,
+        late: 0,
+        malformed: 0,
+        silence: 0,
+        tripped: false,
+    };
+    line()
+        .text("PIL ready: UART0, watchdog ms=")
+        .int((WATCHDOG_S * 1e3) as i64)
+        .emit();
+    loop {
+        let lap = clock.as_mut().map_or(0, Clock::lap);
+        if s.expected > 1 && !s.tripped {
+            s.silence = s.silence.saturating_add(lap);
+            if s.silence > WATCHDOG_COUNTS {
+                if let Some(servo) = &mut s.servo {
+                    servo.trip(Fault::Watchdog);
+                }
+                s.tripped = true;
+                line()
+                    .text("PIL watchdog: silent after tick ")
+                    .int(i64::from(s.expected) - 1)
+                    .emit();
+            }
+        }
+        let Some(b) = uart.try_read() else { continue };
+        let Some((kind, payload)) = decoder.push(b) else {
+            continue;
+        };
+        let reply = match kind {
+            Kind::Setup => match decode::<Setup>(payload) {
+                Ok(setup) => {
+                    let built = setup
+                        .servo_config()
+                        .and_then(|cfg| ArmServo::new(&cfg))
+                        .map_err(SetupError::from);
+                    let result = built.as_ref().map(|_| ()).map_err(|e| *e);
+                    s.servo = built.ok();
+                    s.expected = 1;
+                    s.last = None;
+                    s.silence = 0;
+                    s.tripped = false;
+                    encode(Kind::SetupReply, &SetupReply { result }, &mut out).ok()
+                }
+                Err(_) => {
+                    s.malformed = s.malformed.wrapping_add(1);
+                    None
+                }
+            },
+            Kind::Measurement => match (decode::<MeasurementFrame>(payload), &mut s.servo) {
+                (Ok(m), Some(servo)) if m.seq == s.expected => {
+                    let o = servo.tick(&ServoInputs::from(&m));
+                    let c =
+                        CommandFrame::from_outputs(m.seq, &o, decoder.stats(), s.late, s.malformed);
+                    s.last = Some(c);
+                    s.expected = s.expected.wrapping_add(1);
+                    s.silence = 0;
+                    encode(Kind::Command, &c, &mut out).ok()
+                }
+                (Ok(m), Some(_)) if m.seq.wrapping_add(1) == s.expected && s.last.is_some() => {
+                    s.silence = 0;
+                    s.last
+                        .and_then(|c| encode(Kind::Command, &c, &mut out).ok())
+                }
+                (Ok(_), Some(_)) => {
+                    s.late = s.late.wrapping_add(1);
+                    None
+                }
+                _ => {
+                    s.malformed = s.malformed.wrapping_add(1);
+                    None
+                }
+            },
+            Kind::Stop => {
+                let st = decoder.stats();
+                line()
+                    .text("PIL stop: ticks ")
+                    .int(i64::from(s.expected) - 1)
+                    .text(" frames ")
+                    .int(st.frames.into())
+                    .text(" skipped ")
+                    .int(st.skipped.into())
+                    .text(" bad_header ")
+                    .int(st.bad_header.into())
+                    .text(" bad_crc ")
+                    .int(st.bad_crc.into())
+                    .emit();
+                line()
+                    .text("PIL stop: late ")
+                    .int(s.late.into())
+                    .text(" malformed ")
+                    .int(s.malformed.into())
+                    .text(" watchdog ")
+                    .text(if s.tripped { "tripped" } else { "quiet" })
+                    .text(" faults ")
+                    .text(fault_name(
+                        s.servo.as_ref().and_then(|v| v.drive(0).fault()),
+                    ))
+                    .text(",")
+                    .text(fault_name(
+                        s.servo.as_ref().and_then(|v| v.drive(1).fault()),
+                    ))
+                    .emit();
+                debug::exit(EXIT_SUCCESS);
+                None
+            }
+            Kind::SetupReply | Kind::Command => {
+                s.malformed = s.malformed.wrapping_add(1);
+                None
+            }
+        };
+        if let Some(n) = reply {
+            uart.write_all(out.get(..n).unwrap_or(&[]));
+        }
+    }
+}

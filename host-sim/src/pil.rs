@@ -1,0 +1,339 @@
+//! Processor in the loop: the firmware's two-joint stack runs inside QEMU (`boards/qemu-m4f`,
+//! binary `pil`, an emulated Cortex-M4F) and exchanges one frame pair per control tick with the
+//! simulator over the emulated UART0, which QEMU connects to a Unix socket this side listens
+//! on. Protocol: [`servo_link`].
+//!
+//! [`QemuDrive`] is the host end: it starts QEMU, sends the setup, and implements
+//! [`RemoteDrive`] (measurement out, command back, with a per-try timeout and
+//! retransmission). [`compare`] runs a scenario twice in lockstep, once with the stack built in
+//! this process and once in QEMU, and reports the largest differences.
+
+use std::io::{Read, Write};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use servo_link::frame::{Decoder, Kind, MAX_FRAME, decode, encode};
+use servo_link::message::{CommandFrame, MeasurementFrame, Setup, SetupReply};
+
+use crate::runner::{Metrics, RemoteDrive, Runner, TraceRow};
+use crate::scenario::Scenario;
+
+/// How long one try waits for the drive's answer before sending the measurement again.
+pub const RETRY_AFTER: Duration = Duration::from_millis(250);
+/// Tries per tick before the link is declared broken (well past the firmware's 0.5 s watchdog).
+pub const TRIES: u32 = 8;
+
+/// The PIL firmware as `cargo build --release` leaves it in the board crate.
+pub fn default_firmware() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../boards/qemu-m4f/target/thumbv7em-none-eabihf/release/pil")
+}
+
+/// Host-side counters of a link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct HostLinkStats {
+    /// Measurements sent again after a timeout.
+    pub retransmissions: u32,
+    /// Command frames received with a sequence number other than the one awaited.
+    pub stale_replies: u32,
+}
+
+/// The firmware running in QEMU, reached over its UART.
+pub struct QemuDrive {
+    child: Child,
+    stream: UnixStream,
+    decoder: Decoder,
+    out: Box<[u8; MAX_FRAME]>,
+    dir: PathBuf,
+    /// Host-side counters.
+    pub stats: HostLinkStats,
+    /// The last command frame received (the drive's counters are in it).
+    pub last: Option<CommandFrame>,
+}
+
+impl QemuDrive {
+    /// Start `qemu` (e.g. `qemu-system-arm`) on `firmware` and send it `setup`; fails with the
+    /// drive's message if it refuses the setup (naming the field), or if QEMU does not connect
+    /// within 10 s.
+    pub fn start(qemu: &str, firmware: &Path, setup: &Setup) -> Result<Self, String> {
+        if !firmware.is_file() {
+            return Err(format!(
+                "PIL firmware {} not found: build it with `cargo build --release --bin pil` in \
+                 boards/qemu-m4f (scripts/pil-run does)",
+                firmware.display()
+            ));
+        }
+        let dir = std::env::temp_dir().join(format!(
+            "servo-pil-{}-{}",
+            std::process::id(),
+            Instant::now().elapsed().as_nanos() ^ u128::from(rand_suffix())
+        ));
+        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let sock = dir.join("uart0.sock");
+        let listener = UnixListener::bind(&sock).map_err(|e| format!("{}: {e}", sock.display()))?;
+        listener
+            .set_nonblocking(true)
+            .map_err(|e| format!("socket: {e}"))?;
+        let log = std::fs::File::create(dir.join("qemu.log")).map_err(|e| format!("log: {e}"))?;
+        let log2 = log.try_clone().map_err(|e| format!("log: {e}"))?;
+        let child = Command::new(qemu)
+            .args([
+                "-cpu",
+                "cortex-m4",
+                "-machine",
+                "mps2-an386",
+                "-display",
+                "none",
+                "-monitor",
+                "none",
+                "-semihosting-config",
+                "enable=on,target=native",
+                "-chardev",
+            ])
+            .arg(format!("socket,id=uart0,path={}", sock.display()))
+            .args(["-serial", "chardev:uart0", "-kernel"])
+            .arg(firmware)
+            .stdin(Stdio::null())
+            .stdout(log)
+            .stderr(log2)
+            .spawn()
+            .map_err(|e| format!("cannot start {qemu}: {e}"))?;
+        let mut me = Self {
+            child,
+            // replaced below once QEMU connects
+            stream: UnixStream::pair().map_err(|e| format!("socket: {e}"))?.0,
+            decoder: Decoder::new(),
+            out: Box::new([0; MAX_FRAME]),
+            dir,
+            stats: HostLinkStats::default(),
+            last: None,
+        };
+        let deadline = Instant::now() + Duration::from_secs(10);
+        me.stream = loop {
+            match listener.accept() {
+                Ok((s, _)) => break s,
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                    if let Ok(Some(status)) = me.child.try_wait() {
+                        return Err(format!("QEMU exited ({status}): {}", me.log()));
+                    }
+                    if Instant::now() > deadline {
+                        return Err(format!("QEMU did not connect in 10 s: {}", me.log()));
+                    }
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                Err(e) => return Err(format!("socket: {e}")),
+            }
+        };
+        me.stream
+            .set_nonblocking(false)
+            .map_err(|e| format!("socket: {e}"))?;
+        me.send(Kind::Setup, setup)?;
+        let payload = me
+            .receive(Kind::SetupReply, Duration::from_secs(5))?
+            .ok_or_else(|| format!("no answer to the setup: {}", me.log()))?;
+        let reply: SetupReply = decode(&payload).map_err(|e| format!("setup reply: {e:?}"))?;
+        match reply.result {
+            Ok(()) => Ok(me),
+            Err(e) => Err(format!(
+                "the drive refused the setup: {}{}{} (error kind {})",
+                e.scope,
+                if e.scope.is_empty() { "" } else { "." },
+                e.field,
+                e.kind
+            )),
+        }
+    }
+
+    /// What QEMU printed (the firmware's semihosting lines).
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(self.dir.join("qemu.log")).unwrap_or_default()
+    }
+
+    /// Send `msg` as a frame of `kind`.
+    pub fn send<T: serde::Serialize>(&mut self, kind: Kind, msg: &T) -> Result<(), String> {
+        let n = encode(kind, msg, &mut self.out).map_err(|e| format!("encode: {e:?}"))?;
+        let bytes = self.out.get(..n).ok_or("encode")?.to_vec();
+        self.send_raw(&bytes)
+    }
+
+    /// Send bytes as they are (for tests of the drive's framing).
+    pub fn send_raw(&mut self, bytes: &[u8]) -> Result<(), String> {
+        self.stream
+            .write_all(bytes)
+            .map_err(|e| format!("link write: {e}"))
+    }
+
+    /// The next frame of `kind` within `timeout` (other kinds are dropped); `None` on timeout.
+    fn receive(&mut self, kind: Kind, timeout: Duration) -> Result<Option<Vec<u8>>, String> {
+        let deadline = Instant::now() + timeout;
+        let mut buf = [0u8; 256];
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            self.stream
+                .set_read_timeout(Some(left))
+                .map_err(|e| format!("socket: {e}"))?;
+            let n = match self.stream.read(&mut buf) {
+                Ok(0) => return Err(format!("QEMU closed the link: {}", self.log())),
+                Ok(n) => n,
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    return Ok(None);
+                }
+                Err(e) => return Err(format!("link read: {e}")),
+            };
+            for &b in buf.iter().take(n) {
+                if let Some((k, payload)) = self.decoder.push(b)
+                    && k == kind
+                {
+                    // a reply arrives only after a request, so at most one frame is in flight
+                    return Ok(Some(payload.to_vec()));
+                }
+            }
+        }
+    }
+
+    /// End the session: the firmware prints its counters and QEMU exits; returns its output.
+    pub fn stop(mut self) -> Result<String, String> {
+        self.send(Kind::Stop, &())?;
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while Instant::now() < deadline {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return Ok(self.log());
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Err(format!("QEMU did not exit after Stop: {}", self.log()))
+    }
+}
+
+fn rand_suffix() -> u64 {
+    use std::hash::{BuildHasher, RandomState};
+    RandomState::new().hash_one(0u8)
+}
+
+impl RemoteDrive for QemuDrive {
+    fn exchange(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String> {
+        for _ in 0..TRIES {
+            self.send(Kind::Measurement, m)?;
+            let deadline = Instant::now() + RETRY_AFTER;
+            loop {
+                let left = deadline.saturating_duration_since(Instant::now());
+                let Some(payload) = self.receive(Kind::Command, left)? else {
+                    break;
+                };
+                match decode::<CommandFrame>(&payload) {
+                    Ok(c) if c.seq == m.seq => {
+                        self.last = Some(c);
+                        return Ok(c);
+                    }
+                    _ => self.stats.stale_replies += 1,
+                }
+            }
+            self.stats.retransmissions += 1;
+        }
+        Err(format!(
+            "no answer from the drive to tick {} after {TRIES} tries: {}",
+            m.seq,
+            self.log()
+        ))
+    }
+}
+
+impl Drop for QemuDrive {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+/// What a PIL comparison found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PilReport {
+    /// Ticks compared.
+    pub ticks: u64,
+    /// Per joint, largest |q_pil − q_host| of the plant's true joint angle over every tick, rad.
+    pub max_joint_difference_rad: [f64; 2],
+    /// Per joint, largest |duty_pil − duty_host| over every tick.
+    pub max_duty_difference: [f64; 2],
+    /// Ticks whose duties were not bit-identical.
+    pub differing_ticks: u64,
+    /// The drive's counters at the end.
+    pub drive: CommandFrame,
+    /// Host-side counters.
+    pub host: HostLinkStats,
+    /// Wall time of the PIL run, s.
+    pub wall_seconds: f64,
+    /// What the firmware printed.
+    pub firmware_log: String,
+}
+
+/// Run `scenario` with the stack in QEMU and, in lockstep, in this process; returns the PIL
+/// run's trace and metrics with the comparison. `progress` gets the fraction done.
+pub fn compare(
+    scenario: &Scenario,
+    qemu: &str,
+    firmware: &Path,
+    mut progress: impl FnMut(f64),
+) -> Result<(Vec<TraceRow>, Metrics, PilReport), String> {
+    let mut host = Runner::new(scenario)?;
+    let mut drive = QemuDrive::start(qemu, firmware, host.setup())?;
+    let mut pil = Runner::new(scenario)?;
+    let total = host.total_ticks();
+    let chunk = (total / 100).max(1);
+    let mut rows = Vec::new();
+    let mut dq = [0.0f64; 2];
+    let mut dd = [0.0f64; 2];
+    let mut differing = 0;
+    let start = Instant::now();
+    for k in 1..=total {
+        let expected = host.step();
+        let row = pil.step_remote(&mut drive)?;
+        let (a, b) = (host.plant(), pil.plant());
+        for j in 0..2 {
+            dq[j] = dq[j].max((a.joint(j).q - b.joint(j).q).abs());
+        }
+        let (ha, pa) = (host.last_duty(), pil.last_duty());
+        if ha != pa {
+            differing += 1;
+        }
+        for j in 0..2 {
+            dd[j] = dd[j].max(f64::from((ha[j] - pa[j]).abs()));
+        }
+        debug_assert_eq!(expected.is_some(), row.is_some());
+        if let Some(r) = row {
+            rows.push(r);
+        }
+        if k % chunk == 0 {
+            progress(k as f64 / total as f64);
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let metrics = pil.metrics().clone();
+    let drive_stats = drive.last.unwrap_or_default();
+    let host_stats = drive.stats;
+    let log = drive.stop()?;
+    Ok((
+        rows,
+        metrics,
+        PilReport {
+            ticks: total,
+            max_joint_difference_rad: dq,
+            max_duty_difference: dd,
+            differing_ticks: differing,
+            drive: drive_stats,
+            host: host_stats,
+            wall_seconds: wall,
+            firmware_log: log,
+        },
+    ))
+}
