@@ -7,8 +7,9 @@
 //! * `crc` = CRC-16/IBM-3740 (CCITT-FALSE) over everything after `SYNC` up to the payload's end.
 //!
 //! [`Decoder`] takes bytes one at a time in O(1) with a fixed buffer, and resynchronises on the
-//! next `SYNC` after any error; [`Stats`] counts what it refused. Payloads are postcard-encoded
-//! messages ([`crate::message`]).
+//! next `SYNC` after any error (after a refused header, from the first sync byte inside it, so
+//! a stray sync just before a frame costs nothing); [`Stats`] counts what it refused. Payloads
+//! are postcard-encoded messages ([`crate::message`]).
 
 use crc::{CRC_8_SMBUS, CRC_16_IBM_3740, Crc};
 use serde::{Deserialize, Serialize};
@@ -217,10 +218,15 @@ impl Decoder {
                     }
                     _ => {
                         self.stats.bad_header = self.stats.bad_header.wrapping_add(1);
-                        self.state = if b == SYNC {
-                            State::Header(1)
-                        } else {
-                            State::Hunt
+                        // a frame may start inside the refused header: restart at its first
+                        // sync byte after the refused one
+                        let restart = (1..HEADER).find(|&i| self.buf.get(i) == Some(&SYNC));
+                        self.state = match restart {
+                            Some(i) => {
+                                self.buf.copy_within(i..HEADER, 0);
+                                State::Header(HEADER - i)
+                            }
+                            None => State::Hunt,
                         };
                     }
                 }

@@ -1,0 +1,161 @@
+//! The two-joint stack: start-up on the reference, the supervisor, the watchdog trip, the
+//! structures' modes, configuration errors, and the one-byte fault and mode codes.
+
+use firmware_core::arm::Arm;
+use firmware_core::cascade::{CascadeConfig, Mode};
+use firmware_core::error::ErrorKind;
+use firmware_core::estimate::EncoderConfig;
+use firmware_core::fault::Fault;
+use firmware_core::servo::{ArmFriction, ArmServo, ArmServoConfig, ServoInputs, Structure};
+use firmware_core::trajectory::{ReferenceConfig, Step};
+use nalgebra::Vector2;
+
+fn config(structure: Structure) -> ArmServoConfig {
+    let drive = CascadeConfig::spec_default();
+    let encoder = EncoderConfig {
+        counts_per_rev: 16384,
+        counter_bits: 16,
+        ratio: drive.motor.gear_ratio,
+        bandwidth: 1000.0,
+        sample_time: drive.tick_period,
+    };
+    let arm = Arm::<f32>::paper()
+        .with_reflected_inertia([drive.motor.reflected_inertia(); 2])
+        .unwrap();
+    ArmServoConfig {
+        drives: [drive; 2],
+        encoders: [encoder; 2],
+        origin: [0.3, 1.1],
+        arm,
+        reference: ReferenceConfig::Step(Step {
+            from: Vector2::new(0.3, 1.1),
+            to: Vector2::new(0.35, 1.05),
+            at: 0.01,
+        }),
+        structure,
+        computed_torque_gains: ([987.0; 2], [62.8; 2]),
+        friction: [ArmFriction::None; 2],
+    }
+}
+
+/// At rest on the reference start (encoders at zero, no current).
+const REST: ServoInputs = ServoInputs {
+    encoder: [0, 0],
+    current: [0.0, 0.0],
+    bus_voltage: 48.0,
+};
+
+#[test]
+fn fault_and_mode_codes_round_trip_and_zero_means_none() {
+    for (i, f) in Fault::ALL.iter().enumerate() {
+        assert_eq!(f.code() as usize, i + 1);
+        assert_eq!(Fault::from_code(f.code()), Some(*f));
+    }
+    assert_eq!(Fault::from_code(0), None);
+    assert_eq!(Fault::from_code(Fault::ALL.len() as u8 + 1), None);
+    assert_eq!(Fault::from_code(255), None);
+    for m in [
+        Mode::Disabled,
+        Mode::Current,
+        Mode::Velocity,
+        Mode::Position,
+    ] {
+        assert_eq!(Mode::from_code(m.code()), Some(m));
+    }
+}
+
+#[test]
+fn cascade_structure_holds_the_reference_start_then_follows_the_step() {
+    let mut s = ArmServo::new(&config(Structure::Cascade)).unwrap();
+    let o = s.tick(&REST);
+    for c in &o.commands {
+        assert_eq!(c.mode, Mode::Position);
+        assert_eq!(c.fault, None);
+    }
+    // on the reference with zero speed: the position loop asks for (almost) nothing; the
+    // gravity feedforward is the model's g(q0) and the duty stays small
+    assert_eq!(o.reference.q, Vector2::new(0.3, 1.1));
+    assert!((o.measurements[0].position - 0.3).abs() < 1e-7);
+    assert!((o.measurements[1].position - 1.1).abs() < 1e-7);
+    // 200 ticks = 10 ms: the arm task (every 20 ticks) has moved to the step's target
+    let mut last = o;
+    for _ in 0..200 {
+        last = s.tick(&REST);
+    }
+    assert_eq!(s.ticks(), 201);
+    assert!((last.reference.q - Vector2::new(0.35, 1.05)).norm() < 1e-7);
+    // the 0.05 rad error drives the position loops in opposite directions
+    assert!(last.commands[0].velocity_ref > 0.0 && last.commands[1].velocity_ref < 0.0);
+}
+
+#[test]
+fn computed_torque_structure_runs_current_mode() {
+    let mut s = ArmServo::new(&config(Structure::ComputedTorque)).unwrap();
+    let o = s.tick(&REST);
+    for c in &o.commands {
+        assert_eq!(c.mode, Mode::Current);
+    }
+    // on the reference at rest: i_ref = g(q0) / (N Kt) per joint, from the model directly
+    let arm = config(Structure::ComputedTorque).arm;
+    let g = arm.gravity(&Vector2::new(0.3, 1.1));
+    let k = CascadeConfig::spec_default().motor.current_for_torque(1.0);
+    assert!((o.commands[0].current_ref - g.x * k).abs() < 1e-4 * (g.x * k).abs().max(1.0));
+    assert!((o.commands[1].current_ref - g.y * k).abs() < 1e-4 * (g.y * k).abs().max(1.0));
+}
+
+#[test]
+fn a_fault_on_one_axis_disables_the_other_and_a_trip_latches_both() {
+    let mut s = ArmServo::new(&config(Structure::Cascade)).unwrap();
+    s.tick(&REST);
+    // 100 A on joint 0: over-current there; joint 1 is disabled by the supervisor
+    let o = s.tick(&ServoInputs {
+        current: [100.0, 0.0],
+        ..REST
+    });
+    assert_eq!(o.commands[0].fault, Some(Fault::OverCurrent));
+    assert_eq!(o.commands[0].duty, 0.0);
+    let o = s.tick(&REST);
+    assert_eq!(o.commands[1].mode, Mode::Disabled);
+    assert_eq!(o.commands[1].duty, 0.0);
+
+    let mut s = ArmServo::new(&config(Structure::Cascade)).unwrap();
+    s.tick(&REST);
+    s.trip(Fault::Watchdog);
+    for _ in 0..3 {
+        let o = s.tick(&REST);
+        for c in &o.commands {
+            assert_eq!(
+                (c.fault, c.duty, c.mode),
+                (Some(Fault::Watchdog), 0.0, Mode::Disabled)
+            );
+        }
+    }
+    assert_eq!(s.set_mode(0, Mode::Position), Err(Fault::Watchdog));
+}
+
+#[test]
+fn configuration_errors_name_the_part() {
+    let mut c = config(Structure::Cascade);
+    c.drives[1].tick_period = 100e-6;
+    let e = ArmServo::new(&c).unwrap_err();
+    assert_eq!((e.kind, e.field), (ErrorKind::OutOfRange, "drives"));
+
+    let mut c = config(Structure::Cascade);
+    c.encoders[0].bandwidth = 1e9;
+    assert_eq!(ArmServo::new(&c).unwrap_err().scope, "encoders");
+
+    let mut c = config(Structure::Cascade);
+    c.origin[1] = f32::NAN;
+    let e = ArmServo::new(&c).unwrap_err();
+    assert_eq!((e.kind, e.field), (ErrorKind::NonFinite, "origin"));
+
+    let mut c = config(Structure::Cascade);
+    c.reference = ReferenceConfig::MinimumJerk {
+        from: Vector2::zeros(),
+        to: Vector2::zeros(),
+        start: 0.0,
+        duration: 0.0,
+    };
+    let e = ArmServo::new(&c).unwrap_err();
+    assert_eq!((e.scope, e.field), ("reference", "duration"));
+}

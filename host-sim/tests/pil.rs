@@ -1,0 +1,182 @@
+//! Processor in the loop against the real firmware in QEMU. These need `qemu-system-arm` and
+//! the board's release build (`scripts/pil-run` provides both and runs them), so they are
+//! `#[ignore]`d in a plain `cargo test`; CI runs them with `-- --ignored`. The firmware is
+//! taken from `$SERVO_PIL_FIRMWARE` or the board crate's release directory.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use firmware_core::cascade::Mode;
+use firmware_core::fault::Fault;
+use host_sim::pil::{self, QemuDrive};
+use host_sim::runner::{RemoteDrive, Runner};
+use host_sim::scenario::Scenario;
+use servo_link::frame::{Kind, MAX_FRAME, SYNC, encode};
+use servo_link::message::MeasurementFrame;
+
+fn firmware() -> PathBuf {
+    std::env::var_os("SERVO_PIL_FIRMWARE").map_or_else(pil::default_firmware, PathBuf::from)
+}
+
+fn short() -> Scenario {
+    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/pil-short.toml");
+    Scenario::load(&p).unwrap()
+}
+
+/// The short scenario in QEMU and in this process, tick by tick: the firmware computes the
+/// same f32 bits on the Cortex-M4F as on the host, so the trajectories agree exactly (the
+/// issue's aim is 1e-5 rad).
+#[test]
+#[ignore = "needs QEMU and the PIL firmware: scripts/pil-run"]
+fn pil_run_matches_the_host_build() {
+    let (rows, m, r) = pil::compare(&short(), "qemu-system-arm", &firmware(), |_| {}).unwrap();
+    println!(
+        "PIL: {} ticks, max dq {:?} rad, max dduty {:?}, {} differing ticks, {:.0} us/tick",
+        r.ticks,
+        r.max_joint_difference_rad,
+        r.max_duty_difference,
+        r.differing_ticks,
+        r.wall_seconds * 1e6 / r.ticks as f64
+    );
+    assert_eq!(r.ticks, 10_000);
+    assert!(r.max_joint_difference_rad.iter().all(|&d| d <= 1e-5));
+    assert_eq!(r.max_joint_difference_rad, [0.0, 0.0]);
+    assert_eq!(r.differing_ticks, 0);
+    assert_eq!(rows.len(), 500);
+    assert!(m.faults.is_empty());
+    assert!(m.rms_task_error_mm < 0.1, "{}", m.rms_task_error_mm);
+    assert_eq!(r.drive.link.frames, 10_001); // the setup and one measurement per tick
+    assert_eq!(
+        (r.drive.link.bad_crc, r.drive.late, r.drive.malformed),
+        (0, 0, 0)
+    );
+    assert!(
+        r.firmware_log.contains("PIL stop: ticks 10000"),
+        "{}",
+        r.firmware_log
+    );
+}
+
+/// Noise, a corrupted frame, a forged header, a malformed payload, a frame from the future and
+/// a retransmission, all between ticks: each is counted and refused, and the run goes on
+/// exactly as the host build's.
+#[test]
+#[ignore = "needs QEMU and the PIL firmware: scripts/pil-run"]
+fn bad_frames_are_counted_and_refused_without_disturbing_the_run() {
+    let sc = short();
+    let mut host = Runner::new(&sc).unwrap();
+    let mut drive = QemuDrive::start("qemu-system-arm", &firmware(), host.setup()).unwrap();
+    let mut pil = Runner::new(&sc).unwrap();
+    let mut frame = [0u8; MAX_FRAME];
+    for k in 1..=2000u32 {
+        host.step();
+        pil.step_remote(&mut drive).unwrap();
+        if k == 500 {
+            // noise with sync bytes in it
+            drive
+                .send_raw(&[0x00, SYNC, 0x13, SYNC, 0xff, 0x42, 0x99])
+                .unwrap();
+            // a good frame with one payload bit flipped: CRC error
+            let n = encode(
+                Kind::Measurement,
+                &MeasurementFrame {
+                    seq: k + 1,
+                    ..Default::default()
+                },
+                &mut frame,
+            )
+            .unwrap();
+            let mut bad = frame[..n].to_vec();
+            bad[7] ^= 0x10;
+            drive.send_raw(&bad).unwrap();
+            // a valid frame whose payload is not a measurement: malformed
+            let n = encode(Kind::Measurement, &[1u8, 2, 3], &mut frame).unwrap();
+            drive.send_raw(&frame[..n]).unwrap();
+            // a measurement from the future: late
+            let n = encode(
+                Kind::Measurement,
+                &MeasurementFrame {
+                    seq: k + 50,
+                    ..Default::default()
+                },
+                &mut frame,
+            )
+            .unwrap();
+            drive.send_raw(&frame[..n]).unwrap();
+        }
+        if k == 1000 {
+            // tick 1000 again: the drive re-sends its stored answer, which the host, waiting
+            // for 1001, drops as stale
+            let n = encode(
+                Kind::Measurement,
+                &MeasurementFrame {
+                    seq: k,
+                    ..Default::default()
+                },
+                &mut frame,
+            )
+            .unwrap();
+            drive.send_raw(&frame[..n]).unwrap();
+        }
+        assert_eq!(host.plant().joint(0).q, pil.plant().joint(0).q, "tick {k}");
+        assert_eq!(host.plant().joint(1).q, pil.plant().joint(1).q, "tick {k}");
+    }
+    let c = drive.last.unwrap();
+    println!(
+        "drive counters {:?}, late {}, malformed {}; host {:?}",
+        c.link, c.late, c.malformed, drive.stats
+    );
+    assert_eq!(c.link.bad_crc, 1);
+    // 00 skipped; A5 13 A5 ff 42 refused (kind 0x13), restart at the second A5; A5 ff 42 99 and
+    // the next frame's A5 refused (kind 0xff), restart at that A5, which starts a real frame
+    assert_eq!((c.link.skipped, c.link.bad_header), (1, 2), "{:?}", c.link);
+    assert_eq!((c.late, c.malformed), (1, 1));
+    assert_eq!(drive.stats.stale_replies, 1);
+    assert!(host.metrics().faults.is_empty() && pil.metrics().faults.is_empty());
+    drive.stop().unwrap();
+}
+
+/// Frames stop for longer than the firmware's 0.5 s watchdog: both axes trip to the safe state
+/// and say so in the next answer.
+#[test]
+#[ignore = "needs QEMU and the PIL firmware: scripts/pil-run"]
+fn silence_trips_the_watchdog_to_the_safe_state() {
+    let sc = short();
+    let host = Runner::new(&sc).unwrap();
+    let mut drive = QemuDrive::start("qemu-system-arm", &firmware(), host.setup()).unwrap();
+    let mut m = MeasurementFrame {
+        seq: 1,
+        encoder: [0, 0],
+        current: [0.0, 0.0],
+        bus_voltage: 48.0,
+    };
+    for k in 1..=100 {
+        m.seq = k;
+        let c = drive.exchange(&m).unwrap();
+        assert_eq!(c.fault, [0, 0], "tick {k}");
+    }
+    std::thread::sleep(Duration::from_millis(1200));
+    m.seq = 101;
+    let c = drive.exchange(&m).unwrap();
+    for j in 0..2 {
+        assert_eq!(c.fault(j), Some(Fault::Watchdog));
+        assert_eq!(c.mode(j), Some(Mode::Disabled));
+        assert_eq!(c.duty[j], 0.0);
+    }
+    let log = drive.stop().unwrap();
+    assert!(log.contains("PIL watchdog: silent after tick 100"), "{log}");
+    assert!(log.contains("faults watchdog,watchdog"), "{log}");
+}
+
+/// A setup the firmware must refuse comes back naming the field.
+#[test]
+#[ignore = "needs QEMU and the PIL firmware: scripts/pil-run"]
+fn the_drive_refuses_a_bad_setup_naming_the_field() {
+    let host = Runner::new(&short()).unwrap();
+    let mut bad = *host.setup();
+    bad.velocity_divider = 0;
+    let e = QemuDrive::start("qemu-system-arm", &firmware(), &bad)
+        .err()
+        .unwrap();
+    assert!(e.contains("drives.velocity_divider"), "{e}");
+}
