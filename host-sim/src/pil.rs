@@ -299,15 +299,13 @@ pub fn compare(
         let expected = host.step();
         let row = pil.step_remote(&mut drive)?;
         let (a, b) = (host.plant(), pil.plant());
-        for j in 0..2 {
-            dq[j] = dq[j].max((a.joint(j).q - b.joint(j).q).abs());
-        }
         let (ha, pa) = (host.last_duty(), pil.last_duty());
         if ha != pa {
             differing += 1;
         }
-        for j in 0..2 {
-            dd[j] = dd[j].max(f64::from((ha[j] - pa[j]).abs()));
+        for (j, (q, d)) in dq.iter_mut().zip(dd.iter_mut()).enumerate() {
+            *q = q.max((a.joint(j).q - b.joint(j).q).abs());
+            *d = d.max(f64::from((ha[j] - pa[j]).abs()));
         }
         debug_assert_eq!(expected.is_some(), row.is_some());
         if let Some(r) = row {

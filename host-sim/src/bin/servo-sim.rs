@@ -543,7 +543,7 @@ fn run(a: &RunArgs) -> Result<(), String> {
             r.host.stale_replies
         );
         let worst = r.max_joint_difference_rad[0].max(r.max_joint_difference_rad[1]);
-        if !(worst <= a.pil_tolerance) {
+        if worst.is_nan() || worst > a.pil_tolerance {
             return Err(format!(
                 "PIL: the joint trajectories differ by {worst:.3e} rad, over --pil-tolerance {:e}",
                 a.pil_tolerance
