@@ -1,0 +1,195 @@
+//! The hot functions of firmware-core behind one call each, with numbered input cases, so that
+//! the emulated instruction count (`boards/qemu-m4f --bin cycles` + `tools/cycle-count`) and the
+//! DWT cycle counter on hardware (`boards/stm32g474 --features bench`) measure the same calls:
+//!
+//! | case | inputs |
+//! |---|---|
+//! | 0 | at rest: zero speed, zero error |
+//! | 1 | sliding: 0.5 rad/s with a tracking error |
+//! | 2 | saturated: a far setpoint, loops at their limits |
+//! | 3 | faulted: 100 A measured (the fault path) |
+#![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+use firmware_core::arm::Arm;
+use firmware_core::arm::computed_torque::{ComputedTorque, JointReference};
+use firmware_core::cascade::{Cascade, CascadeConfig, Command, Measurement, Mode, Setpoint};
+use firmware_core::fault::{FaultInputs, FaultMonitor};
+use firmware_core::friction::compensation::CompensationConfig;
+use firmware_core::friction::lugre::LugreParams;
+use firmware_core::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
+use nalgebra::Vector2;
+
+/// Names of the input cases, by number.
+pub const CASES: [&str; 4] = ["rest", "sliding", "saturated", "faulted"];
+
+/// Every object a hot function needs, built once.
+pub struct Bench {
+    /// The axis as constructed (each cascade call starts from a copy of it).
+    template: Cascade,
+    axis: Cascade,
+    observer: LugreObserver,
+    observer_state: ObserverState,
+    ct: ComputedTorque<f32>,
+    monitor: FaultMonitor,
+    /// Accumulates every result so that no call is optimised away.
+    pub sink: f32,
+}
+
+/// The measurement and setpoint of a case.
+pub fn measurement(case: u32) -> (Measurement, Setpoint) {
+    let m = |w: f32, i: f32| Measurement {
+        position: 0.1,
+        velocity: Some(w),
+        current: i,
+        bus_voltage: 48.0,
+    };
+    match case {
+        0 => (
+            m(0.0, 0.0),
+            Setpoint {
+                position: 0.1,
+                ..Setpoint::default()
+            },
+        ),
+        1 => (
+            m(0.5, 4.0),
+            Setpoint {
+                position: 0.12,
+                velocity: 0.5,
+                torque: 10.0,
+                current: 0.0,
+            },
+        ),
+        2 => (
+            m(0.0, 0.0),
+            Setpoint {
+                position: 0.5,
+                velocity: 5.0,
+                torque: 100.0,
+                current: 0.0,
+            },
+        ),
+        _ => (
+            m(0.0, 100.0),
+            Setpoint {
+                position: 0.1,
+                ..Setpoint::default()
+            },
+        ),
+    }
+}
+
+impl Bench {
+    /// Build every object: the SPEC-default axis with LuGre compensation in position mode, the
+    /// observer at the 5 kHz velocity rate, computed torque on the paper arm, the fault
+    /// monitor. `Err(n)` names the step that failed.
+    pub fn new() -> Result<Self, u32> {
+        let mut cfg = CascadeConfig::spec_default();
+        let params = LugreParams::stiff_joint(cfg.motor.reflected_inertia());
+        cfg.friction = CompensationConfig::lugre(params, 10.0);
+        let mut axis = Cascade::new(&cfg).map_err(|_| 1u32)?;
+        axis.set_mode(Mode::Position).map_err(|_| 2u32)?;
+        let observer = LugreObserver::new(
+            &ObserverConfig {
+                params,
+                gain: 10.0,
+                scheme: Default::default(),
+            },
+            2e-4,
+        )
+        .map_err(|_| 3u32)?;
+        let ct =
+            ComputedTorque::new(Arm::<f32>::paper(), [987.0; 2], [62.8; 2]).map_err(|_| 4u32)?;
+        let monitor = FaultMonitor::new(&cfg.faults).map_err(|_| 5u32)?;
+        Ok(Self {
+            template: axis,
+            axis,
+            observer,
+            observer_state: ObserverState::default(),
+            ct,
+            monitor,
+            sink: 0.0,
+        })
+    }
+
+    /// Restore the axis to its constructed state (measured separately, to subtract).
+    #[inline(always)]
+    pub fn reset_axis(&mut self) {
+        self.axis = self.template;
+    }
+
+    /// One `Cascade::tick`: the first tick after a reset runs all three loops (the worst case),
+    /// the next ones the current loop only.
+    #[inline(always)]
+    pub fn cascade_tick(&mut self, case: u32) {
+        let (m, sp) = measurement(case);
+        let c: Command = self.axis.tick(&m, &sp);
+        self.sink += c.duty;
+    }
+
+    /// The current loop alone (PI, feedforward, bus limit, duty), as an ADC interrupt runs it.
+    #[inline(always)]
+    pub fn current_loop(&mut self, case: u32) {
+        let (m, _) = measurement(case);
+        self.sink += self.axis.current_loop(&m, m.velocity.unwrap_or(0.0));
+    }
+
+    /// One LuGre observer update (the compensation's step).
+    #[inline(always)]
+    pub fn lugre_observer(&mut self, case: u32) {
+        let (v, e) = match case {
+            0 => (0.0, 0.0),
+            1 => (0.5, -1e-4),
+            2 => (5.0, -0.1),
+            _ => (1e-4, 1e-5),
+        };
+        self.sink += self.observer.update(&mut self.observer_state, v, e).force;
+    }
+
+    /// One computed-torque evaluation (eq. 11) on the paper arm.
+    #[inline(always)]
+    pub fn computed_torque(&mut self, case: u32) {
+        let k = case as f32;
+        let r = JointReference {
+            q: Vector2::new(-0.4, 1.1),
+            qd: Vector2::new(0.2, -0.3),
+            qdd: Vector2::new(0.5, 0.1),
+        };
+        let q = Vector2::new(-0.4 + 0.01 * k, 1.1);
+        let tau = self
+            .ct
+            .torque(&q, &Vector2::new(0.21, -0.3), &r, &Vector2::new(0.3, 0.3));
+        self.sink += tau.x + tau.y;
+    }
+
+    /// One fault-monitor check.
+    #[inline(always)]
+    pub fn fault_monitor(&mut self, case: u32) {
+        let (m, _) = measurement(case);
+        let x = FaultInputs {
+            measurement_finite: true,
+            setpoint_finite: true,
+            current: m.current,
+            velocity: m.velocity.unwrap_or(0.0),
+            position: m.position,
+            bus_voltage: m.bus_voltage,
+            following_error: Some(0.01),
+        };
+        self.sink += if self.monitor.check(&x).is_some() {
+            1.0
+        } else {
+            0.0
+        };
+    }
+
+    /// Nothing but the sink: the call overhead a counter subtracts.
+    #[inline(always)]
+    pub fn empty(&mut self, case: u32) {
+        self.sink += case as f32;
+    }
+}
+
+/// RAM of one axis' state (the `Cascade`: validated coefficients and loop states), bytes.
+pub const AXIS_BYTES: usize = core::mem::size_of::<Cascade>();
