@@ -56,9 +56,8 @@ pub enum ArmFriction {
     Lugre(ObserverConfig),
 }
 
-/// Configuration of the whole stack.
+/// Configuration of the whole stack (no `defmt::Format`: nalgebra's vectors have none).
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct ArmServoConfig {
     /// Each joint's drive (its `tick_period` is the stack's tick, its `position_divider` the
     /// arm task's divider).
@@ -91,9 +90,8 @@ pub struct ServoInputs {
     pub bus_voltage: f32,
 }
 
-/// What one tick produced.
+/// What one tick produced (no `defmt::Format`: nalgebra's vectors have none).
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct ServoOutputs {
     /// Each axis' command (duty 0 and the fault when latched).
     pub commands: [Command; 2],

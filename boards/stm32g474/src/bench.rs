@@ -1,0 +1,104 @@
+//! `--features bench`: the hot functions timed with the DWT cycle counter, the same calls and
+//! input cases as the emulated count (`hot-cases`, `tools/cycle-count`), plus one tick of the
+//! whole two-joint stack in its worst case (the arm-task tick). Each figure is the minimum and
+//! maximum over 256 runs, less the cost of an empty call.
+
+use core::sync::atomic::{Ordering, compiler_fence};
+
+use cortex_m::peripheral::DWT;
+use firmware_core::servo::{ArmServo, ServoInputs};
+use hot_cases::{Bench, CASES};
+
+type Call = fn(&mut Bench, u32);
+
+const FUNCTIONS: [(&str, Call); 5] = [
+    ("current_loop_step", |b, c| b.current_loop(c)),
+    ("cascade_tick_current_only", |b, c| b.cascade_tick(c)),
+    ("lugre_observer_step", |b, c| b.lugre_observer(c)),
+    ("computed_torque_step", |b, c| b.computed_torque(c)),
+    ("fault_monitor_check", |b, c| b.fault_monitor(c)),
+];
+
+#[inline(never)]
+fn timed(f: impl FnOnce()) -> u32 {
+    compiler_fence(Ordering::SeqCst);
+    let t0 = DWT::cycle_count();
+    f();
+    let t1 = DWT::cycle_count();
+    compiler_fence(Ordering::SeqCst);
+    t1.wrapping_sub(t0)
+}
+
+fn min_max(mut f: impl FnMut() -> u32) -> (u32, u32) {
+    (0..256).fold((u32::MAX, 0), |(lo, hi), _| {
+        let c = f();
+        (lo.min(c), hi.max(c))
+    })
+}
+
+/// Time everything, print the table, stop.
+pub fn run() -> ! {
+    let Ok(mut b) = Bench::new() else {
+        crate::halt("bench objects refused")
+    };
+    let (overhead, _) = min_max(|| timed(|| b.empty(0)));
+    defmt::info!(
+        "DWT bench at {} Hz; empty call {} cycles (subtracted)",
+        crate::clock::SYSCLK_HZ,
+        overhead
+    );
+    for (case, name) in CASES.iter().enumerate() {
+        let case = case as u32;
+        let (lo, hi) = min_max(|| {
+            b.reset_axis();
+            timed(|| b.cascade_tick(case))
+        });
+        defmt::info!(
+            "cascade_tick_full {=str}: {}..{} cycles",
+            name,
+            lo.saturating_sub(overhead),
+            hi.saturating_sub(overhead)
+        );
+        for (f_name, f) in FUNCTIONS {
+            let (lo, hi) = min_max(|| timed(|| f(&mut b, case)));
+            defmt::info!(
+                "{=str} {=str}: {}..{} cycles",
+                f_name,
+                name,
+                lo.saturating_sub(overhead),
+                hi.saturating_sub(overhead)
+            );
+        }
+    }
+    // the whole stack, as the control interrupt runs it, on the board's configuration
+    let setup = crate::config::setup();
+    if let Ok(mut servo) = setup.servo_config().and_then(|c| ArmServo::new(&c)) {
+        let x = ServoInputs {
+            encoder: [12, 65530],
+            current: [1.0, -0.5],
+            bus_voltage: 48.0,
+        };
+        // tick 1 of every 20 runs the position loops and the arm task: the worst case
+        let (mut lo, mut hi) = (u32::MAX, 0);
+        let (mut plo, mut phi) = (u32::MAX, 0);
+        for k in 0..20 * 64 {
+            let c = timed(|| {
+                let _ = servo.tick(&x);
+            })
+            .saturating_sub(overhead);
+            if k % 20 == 0 {
+                (plo, phi) = (plo.min(c), phi.max(c));
+            } else {
+                (lo, hi) = (lo.min(c), hi.max(c));
+            }
+        }
+        defmt::info!(
+            "arm_servo_tick arm-task tick: {}..{} cycles; other ticks {}..{}",
+            plo,
+            phi,
+            lo,
+            hi
+        );
+    }
+    crate::halt("bench done")
+}

@@ -1,0 +1,109 @@
+//! One brushed-DC H-bridge per advanced timer (TIM1: axis 0, TIM8: axis 1), centre-aligned at
+//! [`PWM_HZ`] with complementary outputs and dead time.
+//!
+//! Leg A on CH1/CH1N, leg B on CH2/CH2N; a duty `d ∈ [-1, 1]` sets leg A to `(1 + d)/2` and
+//! leg B to `(1 − d)/2`, so the armature sees `d · V_bus` on average with the ripple at twice
+//! the PWM frequency. The safe state is the main-output enable off (`MOE = 0`): every switch
+//! open, the motor coasts, as the simulator's bridge-off.
+//!
+//! TIM1's internal channel 6 (PWM mode 2, `CCR6 = ARR − 1`) rises just before the top of the
+//! count, where every high-side switch is off and the low-side shunts carry the armature
+//! current: its TRGO2 starts the ADC's injected conversions there. TIM8 starts with TIM1
+//! (trigger mode on ITR0), so both bridges switch in phase.
+
+use stm32g4::stm32g474::tim1::RegisterBlock;
+
+use crate::clock::SYSCLK_HZ;
+
+/// PWM frequency, Hz (also the control tick).
+pub const PWM_HZ: u32 = 20_000;
+/// Auto-reload value: centre-aligned counts up and down, `f = f_tim / (2 ARR)`.
+pub const ARR: u32 = SYSCLK_HZ / (2 * PWM_HZ);
+/// Dead time, timer ticks at 170 MHz (`DTG < 128`: `t = DTG / f`): 34 ticks = 200 ns.
+pub const DEAD_TIME_TICKS: u8 = 34;
+
+/// Configure `tim` as a bridge (outputs off until [`enable`]). `master`: TIM1, which triggers
+/// the ADC; otherwise a slave started by TIM1.
+pub fn init(tim: &RegisterBlock, master: bool) {
+    tim.cr1()
+        .write(|w| w.cms().center_aligned1().arpe().enabled());
+    tim.arr().write(|w| w.arr().set(ARR));
+    tim.psc().write(|w| w.psc().set(0));
+    // PWM mode 1 with preload on CH1 and CH2
+    tim.ccmr1_output().write(|w| {
+        w.oc1m()
+            .pwm_mode1()
+            .oc1pe()
+            .enabled()
+            .oc2m()
+            .pwm_mode1()
+            .oc2pe()
+            .enabled()
+    });
+    set_duty(tim, 0.0);
+    tim.ccer().write(|w| {
+        w.cc1e()
+            .set_bit()
+            .cc1ne()
+            .set_bit()
+            .cc2e()
+            .set_bit()
+            .cc2ne()
+            .set_bit()
+    });
+    // dead time; idle and off states drive the outputs to their inactive level
+    tim.bdtr().write(|w| {
+        w.dtg()
+            .set(DEAD_TIME_TICKS)
+            .ossi()
+            .idle_level()
+            .ossr()
+            .idle_level()
+            .moe()
+            .disabled_idle()
+    });
+    if master {
+        // TRGO = enable (starts TIM8); TRGO2 = OC6REF (starts the ADC)
+        tim.ccmr3_output()
+            .write(|w| w.oc6m().pwm_mode2().oc6pe().enabled());
+        tim.ccr6().write(|w| w.ccr().set(ARR - 1));
+        tim.ccer().modify(|_, w| w.cc6e().set_bit());
+        // SAFETY: MMS = 0b001 (enable) and MMS2 = 0b1001 (OC6REF) are valid encodings (RM0440
+        // §28.6.2); the PAC leaves these fields raw.
+        tim.cr2()
+            .modify(|_, w| unsafe { w.mms().bits(0b001).mms2().bits(0b1001) });
+    } else {
+        // SAFETY: TS = ITR0 (TIM1 TRGO for TIM8, RM0440 table 260) and SMS = 0b110 (trigger
+        // mode: start on the trigger) are valid encodings.
+        tim.smcr()
+            .modify(|_, w| unsafe { w.ts().bits(0b000).sms().bits(0b110) });
+    }
+    // load the preloaded registers
+    tim.egr().write(|w| w.ug().set_bit());
+}
+
+/// Start counting (TIM1; TIM8 follows on its trigger).
+pub fn start(tim: &RegisterBlock) {
+    tim.cr1().modify(|_, w| w.cen().enabled());
+}
+
+/// Set the bridge duty `d ∈ [-1, 1]` (clamped; NaN counts as 0).
+#[inline]
+pub fn set_duty(tim: &RegisterBlock, d: f32) {
+    let d = if d.is_nan() { 0.0 } else { d.clamp(-1.0, 1.0) };
+    let a = ((1.0 + d) * 0.5 * ARR as f32) as u32;
+    tim.ccr(0).write(|w| w.ccr().set(a));
+    tim.ccr(1).write(|w| w.ccr().set(ARR - a.min(ARR)));
+}
+
+/// Switch the outputs on (the bridge drives) or off (every switch open: the safe state).
+#[inline]
+pub fn enable(tim: &RegisterBlock, on: bool) {
+    tim.bdtr().modify(|_, w| {
+        if on {
+            w.moe().enabled()
+        } else {
+            w.moe().disabled_idle()
+        }
+    });
+}
