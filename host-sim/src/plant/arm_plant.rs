@@ -165,14 +165,17 @@ impl Joint {
                 let r = (w * self.inv_vs).abs();
                 let e = if alpha == 2.0 { r * r } else { r.powf(alpha) };
                 // exp(-40) is below f64 resolution relative to Fc: skip the exponential
-                // exp(-40) is below f64 resolution relative to Fc: skip the exponential
                 let a = if e > 40.0 {
                     self.s0_over_fc * w.abs()
                 } else {
                     s0 * w.abs() / (fc + (fs - fc) * (-e).exp())
                 };
                 let zd = w - a * z;
-                let s1 = self.vd.map_or(s1, |vd| s1 * (-(w / vd) * (w / vd)).exp());
+                // the same for the damping roll-off: sigma1 e^-40 is ~1e-15 N m s/rad
+                let s1 = self.vd.map_or(s1, |vd| {
+                    let r2 = (w / vd) * (w / vd);
+                    if r2 > 40.0 { 0.0 } else { s1 * (-r2).exp() }
+                });
                 (zd, s0 * z + s1 * zd + s2 * w, a)
             }
         }
