@@ -29,7 +29,9 @@ use crate::error::{ConfigError, ErrorKind, check};
 use crate::estimate::{Encoder, EncoderConfig};
 use crate::fault::Fault;
 use crate::friction::StaticFriction;
-use crate::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
+use crate::friction::observer::{
+    LevelAdaptation, LevelAdaptationConfig, LugreObserver, ObserverConfig, ObserverState,
+};
 use crate::trajectory::{Reference, ReferenceConfig};
 
 /// How the arm-level controller drives the two axes.
@@ -52,8 +54,14 @@ pub enum ArmFriction {
     /// A static model evaluated at the reference velocity.
     Static(StaticFriction),
     /// The LuGre observer, driven by the measured velocity and the position error, updated at
-    /// the position rate.
-    Lugre(ObserverConfig),
+    /// the position rate; with `adaptation`, its force is scaled by an adapted friction level
+    /// ([`LevelAdaptation`]).
+    Lugre {
+        /// The observer.
+        observer: ObserverConfig,
+        /// Friction-level adaptation, if any.
+        adaptation: Option<LevelAdaptationConfig>,
+    },
 }
 
 /// Configuration of the whole stack (no `defmt::Format`: nalgebra's vectors have none).
@@ -115,6 +123,9 @@ pub struct ArmServo {
     structure: Structure,
     observers: [Option<LugreObserver>; 2],
     observer_state: [ObserverState; 2],
+    adaptation: [Option<LevelAdaptation>; 2],
+    /// Adapted friction levels θ̂.
+    level: [f32; 2],
     static_model: [Option<StaticFriction>; 2],
     amps_per_nm: f32,
     tick_period: f32,
@@ -157,21 +168,44 @@ impl ArmServo {
         let hp = c0.tick_period * c0.position_divider as f32;
         let mut observers = [None, None];
         let mut static_model = [None, None];
+        let mut adaptation = [None, None];
+        let mut level = [1.0; 2];
         if cfg.structure == Structure::ComputedTorque {
-            for ((f, o), s) in cfg
-                .friction
-                .iter()
-                .zip(observers.iter_mut())
-                .zip(static_model.iter_mut())
-            {
+            for (j, f) in cfg.friction.iter().enumerate() {
+                let (o, s, a, l) = if j == 0 {
+                    (
+                        &mut observers[0],
+                        &mut static_model[0],
+                        &mut adaptation[0],
+                        &mut level[0],
+                    )
+                } else {
+                    (
+                        &mut observers[1],
+                        &mut static_model[1],
+                        &mut adaptation[1],
+                        &mut level[1],
+                    )
+                };
                 match f {
                     ArmFriction::None => {}
                     ArmFriction::Static(m) => {
                         m.validate().map_err(|e| e.within("friction"))?;
                         *s = Some(*m);
                     }
-                    ArmFriction::Lugre(c) => {
-                        *o = Some(LugreObserver::new(c, hp).map_err(|e| e.within("friction"))?);
+                    ArmFriction::Lugre {
+                        observer,
+                        adaptation: ad,
+                    } => {
+                        *o = Some(
+                            LugreObserver::new(observer, hp).map_err(|e| e.within("friction"))?,
+                        );
+                        if let Some(ad) = ad {
+                            let v =
+                                LevelAdaptation::new(ad, hp).map_err(|e| e.within("adaptation"))?;
+                            *l = v.initial();
+                            *a = Some(v);
+                        }
                     }
                 }
             }
@@ -186,6 +220,8 @@ impl ArmServo {
             structure: cfg.structure,
             observers,
             observer_state: [ObserverState::default(); 2],
+            adaptation,
+            level,
             static_model,
             amps_per_nm: c0.motor.current_for_torque(1.0),
             tick_period: c0.tick_period,
@@ -235,6 +271,11 @@ impl ArmServo {
         for d in &mut self.drives {
             d.trip(fault);
         }
+    }
+
+    /// The adapted friction levels θ̂ (1 without adaptation).
+    pub const fn friction_level(&self) -> [f32; 2] {
+        self.level
     }
 
     /// Ticks done.
@@ -326,6 +367,7 @@ impl ArmServo {
                 let q = Vector2::new(m0.position, m1.position);
                 let qd = Vector2::new(m0.velocity.unwrap_or(0.0), m1.velocity.unwrap_or(0.0));
                 let e = q - r.q;
+                let ed = qd - r.qd;
                 let mut fhat = [0.0f32; 2];
                 for (j, ((f, obs), (st, sm))) in fhat
                     .iter_mut()
@@ -333,16 +375,24 @@ impl ArmServo {
                     .zip(self.observer_state.iter_mut().zip(self.static_model.iter()))
                     .enumerate()
                 {
-                    let (qdj, ej, vref) = if j == 0 {
-                        (qd.x, e.x, r.qd.x)
+                    let (qdj, ej, edj, vref) = if j == 0 {
+                        (qd.x, e.x, ed.x, r.qd.x)
                     } else {
-                        (qd.y, e.y, r.qd.y)
+                        (qd.y, e.y, ed.y, r.qd.y)
                     };
                     *f = match (obs, sm) {
                         (Some(o), _) => o.update(st, qdj, ej).force,
                         (None, Some(s)) => s.force(vref),
                         (None, None) => 0.0,
                     };
+                    let (ad, level) = if j == 0 {
+                        (&self.adaptation[0], &mut self.level[0])
+                    } else {
+                        (&self.adaptation[1], &mut self.level[1])
+                    };
+                    if let Some(a) = ad {
+                        *f = a.update(level, *f, ej, edj);
+                    }
                 }
                 self.friction = fhat;
                 let tau = self.ct.torque(&q, &qd, &r, &Vector2::new(fhat[0], fhat[1]));

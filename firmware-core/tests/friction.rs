@@ -2,7 +2,9 @@
 
 use firmware_core::ErrorKind;
 use firmware_core::friction::lugre::{Lugre, LugreParams, LugreState, Scheme};
-use firmware_core::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
+use firmware_core::friction::observer::{
+    LevelAdaptation, LevelAdaptationConfig, LugreObserver, ObserverConfig, ObserverState,
+};
 use firmware_core::friction::{StaticFriction, Stribeck};
 use proptest::prelude::*;
 
@@ -326,4 +328,70 @@ proptest! {
             prop_assert!(out.z.abs() <= bound * (1.0 + 1e-6), "{} > {}", out.z, bound);
         }
     }
+}
+
+fn any_f32() -> impl Strategy<Value = f32> {
+    prop_oneof![
+        -1e3f32..1e3,
+        Just(f32::NAN),
+        Just(f32::INFINITY),
+        Just(f32::NEG_INFINITY),
+        Just(1e30f32),
+        Just(-1e30f32),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+    /// The adapted level never leaves [0, max], whatever the inputs, and the output is the
+    /// level times the model force.
+    #[test]
+    fn level_adaptation_stays_in_its_range(
+        gain in 1e-3f32..1e6,
+        lambda in 0.0f32..100.0,
+        max in 0.1f32..5.0,
+        steps in proptest::collection::vec((any_f32(), any_f32(), any_f32()), 1..200),
+    ) {
+        let a = LevelAdaptation::new(
+            &LevelAdaptationConfig { gain, lambda, max, initial: max / 2.0 }, 2e-4,
+        ).unwrap();
+        let mut theta = a.initial();
+        for (f, e, ed) in steps {
+            let out = a.update(&mut theta, f, e, ed);
+            prop_assert!((0.0..=max).contains(&theta), "theta {}", theta);
+            if f.is_finite() {
+                prop_assert!(out == theta * f);
+            }
+        }
+    }
+}
+
+/// The adaptation's configuration errors name the field.
+#[test]
+fn level_adaptation_rejects_bad_configuration() {
+    let ok = LevelAdaptationConfig {
+        gain: 1e4,
+        lambda: 30.0,
+        max: 2.0,
+        initial: 1.0,
+    };
+    let err = |c: LevelAdaptationConfig| LevelAdaptation::new(&c, 1e-3).unwrap_err();
+    assert_eq!(err(LevelAdaptationConfig { gain: 0.0, ..ok }).field, "gain");
+    assert_eq!(
+        err(LevelAdaptationConfig { lambda: -1.0, ..ok }).field,
+        "lambda"
+    );
+    assert_eq!(
+        err(LevelAdaptationConfig {
+            max: f32::NAN,
+            ..ok
+        })
+        .field,
+        "max"
+    );
+    assert_eq!(
+        err(LevelAdaptationConfig { initial: 3.0, ..ok }).field,
+        "initial"
+    );
+    assert_eq!(LevelAdaptation::new(&ok, 0.0).unwrap_err().field, "step");
 }

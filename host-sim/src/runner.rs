@@ -380,6 +380,10 @@ impl Runner {
             },
             observer_gain: sc.friction.observer_gain as f32,
             friction_model: model.map(|p| p.map(LugreSetup::from)),
+            friction_adaptation: sc
+                .friction
+                .adaptation
+                .map(|a| [a.gain, a.lambda, a.max, a.initial].map(|x| x as f32)),
             encoder_counts: sc.sensors.encoder_counts,
             pll_bandwidth: c.pll_bandwidth as f32,
             origin,
@@ -533,6 +537,11 @@ impl Runner {
             return Err("a remote drive runs scenarios, not experiments".into());
         }
         self.advance(Some(drive))
+    }
+
+    /// The in-process firmware stack (for inspection, e.g. its adapted friction levels).
+    pub fn servo(&self) -> &ArmServo {
+        &self.servo
     }
 
     /// The duties the drives computed in the last tick.

@@ -237,6 +237,34 @@ pub struct Friction {
     /// compensation of that joint.
     #[serde(default)]
     pub identified: Vec<IdentifiedFriction>,
+    /// On-line adaptation of the friction level of the LuGre compensation (computed-torque
+    /// structure); none if absent.
+    #[serde(default)]
+    pub adaptation: Option<Adaptation>,
+}
+
+/// Friction-level adaptation: `dθ/dt = -gain (ė + lambda e) F̂`, `θ ∈ [0, max]` from `initial`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Adaptation {
+    /// γ, 1/(N m rad).
+    pub gain: f64,
+    /// λ, 1/s.
+    pub lambda: f64,
+    /// θ_max.
+    #[serde(default = "two")]
+    pub max: f64,
+    /// θ(0).
+    #[serde(default = "unit")]
+    pub initial: f64,
+}
+
+fn two() -> f64 {
+    2.0
+}
+
+fn unit() -> f64 {
+    1.0
 }
 
 /// A joint's LuGre parameters, as `servo-sim identify` writes them.
@@ -547,6 +575,22 @@ impl Scenario {
             self.friction.observer_gain,
             "must be >= 0",
         )?;
+        if let Some(a) = self.friction.adaptation {
+            positive(a.gain, "friction.adaptation.gain")?;
+            check(
+                a.lambda.is_finite() && a.lambda >= 0.0,
+                "friction.adaptation.lambda",
+                a.lambda,
+                "must be >= 0",
+            )?;
+            positive(a.max, "friction.adaptation.max")?;
+            check(
+                a.initial.is_finite() && (0.0..=a.max).contains(&a.initial),
+                "friction.adaptation.initial",
+                a.initial,
+                "must be in [0, friction.adaptation.max]",
+            )?;
+        }
         let c = &self.control;
         for (v, f) in [
             (c.current_bandwidth_hz, "control.current_bandwidth_hz"),

@@ -185,6 +185,10 @@ fn bad_scenario_names_field_and_value_exits_2_and_writes_nothing() {
             good.replace("plant = \"stiff\"", "plant = \"sticky\""),
             "sticky",
         ),
+        (
+            good.replace("lambda = 30.0", "lambda = -30.0"),
+            "friction.adaptation.lambda = -30",
+        ),
     ] {
         let f = d.join("bad.toml");
         std::fs::write(&f, bad).unwrap();

@@ -19,7 +19,7 @@ use firmware_core::estimate::EncoderConfig;
 use firmware_core::fault::{Fault, FaultConfig};
 use firmware_core::friction::compensation::CompensationConfig;
 use firmware_core::friction::lugre::{LugreParams, Scheme};
-use firmware_core::friction::observer::ObserverConfig;
+use firmware_core::friction::observer::{LevelAdaptationConfig, ObserverConfig};
 use firmware_core::friction::{StaticFriction, Stribeck};
 use firmware_core::motor::MotorParams;
 use firmware_core::pid::{AntiWindup, Gains};
@@ -185,6 +185,9 @@ pub struct Setup {
     pub observer_gain: f32,
     /// Friction model per joint.
     pub friction_model: [Option<LugreSetup>; 2],
+    /// Friction-level adaptation of the LuGre compensation (computed torque): γ (1/(N m rad)),
+    /// λ (1/s), θ_max, θ(0).
+    pub friction_adaptation: Option<[f32; 4]>,
     /// Encoder counts per motor revolution (counter 16 bits).
     pub encoder_counts: u32,
     /// Encoder PLL bandwidth, rad/s.
@@ -309,11 +312,21 @@ impl Setup {
             cfg
         };
         let friction = [0, 1].map(|j| match (self.compensation, self.model(j)) {
-            (CompensationSetup::Lugre, Some(p)) => ArmFriction::Lugre(ObserverConfig {
-                params: p,
-                gain: self.observer_gain,
-                scheme: Scheme::default(),
-            }),
+            (CompensationSetup::Lugre, Some(p)) => ArmFriction::Lugre {
+                observer: ObserverConfig {
+                    params: p,
+                    gain: self.observer_gain,
+                    scheme: Scheme::default(),
+                },
+                adaptation: self
+                    .friction_adaptation
+                    .map(|[gain, lambda, max, initial]| LevelAdaptationConfig {
+                        gain,
+                        lambda,
+                        max,
+                        initial,
+                    }),
+            },
             (CompensationSetup::Static, Some(p)) => ArmFriction::Static(static_model(&p)),
             _ => ArmFriction::None,
         });

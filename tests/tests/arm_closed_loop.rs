@@ -26,8 +26,9 @@ fn with(mut sc: Scenario, plant: FrictionSet, comp: CompensationKind) -> Scenari
 }
 
 /// The default scenario (seed-1 circle, computed torque, stiff friction): the LuGre observer
-/// takes the task-space error from 0.38 mm RMS to 0.048 mm (7.9x; the friction-free plant gives
-/// 0.050 mm), within the current limit.
+/// with friction-level adaptation takes the task-space error from 0.382 mm RMS to 0.036 mm
+/// (10.7x; the friction-free plant without compensation gives 0.050 mm), within the current
+/// limit.
 #[test]
 fn lugre_compensation_cuts_the_task_error_on_the_default_scenario() {
     let sc = Scenario::default_scenario();
@@ -63,11 +64,15 @@ fn lugre_compensation_cuts_the_task_error_on_the_default_scenario() {
     }
 }
 
-/// With the production cascade (model torque feedforward, LuGre in each velocity loop),
-/// compensation on a friction-free plant costs under 10 % (measured +3 %): the velocity
-/// integrators take up the torque the model assumes. The seed's computed torque has no
-/// integral action, so there the same mistake costs 6.8x (0.344 mm against 0.050 mm): recorded
-/// as a characterisation.
+/// Compensation on a friction-free plant costs under 10 %:
+///
+/// * with the production cascade (model torque feedforward, LuGre in each velocity loop):
+///   measured +3 %, the velocity integrators take up the torque the model assumes;
+/// * with the default computed torque and the friction-level adaptation: measured -14 %
+///   (0.043 mm against 0.050 mm; the level goes to 0 within the first second and the
+///   adaptation then also trims other model error). Without the adaptation, the seed's eq. 11
+///   has no integral action and the same mistake costs 6.8x (0.344 mm): kept as a
+///   characterisation of why the default adapts.
 #[test]
 fn compensation_on_a_friction_free_plant() {
     let cascade = scenario("cascade.toml");
@@ -79,20 +84,68 @@ fn compensation_on_a_friction_free_plant() {
     let (_, comp) = run(&with(cascade, FrictionSet::None, CompensationKind::Lugre));
     assert!(
         comp.rms_task_error_mm <= 1.10 * free.rms_task_error_mm,
-        "free {} comp {}",
+        "cascade: free {} comp {}",
         free.rms_task_error_mm,
         comp.rms_task_error_mm
     );
     let ct = Scenario::default_scenario();
+    assert!(ct.friction.adaptation.is_some());
     let (_, free) = run(&with(ct.clone(), FrictionSet::None, CompensationKind::None));
-    let (_, comp) = run(&with(ct, FrictionSet::None, CompensationKind::Lugre));
-    let ratio = comp.rms_task_error_mm / free.rms_task_error_mm;
+    let (_, comp) = run(&with(
+        ct.clone(),
+        FrictionSet::None,
+        CompensationKind::Lugre,
+    ));
     assert!(
-        ratio > 5.0 && ratio < 9.0,
+        comp.rms_task_error_mm <= 1.10 * free.rms_task_error_mm,
         "computed torque: free {} comp {}",
         free.rms_task_error_mm,
         comp.rms_task_error_mm
     );
+    let mut seed = ct;
+    seed.friction.adaptation = None;
+    let (_, comp) = run(&with(seed, FrictionSet::None, CompensationKind::Lugre));
+    let ratio = comp.rms_task_error_mm / free.rms_task_error_mm;
+    assert!(
+        ratio > 5.0 && ratio < 9.0,
+        "computed torque without adaptation: free {} comp {}",
+        free.rms_task_error_mm,
+        comp.rms_task_error_mm
+    );
+}
+
+/// The adapted friction level finds the plant: about 1 with the stiff friction the model
+/// assumes (mean over the last 5 s within 0.7..1.3; measured 0.98 / 1.02), near 0 on a
+/// friction-free plant (mean below 0.25; measured 0.14 / 0.02, joint 0 making brief
+/// excursions to about 0.4 at its velocity reversals), always within [0, 2].
+#[test]
+fn the_adapted_friction_level_follows_the_plant() {
+    for (plant, lo, hi) in [
+        (FrictionSet::Stiff, 0.7, 1.3),
+        (FrictionSet::None, 0.0, 0.25),
+    ] {
+        let sc = with(Scenario::default_scenario(), plant, CompensationKind::Lugre);
+        let mut r = Runner::new(&sc).unwrap();
+        let n = r.total_ticks();
+        let (mut sum, mut count) = ([0.0f64; 2], 0.0);
+        for k in 1..=n {
+            r.step();
+            let level = r.servo().friction_level();
+            assert!(level.iter().all(|l| (0.0..=2.0).contains(l)), "{level:?}");
+            if k > n / 2 && k % 20 == 0 {
+                for j in 0..2 {
+                    sum[j] += f64::from(level[j]);
+                }
+                count += 1.0;
+            }
+        }
+        let mean = sum.map(|s| s / count);
+        println!("{plant:?}: mean friction level over the last 5 s {mean:?}");
+        assert!(
+            mean.iter().all(|m| (lo..=hi).contains(m)),
+            "{plant:?}: {mean:?}"
+        );
+    }
 }
 
 /// Joint step of 0.1 rad at 0.1 s through the cascades, position loop at 3 Hz (current-limited

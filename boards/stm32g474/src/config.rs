@@ -58,6 +58,7 @@ pub fn setup() -> Setup {
         compensation: CompensationSetup::None,
         observer_gain: 10.0,
         friction_model: [None; 2],
+        friction_adaptation: None,
         encoder_counts: 16384,
         pll_bandwidth: 1000.0,
         origin: [0.0; 2],
