@@ -113,7 +113,7 @@ pub struct Metrics {
     pub ticks: u64,
 }
 
-/// The scenario's trajectory in scalar `T`.
+/// The scenario's trajectory (f64; the link carries it in f32).
 fn reference_setup(tr: &Trajectory) -> ReferenceSetup<f64> {
     match *tr {
         Trajectory::Circle {
@@ -343,15 +343,7 @@ impl Runner {
             tick_period: h as f32,
             velocity_divider: sc.simulation.velocity_divider,
             position_divider: sc.simulation.position_divider,
-            motor: MotorSetup {
-                resistance: motor.resistance,
-                inductance: motor.inductance,
-                torque_constant: motor.torque_constant,
-                back_emf_constant: motor.back_emf_constant,
-                rotor_inertia: motor.rotor_inertia,
-                viscous_friction: motor.viscous_friction,
-                gear_ratio: motor.gear_ratio,
-            },
+            motor: MotorSetup::from(motor),
             current_limit: m.current_limit as f32,
             bus_voltage: m.bus_voltage as f32,
             velocity_limit: (0.8 * m.bus_voltage / (m.back_emf_constant * m.gear_ratio)) as f32,

@@ -48,6 +48,34 @@ pub struct MotorSetup {
     pub gear_ratio: f32,
 }
 
+impl From<MotorParams> for MotorSetup {
+    fn from(m: MotorParams) -> Self {
+        Self {
+            resistance: m.resistance,
+            inductance: m.inductance,
+            torque_constant: m.torque_constant,
+            back_emf_constant: m.back_emf_constant,
+            rotor_inertia: m.rotor_inertia,
+            viscous_friction: m.viscous_friction,
+            gear_ratio: m.gear_ratio,
+        }
+    }
+}
+
+impl From<MotorSetup> for MotorParams {
+    fn from(m: MotorSetup) -> Self {
+        Self {
+            resistance: m.resistance,
+            inductance: m.inductance,
+            torque_constant: m.torque_constant,
+            back_emf_constant: m.back_emf_constant,
+            rotor_inertia: m.rotor_inertia,
+            viscous_friction: m.viscous_friction,
+            gear_ratio: m.gear_ratio,
+        }
+    }
+}
+
 /// A LuGre parameter set (N m, rad, s); `damping_velocity` ≤ 0 means none.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[allow(missing_docs)]
@@ -236,15 +264,7 @@ impl Setup {
     /// reference. Validation of the result is [`ArmServo::new`](firmware_core::servo::ArmServo::new)'s.
     pub fn servo_config(&self) -> Result<ArmServoConfig, ConfigError> {
         let m = &self.motor;
-        let motor = MotorParams {
-            resistance: m.resistance,
-            inductance: m.inductance,
-            torque_constant: m.torque_constant,
-            back_emf_constant: m.back_emf_constant,
-            rotor_inertia: m.rotor_inertia,
-            viscous_friction: m.viscous_friction,
-            gear_ratio: m.gear_ratio,
-        };
+        let motor = MotorParams::from(*m);
         motor.validate().map_err(|e| e.within("motor"))?;
         let h = self.tick_period;
         let structure = if self.computed_torque {
