@@ -281,15 +281,21 @@ impl PidCoefficients {
         } else {
             self.out.1
         };
-        if !state.primed {
-            state.y_prev = y;
-            state.primed = true;
-        }
         let e = r - y;
         let p = self.kp * (self.b * r - y);
-        state.derivative = self.ad * state.derivative - self.bd * (y - state.y_prev);
-        state.y_prev = y;
-        let v = p + state.integral + state.derivative + ff;
+        // a PI (bd = 0, hence ad = 0) keeps its derivative at exactly 0: skip its update
+        let d = if self.bd != 0.0 {
+            if !state.primed {
+                state.y_prev = y;
+                state.primed = true;
+            }
+            state.derivative = self.ad * state.derivative - self.bd * (y - state.y_prev);
+            state.y_prev = y;
+            state.derivative
+        } else {
+            0.0
+        };
+        let v = p + state.integral + d + ff;
         let u = clamp(v, lo, hi);
         let di = self.ki_h * e;
         let integral = if self.clamping {
