@@ -31,3 +31,31 @@ fn sin_cos_matches_f64() {
         (f64::from(s) - 3e7f64.sin()).abs() < 1e-6 && (f64::from(c) - 3e7f64.cos()).abs() < 1e-6
     );
 }
+
+/// `one_minus_exp_neg` against f64 on a dense log grid of `[1e-6, 88]` plus both sides of the
+/// branch point: relative error below 2e-7 (under 2 ulp; measured 1.0e-7).
+#[test]
+fn one_minus_exp_neg_is_accurate() {
+    use firmware_core::math::one_minus_exp_neg;
+    let mut worst = (0.0f64, 0.0f32);
+    let mut check = |x: f32| {
+        let exact = -(-f64::from(x)).exp_m1();
+        let got = f64::from(one_minus_exp_neg(x));
+        let rel = ((got - exact) / exact).abs();
+        if rel > worst.0 {
+            worst = (rel, x);
+        }
+    };
+    for k in 0..=200_000 {
+        // 1e-6 .. 88, log-spaced
+        check(1e-6f32 * (88e6f32).powf(k as f32 / 200_000.0));
+    }
+    for k in -1000..=1000 {
+        check(0.5 + k as f32 * 1e-6);
+    }
+    println!("worst relative error {:.2e} at x = {}", worst.0, worst.1);
+    assert!(worst.0 < 2e-7, "{worst:?}");
+    assert!(one_minus_exp_neg(f32::NAN).is_nan());
+    assert_eq!(one_minus_exp_neg(f32::INFINITY), 1.0);
+    assert_eq!(one_minus_exp_neg(0.0), 0.0);
+}

@@ -25,7 +25,7 @@
 
 use super::Stribeck;
 use crate::error::{ConfigError, check};
-use crate::math::{abs, clamp, exp, expm1, sqrt};
+use crate::math::{abs, clamp, exp, one_minus_exp_neg, sqrt};
 
 /// State-update scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -158,6 +158,8 @@ pub struct Lugre {
     h: f32,
     scheme: Scheme,
     z_max: f32,
+    /// `1 / vs`, hoisted out of the step.
+    inv_vs: f32,
 }
 
 impl Lugre {
@@ -170,6 +172,7 @@ impl Lugre {
             h,
             scheme,
             z_max: params.max_deflection(),
+            inv_vs: 1.0 / params.curve.stribeck_velocity,
         })
     }
 
@@ -186,7 +189,8 @@ impl Lugre {
     /// `a = sigma0 |v| / g(v)`, 1/s.
     #[inline]
     fn rate(&self, v: f32) -> f32 {
-        self.p.sigma0 * abs(v) / self.p.curve.g(v)
+        let speed = abs(v);
+        self.p.sigma0 * speed / self.p.curve.g_at_ratio(speed * self.inv_vs)
     }
 
     /// Advance `dz/dt = u - a z` over one step with the configured scheme; the result is kept
@@ -201,7 +205,7 @@ impl Lugre {
             Scheme::Zoh if x < 1e-3 => z + h * (u - a * z) * (1.0 - x * (0.5 - x * (1.0 / 6.0))),
             // e^-24 = 3.8e-11 is below f32 resolution: the state is at its steady value
             Scheme::Zoh if x > 24.0 => u / a,
-            Scheme::Zoh => z + (u / a - z) * -expm1(-x),
+            Scheme::Zoh => z + (u / a - z) * one_minus_exp_neg(x),
             Scheme::BackwardEuler => (z + h * u) / (1.0 + x),
         };
         clamp(next, -limit, limit)

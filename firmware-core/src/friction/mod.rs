@@ -56,7 +56,12 @@ impl Stribeck {
     /// ```
     #[inline]
     pub fn g(&self, v: f32) -> f32 {
-        let r = abs(v / self.stribeck_velocity);
+        self.g_at_ratio(abs(v / self.stribeck_velocity))
+    }
+
+    /// `g` at the speed ratio `r = |v| / vs` (for callers that hoist the division).
+    #[inline]
+    pub fn g_at_ratio(&self, r: f32) -> f32 {
         let e = if self.alpha == 2.0 {
             r * r
         } else {
