@@ -15,7 +15,8 @@ fn rel(a: f32, b: f32) -> f64 {
 /// vs +3.2 / +3.8 %, sigma0 -23 / -18 % (presliding at Fs/2 is softer than the bristle
 /// stiffness; the linear fit reads the secant). sigma1 is poorly observable (+15 / +77 %) and
 /// not asserted. With the identified sets the LuGre compensation of the default scenario keeps
-/// the task error within 20 % of the true sets' (measured +10 %: 0.0534 against 0.0484 mm).
+/// the task error within 20 % of the true sets' (measured +0.8 %: 0.0360 against 0.0357 mm with
+/// the default friction-level adaptation; +10 %, 0.0534 against 0.0484 mm, without it).
 #[test]
 fn identification_recovers_the_stiff_set_and_compensates_as_well() {
     let sc = Scenario::default_scenario();
@@ -61,6 +62,10 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
     }
     let (_, true_model) = Runner::new(&sc).unwrap().run(|_| {});
     let (_, identified) = Runner::new(&with).unwrap().run(|_| {});
+    println!(
+        "task error: identified sets {:.4} mm, true sets {:.4} mm",
+        identified.rms_task_error_mm, true_model.rms_task_error_mm
+    );
     assert!(
         identified.rms_task_error_mm <= 1.2 * true_model.rms_task_error_mm,
         "identified {} vs true {}",
