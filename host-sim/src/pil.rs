@@ -65,10 +65,12 @@ impl QemuDrive {
                 firmware.display()
             ));
         }
+        // one directory per drive: the process id and a random suffix (several drives per process
+        // in the tests)
         let dir = std::env::temp_dir().join(format!(
-            "servo-pil-{}-{}",
+            "servo-pil-{}-{:016x}",
             std::process::id(),
-            Instant::now().elapsed().as_nanos() ^ u128::from(rand_suffix())
+            rand_suffix()
         ));
         std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let sock = dir.join("uart0.sock");
@@ -215,6 +217,7 @@ impl QemuDrive {
     }
 }
 
+/// A random 64-bit value from the standard library's per-process hash keys.
 fn rand_suffix() -> u64 {
     use std::hash::{BuildHasher, RandomState};
     RandomState::new().hash_one(0u8)
