@@ -112,6 +112,77 @@ pub struct ServoOutputs {
     pub reference: JointReference<f32>,
 }
 
+/// One joint's friction term in the computed torque, built from its [`ArmFriction`].
+#[derive(Debug, Clone, Copy)]
+enum FrictionTerm {
+    None,
+    Static(StaticFriction),
+    Lugre {
+        observer: LugreObserver,
+        state: ObserverState,
+        adaptation: Option<LevelAdaptation>,
+        /// Adapted level θ̂ (1 without adaptation).
+        level: f32,
+    },
+}
+
+impl FrictionTerm {
+    /// Validate `f` for the arm task's period `hp` (s).
+    fn new(f: &ArmFriction, hp: f32) -> Result<Self, ConfigError> {
+        Ok(match f {
+            ArmFriction::None => Self::None,
+            ArmFriction::Static(m) => {
+                m.validate().map_err(|e| e.within("friction"))?;
+                Self::Static(*m)
+            }
+            ArmFriction::Lugre {
+                observer,
+                adaptation,
+            } => {
+                let adaptation = adaptation
+                    .map(|a| LevelAdaptation::new(&a, hp))
+                    .transpose()
+                    .map_err(|e| e.within("adaptation"))?;
+                Self::Lugre {
+                    observer: LugreObserver::new(observer, hp).map_err(|e| e.within("friction"))?,
+                    state: ObserverState::default(),
+                    level: adaptation.map_or(1.0, |a| a.initial()),
+                    adaptation,
+                }
+            }
+        })
+    }
+
+    /// `F̂` (N m) from the measured speed `v`, the errors `e = q - q_d`, `ė`, and the reference
+    /// speed `vref` (the static model's input).
+    fn estimate(&mut self, v: f32, e: f32, ed: f32, vref: f32) -> f32 {
+        match self {
+            Self::None => 0.0,
+            Self::Static(m) => m.force(vref),
+            Self::Lugre {
+                observer,
+                state,
+                adaptation,
+                level,
+            } => {
+                let f = observer.update(state, v, e).force;
+                match adaptation {
+                    Some(a) => a.update(level, f, e, ed),
+                    None => f,
+                }
+            }
+        }
+    }
+
+    /// The adapted level θ̂ (1 when not adapted).
+    fn level(&self) -> f32 {
+        match self {
+            Self::Lugre { level, .. } => *level,
+            _ => 1.0,
+        }
+    }
+}
+
 /// The two-joint stack's state.
 #[derive(Debug, Clone)]
 pub struct ArmServo {
@@ -121,12 +192,8 @@ pub struct ArmServo {
     reference: Reference<f32>,
     ct: ComputedTorque<f32>,
     structure: Structure,
-    observers: [Option<LugreObserver>; 2],
-    observer_state: [ObserverState; 2],
-    adaptation: [Option<LevelAdaptation>; 2],
-    /// Adapted friction levels θ̂.
-    level: [f32; 2],
-    static_model: [Option<StaticFriction>; 2],
+    /// The computed-torque structure's friction term per joint.
+    friction_terms: [FrictionTerm; 2],
     amps_per_nm: f32,
     tick_period: f32,
     position_divider: u32,
@@ -166,50 +233,12 @@ impl ArmServo {
         let (kp, kv) = cfg.computed_torque_gains;
         let ct = ComputedTorque::new(cfg.arm, kp, kv)?;
         let hp = c0.tick_period * c0.position_divider as f32;
-        let mut observers = [None, None];
-        let mut static_model = [None, None];
-        let mut adaptation = [None, None];
-        let mut level = [1.0; 2];
-        if cfg.structure == Structure::ComputedTorque {
-            for (j, f) in cfg.friction.iter().enumerate() {
-                let (o, s, a, l) = if j == 0 {
-                    (
-                        &mut observers[0],
-                        &mut static_model[0],
-                        &mut adaptation[0],
-                        &mut level[0],
-                    )
-                } else {
-                    (
-                        &mut observers[1],
-                        &mut static_model[1],
-                        &mut adaptation[1],
-                        &mut level[1],
-                    )
-                };
-                match f {
-                    ArmFriction::None => {}
-                    ArmFriction::Static(m) => {
-                        m.validate().map_err(|e| e.within("friction"))?;
-                        *s = Some(*m);
-                    }
-                    ArmFriction::Lugre {
-                        observer,
-                        adaptation: ad,
-                    } => {
-                        *o = Some(
-                            LugreObserver::new(observer, hp).map_err(|e| e.within("friction"))?,
-                        );
-                        if let Some(ad) = ad {
-                            let v =
-                                LevelAdaptation::new(ad, hp).map_err(|e| e.within("adaptation"))?;
-                            *l = v.initial();
-                            *a = Some(v);
-                        }
-                    }
-                }
-            }
-        }
+        let term = |f: &ArmFriction| match cfg.structure {
+            Structure::ComputedTorque => FrictionTerm::new(f, hp),
+            Structure::Cascade => Ok(FrictionTerm::None),
+        };
+        let [f0, f1] = &cfg.friction;
+        let friction_terms = [term(f0)?, term(f1)?];
         let now = reference.joint(0.0);
         let mut me = Self {
             drives: [d0, d1],
@@ -218,11 +247,7 @@ impl ArmServo {
             reference,
             ct,
             structure: cfg.structure,
-            observers,
-            observer_state: [ObserverState::default(); 2],
-            adaptation,
-            level,
-            static_model,
+            friction_terms,
             amps_per_nm: c0.motor.current_for_torque(1.0),
             tick_period: c0.tick_period,
             position_divider: c0.position_divider,
@@ -274,8 +299,8 @@ impl ArmServo {
     }
 
     /// The adapted friction levels θ̂ (1 without adaptation).
-    pub const fn friction_level(&self) -> [f32; 2] {
-        self.level
+    pub fn friction_level(&self) -> [f32; 2] {
+        self.friction_terms.map(|t| t.level())
     }
 
     /// Ticks done.
@@ -296,22 +321,24 @@ impl ArmServo {
 
     fn run(&mut self, x: &ServoInputs, external: Option<&[Setpoint; 2]>) -> ServoOutputs {
         self.tick = self.tick.saturating_add(1);
-        let [m0, m1] = [0, 1].map(|j| {
-            let (enc, origin, current) = if j == 0 {
-                (&mut self.encoders[0], self.origin[0], x.current[0])
-            } else {
-                (&mut self.encoders[1], self.origin[1], x.current[1])
-            };
-            let raw = if j == 0 { x.encoder[0] } else { x.encoder[1] };
+        let mut meas = [Measurement {
+            position: 0.0,
+            velocity: None,
+            current: 0.0,
+            bus_voltage: x.bus_voltage,
+        }; 2];
+        for (((m, enc), origin), (raw, current)) in meas
+            .iter_mut()
+            .zip(self.encoders.iter_mut())
+            .zip(self.origin)
+            .zip(x.encoder.into_iter().zip(x.current))
+        {
             let est = enc.update(raw);
-            Measurement {
-                position: origin + est.position,
-                velocity: Some(est.velocity),
-                current,
-                bus_voltage: x.bus_voltage,
-            }
-        });
-        let meas = [m0, m1];
+            m.position = origin + est.position;
+            m.velocity = Some(est.velocity);
+            m.current = current;
+        }
+        let [m0, m1] = meas;
         let due = self.countdown == 0;
         self.countdown = if due {
             self.position_divider
@@ -368,31 +395,14 @@ impl ArmServo {
                 let qd = Vector2::new(m0.velocity.unwrap_or(0.0), m1.velocity.unwrap_or(0.0));
                 let e = q - r.q;
                 let ed = qd - r.qd;
+                let per_joint = [(qd.x, e.x, ed.x, r.qd.x), (qd.y, e.y, ed.y, r.qd.y)];
                 let mut fhat = [0.0f32; 2];
-                for (j, ((f, obs), (st, sm))) in fhat
+                for ((f, term), (v, ej, edj, vref)) in fhat
                     .iter_mut()
-                    .zip(self.observers.iter())
-                    .zip(self.observer_state.iter_mut().zip(self.static_model.iter()))
-                    .enumerate()
+                    .zip(self.friction_terms.iter_mut())
+                    .zip(per_joint)
                 {
-                    let (qdj, ej, edj, vref) = if j == 0 {
-                        (qd.x, e.x, ed.x, r.qd.x)
-                    } else {
-                        (qd.y, e.y, ed.y, r.qd.y)
-                    };
-                    *f = match (obs, sm) {
-                        (Some(o), _) => o.update(st, qdj, ej).force,
-                        (None, Some(s)) => s.force(vref),
-                        (None, None) => 0.0,
-                    };
-                    let (ad, level) = if j == 0 {
-                        (&self.adaptation[0], &mut self.level[0])
-                    } else {
-                        (&self.adaptation[1], &mut self.level[1])
-                    };
-                    if let Some(a) = ad {
-                        *f = a.update(level, *f, ej, edj);
-                    }
+                    *f = term.estimate(v, ej, edj, vref);
                 }
                 self.friction = fhat;
                 let tau = self.ct.torque(&q, &qd, &r, &Vector2::new(fhat[0], fhat[1]));
