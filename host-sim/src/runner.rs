@@ -207,9 +207,6 @@ pub struct Runner {
     latched: [bool; 2],
     /// Whether each H-bridge is switching (false: all gates off, the motor coasts).
     bridge_on: [bool; 2],
-    /// Joint angles at start: the encoders count from zero there (homing supplies the offset on
-    /// hardware).
-    origin: [f32; 2],
     experiment: Option<Excitation>,
     last_measured: [[f64; 3]; 2],
     configs: [CascadeConfig; 2],
@@ -426,7 +423,6 @@ impl Runner {
             joint_err_sq: [0.0; 2],
             latched: [false; 2],
             bridge_on: [true; 2],
-            origin,
             experiment,
             last_measured: [[0.0; 3]; 2],
             configs: cfg.drives,
@@ -501,7 +497,8 @@ impl Runner {
             position: q,
             ..Setpoint::default()
         };
-        let mut sp = [hold(self.origin[0]), hold(self.origin[1])];
+        let origin = self.setup.origin;
+        let mut sp = [hold(origin[0]), hold(origin[1])];
         sp[e.joint] = match e.loop_kind {
             LoopKind::Current => Setpoint {
                 current: on,
@@ -511,7 +508,7 @@ impl Runner {
                 velocity: on,
                 ..Setpoint::default()
             },
-            LoopKind::Position => hold(self.origin[e.joint] + on),
+            LoopKind::Position => hold(origin[e.joint] + on),
         };
         self.setpoints = sp;
     }

@@ -273,16 +273,13 @@ impl Setup {
             Structure::Cascade
         };
         let [wc, wv, wp] = self.bandwidth;
-        let drive = |j: usize| {
+        let models = self.friction_model.map(|m| m.map(LugreParams::from));
+        let drive = |j: usize, joint_inertia: f32, model: Option<LugreParams>| {
             let tuning = Tuning {
                 current_bandwidth: wc,
                 velocity_bandwidth: wv,
                 position_bandwidth: wp,
-                joint_inertia: if j == 0 {
-                    self.joint_inertia[0]
-                } else {
-                    self.joint_inertia[1]
-                },
+                joint_inertia,
                 current_limit: self.current_limit,
                 velocity_limit: self.velocity_limit,
                 voltage_limit: self.bus_voltage,
@@ -319,7 +316,6 @@ impl Setup {
             }
             cfg.velocity_divider = self.velocity_divider;
             cfg.position_divider = self.position_divider;
-            let model = self.model(j);
             cfg.friction = match (structure, self.compensation, model) {
                 (Structure::Cascade, CompensationSetup::Lugre, Some(p)) => {
                     CompensationConfig::lugre(p, self.observer_gain)
@@ -331,7 +327,7 @@ impl Setup {
             };
             cfg
         };
-        let friction = [0, 1].map(|j| match (self.compensation, self.model(j)) {
+        let friction = models.map(|model| match (self.compensation, model) {
             (CompensationSetup::Lugre, Some(p)) => ArmFriction::Lugre {
                 observer: ObserverConfig {
                     params: p,
@@ -370,7 +366,10 @@ impl Setup {
             ));
         }
         Ok(ArmServoConfig {
-            drives: [drive(0), drive(1)],
+            drives: [
+                drive(0, self.joint_inertia[0], models[0]),
+                drive(1, self.joint_inertia[1], models[1]),
+            ],
             encoders: [encoder; 2],
             origin: self.origin,
             arm,
@@ -379,15 +378,6 @@ impl Setup {
             computed_torque_gains: ([w * w; 2], [2.0 * w; 2]),
             friction,
         })
-    }
-
-    fn model(&self, j: usize) -> Option<LugreParams> {
-        let m = if j == 0 {
-            self.friction_model[0]
-        } else {
-            self.friction_model[1]
-        };
-        m.map(LugreParams::from)
     }
 }
 
