@@ -447,7 +447,7 @@ impl Runner {
 
     /// Ticks in the scenario.
     pub fn total_ticks(&self) -> u64 {
-        (self.scenario.simulation.duration / self.h).round() as u64
+        self.scenario.ticks()
     }
 
     /// The plant (for inspection).

@@ -492,6 +492,11 @@ fn finite(x: f64, field: &str) -> Result<(), String> {
 }
 
 impl Scenario {
+    /// Control ticks in the run: `duration / tick`, rounded.
+    pub fn ticks(&self) -> u64 {
+        (self.simulation.duration / self.simulation.tick).round() as u64
+    }
+
     /// The embedded default.
     pub fn default_scenario() -> Self {
         Self::from_toml(DEFAULT_TOML).unwrap_or_else(|e| panic!("embedded default scenario: {e}"))

@@ -396,8 +396,9 @@ fn set_name(s: FrictionSet) -> &'static str {
 
 /// A progress bar for runs expected to take over about a second (none when stderr is not a
 /// terminal, which indicatif detects, or with --quiet).
-fn progress(ticks: u64, quiet: bool, label: &str) -> ProgressBar {
-    if quiet || (ticks as f64) * 1.5e-6 < 1.0 {
+/// A progress bar for a run of `seconds` expected wall time (none under a second, or quiet).
+fn progress(seconds: f64, quiet: bool, label: &str) -> ProgressBar {
+    if quiet || seconds < 1.0 {
         return ProgressBar::hidden();
     }
     let pb = ProgressBar::new(1000);
@@ -417,7 +418,8 @@ fn simulate(
     label: &str,
 ) -> Result<(Vec<TraceRow>, Metrics, f64), String> {
     let mut runner = Runner::new(sc)?;
-    let pb = progress(runner.total_ticks(), quiet, label);
+    // about 1.5 µs per simulated tick
+    let pb = progress(runner.total_ticks() as f64 * 1.5e-6, quiet, label);
     let t0 = std::time::Instant::now();
     let (rows, m) = runner.run(|f| pb.set_position((f * 1000.0) as u64));
     pb.finish_and_clear();
@@ -473,7 +475,8 @@ fn run(a: &RunArgs) -> Result<(), String> {
     let mut staging = Staging::new(&a.out)?;
     let (rows, m, wall, pil) = if a.pil {
         let firmware = a.firmware.clone().unwrap_or_else(pil::default_firmware);
-        let pb = progress(Runner::new(&sc)?.total_ticks(), a.quiet, "pil");
+        // about 0.75 ms per tick through QEMU's UART
+        let pb = progress(sc.ticks() as f64 * 0.75e-3, a.quiet, "pil");
         let (rows, m, r) = pil::compare(&sc, &a.qemu, &firmware, |f| {
             pb.set_position((f * 1000.0) as u64)
         })?;
