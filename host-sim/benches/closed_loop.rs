@@ -1,12 +1,16 @@
 //! Closed-loop cost: ns per 20 kHz control tick of the whole arm (two firmware drives, the
 //! arm-level computed torque at 1 kHz, the RK4 plant with its substeps, sensors), and the wall
-//! time of the default 10 s scenario. Also the firmware's part alone: one cascade tick.
+//! time of the default 10 s scenario. Also its parts alone, replaying a closed-loop second of the
+//! default scenario: the plant tick (RK4 substeps) under the recorded armature voltages, the
+//! two-axis firmware stack under the recorded sensor readings, and one cascade tick.
 #![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use firmware_core::cascade::{Cascade, CascadeConfig, Measurement, Mode, Setpoint};
+use firmware_core::servo::ServoInputs;
 use host_sim::runner::Runner;
 use host_sim::scenario::Scenario;
+use host_sim::sensors::Sensors;
 use std::hint::black_box;
 
 fn closed_loop(c: &mut Criterion) {
@@ -19,6 +23,7 @@ fn closed_loop(c: &mut Criterion) {
     c.bench_function("closed-loop tick (default scenario)", |b| {
         b.iter(|| black_box(runner.step()));
     });
+    parts(c, &sc, &mut runner);
     let mut g = c.benchmark_group("scenario");
     g.sample_size(10);
     g.bench_function("default 10 s scenario", |b| {
@@ -44,6 +49,51 @@ fn closed_loop(c: &mut Criterion) {
     };
     c.bench_function("firmware cascade tick (host, f32)", |b| {
         b.iter(|| black_box(axis.tick(black_box(&m), black_box(&sp))));
+    });
+}
+
+/// The plant and the firmware stack alone, each replaying 20 000 ticks (1 s) of the closed loop
+/// cyclically: the plant from its state at the start of that second under the voltages the
+/// drives applied, the stack under what the sensors read.
+fn parts(c: &mut Criterion, sc: &Scenario, runner: &mut Runner) {
+    const N: usize = 20_000;
+    let bus = sc.motor.bus_voltage;
+    let plant0 = runner.plant().clone();
+    let servo0 = runner.servo().clone();
+    let mut sensors = Sensors::new(&sc.sensors, 7).unwrap();
+    let (mut volts, mut inputs) = (Vec::with_capacity(N), Vec::with_capacity(N));
+    for _ in 0..N {
+        // the duty of tick k - 1 is applied over tick k
+        volts.push(runner.last_duty().map(|d| Some(f64::from(d) * bus)));
+        runner.step();
+        let p = runner.plant();
+        inputs.push(ServoInputs {
+            encoder: [0, 1].map(|j| sensors.encoder(j, p.motor_angle(j))),
+            current: [0, 1].map(|j| sensors.current(j, p.joint(j).i)),
+            bus_voltage: bus as f32,
+        });
+    }
+    let (mut plant, mut k) = (plant0.clone(), 0);
+    c.bench_function("plant tick (RK4, default scenario)", |b| {
+        b.iter(|| {
+            if k == N {
+                (plant, k) = (plant0.clone(), 0);
+            }
+            plant.step(volts[k], bus);
+            k += 1;
+            black_box(plant.motor_angle(0))
+        });
+    });
+    let (mut servo, mut k) = (servo0.clone(), 0);
+    c.bench_function("firmware stack tick (two axes, host, f32)", |b| {
+        b.iter(|| {
+            if k == N {
+                (servo, k) = (servo0.clone(), 0);
+            }
+            let out = servo.tick(black_box(&inputs[k]));
+            k += 1;
+            black_box(out)
+        });
     });
 }
 

@@ -325,7 +325,8 @@ impl<T: ArmScalar> Arm<T> {
         self.forward_dynamics_at(&Trig::of(q), qd, tau)
     }
 
-    /// Forward dynamics at a configuration given by its [`Trig`].
+    /// Forward dynamics at a configuration given by its [`Trig`]:
+    /// `qdd = D^-1 (tau - C qd - g)` with [`Arm::inertia_inverse_at`].
     #[inline]
     pub fn forward_dynamics_at(
         &self,
@@ -333,13 +334,32 @@ impl<T: ArmScalar> Arm<T> {
         qd: &Vector2<T>,
         tau: &Vector2<T>,
     ) -> Vector2<T> {
+        self.inertia_inverse_at(t) * (tau - (self.coriolis_at(t, qd) * qd + self.gravity_at(t)))
+    }
+
+    /// `D^-1` at a configuration given by its [`Trig`], kg^-1 m^-2:
+    /// `[d22 -d12; -d21 d11] / det D`. D is positive definite by construction, so this is
+    /// defined for every finite configuration; a non-finite one gives the zero matrix. It
+    /// depends on the configuration only, which lets a caller form it off the critical path
+    /// of an integration stage (the torque depends on the speeds the previous stage made).
+    ///
+    /// ```
+    /// use firmware_core::arm::{Arm, Trig};
+    /// use nalgebra::{Matrix2, Vector2};
+    /// let arm = Arm::<f64>::paper();
+    /// let t = Trig::of(&Vector2::new(0.3, 1.1));
+    /// let i = arm.inertia_inverse_at(&t) * arm.inertia_at(&t);
+    /// assert!((i - Matrix2::identity()).amax() < 1e-12);
+    /// ```
+    #[inline]
+    pub fn inertia_inverse_at(&self, t: &Trig<T>) -> Matrix2<T> {
         let d = self.inertia_at(t);
-        let rhs = tau - self.coriolis_at(t, qd) * qd - self.gravity_at(t);
         let det = d.m11 * d.m22 - d.m12 * d.m21;
         if det <= T::zero() || !det.is_finite() {
-            return Vector2::zeros();
+            return Matrix2::zeros();
         }
-        Vector2::new(d.m22 * rhs.x - d.m12 * rhs.y, d.m11 * rhs.y - d.m21 * rhs.x) / det
+        let inv = T::one() / det;
+        Matrix2::new(d.m22 * inv, -d.m12 * inv, -d.m21 * inv, d.m11 * inv)
     }
 }
 

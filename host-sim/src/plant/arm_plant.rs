@@ -23,6 +23,7 @@ use firmware_core::arm::{Arm, Trig};
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::motor::MotorParams;
 use nalgebra::Vector2;
+use wide::f64x2;
 
 /// Number of state variables.
 pub const N_STATE: usize = 10;
@@ -101,90 +102,183 @@ pub struct JointPlant {
     pub hard_stop: Option<HardStop>,
 }
 
-/// Continuous-time parameters of one joint, in f64.
+/// One quantity for both joints, `[joint 1, joint 2]`, in one SIMD register: the two joints'
+/// armature, bristle and winding equations are evaluated side by side.
+type Pair = f64x2;
+
+/// Scalar LuGre constants of one joint, for the out-of-line paths (Stribeck region, damping
+/// roll-off, `alpha != 2`); the usual path evaluates both joints at once from [`Lanes`].
 #[derive(Debug, Clone, Copy)]
-struct Joint {
-    n: f64,
-    kt: f64,
-    ke: f64,
-    r: f64,
-    bm_joint: f64,
-    friction: Option<[f64; 7]>, // sigma0, sigma1, sigma2, fc, fs, vs, alpha
+struct Bristle {
+    s0: f64,
+    s1: f64,
+    fc: f64,
+    fs: f64,
+    alpha: f64,
     vd: Option<f64>,
-    cogging: Option<Cogging>,
-    thermal: Option<Thermal>,
-    stop: Option<HardStop>,
-    inv_l: f64,
     inv_vs: f64,
     s0_over_fc: f64,
 }
 
-impl Joint {
-    fn new(p: &JointPlant) -> Self {
-        let m = &p.motor;
-        let n = f64::from(m.gear_ratio);
+impl Bristle {
+    fn new(f: &LugreParams) -> Self {
+        let c = f.curve;
         Self {
-            n,
-            kt: f64::from(m.torque_constant),
-            ke: f64::from(m.back_emf_constant),
-            r: f64::from(m.resistance),
-            bm_joint: n * n * f64::from(m.viscous_friction),
-            friction: p.friction.map(|f| {
-                let c = f.curve;
-                [
-                    f.sigma0,
-                    f.sigma1,
-                    f.sigma2,
-                    c.coulomb,
-                    c.stiction,
-                    c.stribeck_velocity,
-                    c.alpha,
-                ]
-                .map(f64::from)
-            }),
-            vd: p.friction.and_then(|f| f.damping_velocity).map(f64::from),
-            cogging: p.cogging,
-            thermal: p.thermal,
-            stop: p.hard_stop,
-            inv_l: 1.0 / f64::from(m.inductance),
-            inv_vs: p
-                .friction
-                .map_or(0.0, |f| 1.0 / f64::from(f.curve.stribeck_velocity)),
-            s0_over_fc: p
-                .friction
-                .map_or(0.0, |f| f64::from(f.sigma0) / f64::from(f.curve.coulomb)),
+            s0: f64::from(f.sigma0),
+            s1: f64::from(f.sigma1),
+            fc: f64::from(c.coulomb),
+            fs: f64::from(c.stiction),
+            alpha: f64::from(c.alpha),
+            vd: f.damping_velocity.map(f64::from),
+            inv_vs: 1.0 / f64::from(c.stribeck_velocity),
+            s0_over_fc: f64::from(f.sigma0) / f64::from(c.coulomb),
         }
     }
 
-    /// `(dz/dt, F, a)` at `(z, w)`.
-    #[inline]
-    fn friction(&self, z: f64, w: f64) -> (f64, f64, f64) {
-        match self.friction {
-            None => (0.0, 0.0, 0.0),
-            Some([s0, s1, s2, fc, fs, _, alpha]) => {
-                let r = (w * self.inv_vs).abs();
-                let e = if alpha == 2.0 { r * r } else { r.powf(alpha) };
-                // exp(-40) is below f64 resolution relative to Fc: skip the exponential
-                let a = if e > 40.0 {
-                    self.s0_over_fc * w.abs()
-                } else {
-                    s0 * w.abs() / (fc + (fs - fc) * (-e).exp())
-                };
-                let zd = w - a * z;
-                // the same for the damping roll-off: sigma1 e^-40 is ~1e-15 N m s/rad
-                let s1 = self.vd.map_or(s1, |vd| {
-                    let r2 = (w / vd) * (w / vd);
-                    if r2 > 40.0 { 0.0 } else { s1 * (-r2).exp() }
-                });
-                (zd, s0 * z + s1 * zd + s2 * w, a)
+    /// Bristle rate `a = sigma0 |w| / g(w)`, 1/s, with `g(w) = Fc + (Fs - Fc) e^-|w/vs|^alpha`.
+    /// `e^-40` is below f64 resolution relative to Fc, so beyond `|w/vs|^alpha = 40` the
+    /// exponential is skipped: `a = sigma0 |w| / Fc`.
+    fn rate(&self, w: f64) -> f64 {
+        let r = (w * self.inv_vs).abs();
+        let e = if self.alpha == 2.0 {
+            r * r
+        } else {
+            r.powf(self.alpha)
+        };
+        if e > 40.0 {
+            self.s0_over_fc * w.abs()
+        } else {
+            self.s0 * w.abs() / (self.fc + (self.fs - self.fc) * (-e).exp())
+        }
+    }
+
+    /// Damping `sigma1(w) = sigma1 e^-(w/vd)^2`, or the constant `sigma1` without a roll-off;
+    /// `sigma1 e^-40` is ~1e-15 N m s/rad, so beyond that it is 0.
+    fn damping(&self, w: f64) -> f64 {
+        self.vd.map_or(self.s1, |vd| {
+            let r2 = (w / vd) * (w / vd);
+            if r2 > 40.0 {
+                0.0
+            } else {
+                self.s1 * (-r2).exp()
             }
-        }
+        })
+    }
+}
+
+/// Scalar parameters of one joint, in f64.
+#[derive(Debug, Clone, Copy)]
+struct Joint {
+    n: f64,
+    r: f64,
+    bristle: Option<Bristle>,
+    cogging: Option<Cogging>,
+    thermal: Option<Thermal>,
+    stop: Option<HardStop>,
+}
+
+impl Joint {
+    /// Cogging at the joint, `N A sin(P N q + phase)`, N m.
+    fn cogging_torque(&self, q: f64) -> f64 {
+        self.cogging.map_or(0.0, |c| {
+            self.n * c.amplitude * (c.poles * self.n * q + c.phase).sin()
+        })
     }
 
-    fn resistance(&self, temperature: f64) -> f64 {
-        self.thermal.map_or(self.r, |t| {
-            self.r * (1.0 + t.alpha * (temperature - t.ambient))
+    /// Hard-stop reaction at angle `q` and speed `w`, N m (0 off contact).
+    fn stop_torque(&self, q: f64, w: f64) -> f64 {
+        self.stop.map_or(0.0, |s| {
+            let pen = (q - s.position) * s.direction;
+            if pen > 0.0 {
+                s.direction * (s.stiffness * pen + (s.damping * w * s.direction).max(0.0))
+            } else {
+                0.0
+            }
         })
+    }
+
+    /// `(R(T), dT/dt)` at winding temperature `temp` and current `i`:
+    /// `R = R0 (1 + alpha (T - T_amb))`, `C_th dT/dt = R i^2 - (T - T_amb) / R_th`.
+    fn thermal(&self, temp: f64, i: f64) -> (f64, f64) {
+        self.thermal.map_or((self.r, 0.0), |t| {
+            let r = self.r * (1.0 + t.alpha * (temp - t.ambient));
+            (
+                r,
+                (r * i * i - (temp - t.ambient) / t.resistance) / t.capacitance,
+            )
+        })
+    }
+}
+
+/// Both joints' constants as [`Pair`]s, and which out-of-line paths a stage needs.
+#[derive(Debug, Clone, Copy)]
+struct Lanes {
+    /// `N Kt`, N m/A at the joint.
+    kt_n: Pair,
+    /// `Ke N`, V s/rad at the joint.
+    ke_n: Pair,
+    /// `N^2 bm`, N m s/rad at the joint.
+    bm: Pair,
+    /// `1/L`, 1/H.
+    inv_l: Pair,
+    /// Nominal winding resistance, ohm.
+    r: Pair,
+    s0: Pair,
+    s1: Pair,
+    s2: Pair,
+    inv_vs: Pair,
+    s0_over_fc: Pair,
+    /// 1 for a joint with friction, 0 without (its bristle is reset to 0 after each tick).
+    friction: Pair,
+    /// `to_bitmask` bits of the joints without friction: they never need the Stribeck path.
+    frictionless: u32,
+    /// The common plant: `alpha = 2`, no roll-off, cogging, stop or thermal model. Its ticks
+    /// try the call-free stage first (see [`ArmPlant::step`]).
+    simple: bool,
+    /// Every joint with friction has `alpha = 2`.
+    alpha2: bool,
+    roll_off: bool,
+    cogging: bool,
+    stop: bool,
+    thermal: bool,
+}
+
+impl Lanes {
+    fn new(p: &[JointPlant; 2], j: &[Joint; 2]) -> Self {
+        let pair = |f: &dyn Fn(usize) -> f64| Pair::from([f(0), f(1)]);
+        let m = |k: usize| &p[k].motor;
+        let n = |k: usize| f64::from(m(k).gear_ratio);
+        let b = |k: usize, f: &dyn Fn(&Bristle) -> f64| j[k].bristle.as_ref().map_or(0.0, f);
+        let s = |k: usize| p[k].friction.map_or(0.0, |f| f64::from(f.sigma2));
+        Self {
+            kt_n: pair(&|k| n(k) * f64::from(m(k).torque_constant)),
+            ke_n: pair(&|k| f64::from(m(k).back_emf_constant) * n(k)),
+            bm: pair(&|k| n(k) * n(k) * f64::from(m(k).viscous_friction)),
+            inv_l: pair(&|k| 1.0 / f64::from(m(k).inductance)),
+            r: pair(&|k| j[k].r),
+            s0: pair(&|k| b(k, &|b| b.s0)),
+            s1: pair(&|k| b(k, &|b| b.s1)),
+            s2: pair(&s),
+            inv_vs: pair(&|k| b(k, &|b| b.inv_vs)),
+            s0_over_fc: pair(&|k| b(k, &|b| b.s0_over_fc)),
+            friction: pair(&|k| if j[k].bristle.is_some() { 1.0 } else { 0.0 }),
+            frictionless: (0..2)
+                .filter(|&k| j[k].bristle.is_none())
+                .map(|k| 1 << k)
+                .sum(),
+            alpha2: j.iter().flat_map(|j| j.bristle).all(|b| b.alpha == 2.0),
+            roll_off: j.iter().flat_map(|j| j.bristle).any(|b| b.vd.is_some()),
+            cogging: j.iter().any(|j| j.cogging.is_some()),
+            stop: j.iter().any(|j| j.stop.is_some()),
+            thermal: j.iter().any(|j| j.thermal.is_some()),
+            simple: false,
+        }
+        .classified()
+    }
+
+    fn classified(mut self) -> Self {
+        self.simple = self.alpha2 && !(self.roll_off || self.cogging || self.stop || self.thermal);
+        self
     }
 }
 
@@ -207,27 +301,90 @@ pub struct JointState {
     pub torque: f64,
 }
 
+/// The plant state, both joints side by side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct State {
+    /// Joint angles, rad.
+    q: Pair,
+    /// Joint speeds, rad/s.
+    w: Pair,
+    /// Armature currents, A.
+    i: Pair,
+    /// Bristle deflections, rad.
+    z: Pair,
+    /// Winding temperatures, °C.
+    t: Pair,
+}
+
+impl State {
+    /// `self + a k`.
+    #[inline(always)]
+    fn axpy(&self, a: f64, k: &State) -> State {
+        State {
+            q: self.q + k.q * a,
+            w: self.w + k.w * a,
+            i: self.i + k.i * a,
+            z: self.z + k.z * a,
+            t: self.t + k.t * a,
+        }
+    }
+}
+
+/// The arm's configuration at the start of a tick, which the stages advance.
+#[derive(Debug, Clone, Copy)]
+struct Base {
+    q: Pair,
+    trig: Trig<f64>,
+    /// Ticks since `trig` was computed by `sin_cos` rather than advanced.
+    age: u32,
+}
+
+impl Base {
+    /// Ticks a base is advanced before it is computed afresh: each advance adds at most a few
+    /// ulp, so 64 keep the trigonometry within ~1e-14.
+    const MAX_AGE: u32 = 64;
+
+    fn of(q: Pair) -> Self {
+        Self {
+            q,
+            trig: Trig::of(&vector(q)),
+            age: 0,
+        }
+    }
+
+    /// The base for the next tick at `q`: this one advanced by the addition formulas when it
+    /// is near and young enough, else computed afresh.
+    fn moved_to(&self, q: Pair) -> Self {
+        let d = q - self.q;
+        let [d1, d2] = d.abs().to_array();
+        if self.age < Self::MAX_AGE && d1.max(d2) <= 1e-2 {
+            Self {
+                q,
+                trig: self.trig.advanced(&vector(d)),
+                age: self.age + 1,
+            }
+        } else {
+            Self::of(q)
+        }
+    }
+}
+
 /// The two-joint servo arm plant.
 #[derive(Debug, Clone)]
 pub struct ArmPlant {
     arm: Arm<f64>,
     joints: [Joint; 2],
-    /// `[q1, q2, w1, w2, i1, i2, z1, z2, T1, T2]`
-    x: [f64; N_STATE],
+    lanes: Lanes,
+    x: State,
+    base: Base,
     substeps: u32,
     h: f64,
     last_substeps: u32,
 }
 
-type State = [f64; N_STATE];
-
-#[inline]
-fn axpy(x: &State, a: f64, k: &State) -> State {
-    let mut y = *x;
-    for (yi, ki) in y.iter_mut().zip(k) {
-        *yi += a * ki;
-    }
-    y
+fn vector(p: Pair) -> Vector2<f64> {
+    let [a, b] = p.to_array();
+    Vector2::new(a, b)
 }
 
 impl ArmPlant {
@@ -243,14 +400,27 @@ impl ArmPlant {
         let arm = arm
             .with_reflected_inertia(reflected)
             .map_err(|e| e.to_string())?;
-        let j = [Joint::new(&joints[0]), Joint::new(&joints[1])];
-        let mut x = [0.0; N_STATE];
-        x[8] = j[0].thermal.map_or(25.0, |t| t.ambient);
-        x[9] = j[1].thermal.map_or(25.0, |t| t.ambient);
+        let j = joints.map(|p| Joint {
+            n: f64::from(p.motor.gear_ratio),
+            r: f64::from(p.motor.resistance),
+            bristle: p.friction.as_ref().map(Bristle::new),
+            cogging: p.cogging,
+            thermal: p.thermal,
+            stop: p.hard_stop,
+        });
+        let x = State {
+            q: Pair::ZERO,
+            w: Pair::ZERO,
+            i: Pair::ZERO,
+            z: Pair::ZERO,
+            t: Pair::from(j.map(|j| j.thermal.map_or(25.0, |t| t.ambient))),
+        };
         Ok(Self {
             arm,
+            lanes: Lanes::new(joints, &j),
             joints: j,
             x,
+            base: Base::of(Pair::ZERO),
             substeps: substeps.max(1),
             h,
             last_substeps: 0,
@@ -259,8 +429,11 @@ impl ArmPlant {
 
     /// Set joint angles and speeds (rad, rad/s); currents and bristles at zero.
     pub fn set_state(&mut self, q: [f64; 2], w: [f64; 2]) {
-        self.x[..4].copy_from_slice(&[q[0], q[1], w[0], w[1]]);
-        self.x[4..8].fill(0.0);
+        self.x.q = Pair::from(q);
+        self.x.w = Pair::from(w);
+        self.x.i = Pair::ZERO;
+        self.x.z = Pair::ZERO;
+        self.base = Base::of(self.x.q);
     }
 
     /// The arm model including reflected rotor inertia.
@@ -269,8 +442,13 @@ impl ArmPlant {
     }
 
     /// Raw state `[q1, q2, w1, w2, i1, i2, z1, z2, T1, T2]`.
-    pub fn state(&self) -> &[f64; N_STATE] {
-        &self.x
+    pub fn state(&self) -> [f64; N_STATE] {
+        let x = &self.x;
+        let mut s = [0.0; N_STATE];
+        for (k, p) in [x.q, x.w, x.i, x.z, x.t].iter().enumerate() {
+            s[2 * k..2 * k + 2].copy_from_slice(p.as_array());
+        }
+        s
     }
 
     /// Substeps used by the last tick.
@@ -281,121 +459,267 @@ impl ArmPlant {
     /// Joint `j`'s state.
     pub fn joint(&self, j: usize) -> JointState {
         let x = &self.x;
-        let jt = &self.joints[j];
-        let (_, f, _) = jt.friction(x[6 + j], x[2 + j]);
+        let (_, f) = self.friction(x.z, x.w);
+        let lane = |p: Pair| p.as_array()[j];
         JointState {
-            q: x[j],
-            w: x[2 + j],
-            i: x[4 + j],
-            z: x[6 + j],
-            temperature: x[8 + j],
-            friction: f,
-            torque: jt.n * jt.kt * x[4 + j],
+            q: lane(x.q),
+            w: lane(x.w),
+            i: lane(x.i),
+            z: lane(x.z),
+            temperature: lane(x.t),
+            friction: lane(f),
+            torque: lane(self.lanes.kt_n * x.i),
         }
     }
 
     /// Put a hard stop at joint `j` (fault injection: a stall).
     pub fn set_hard_stop(&mut self, j: usize, stop: HardStop) {
         self.joints[j].stop = Some(stop);
+        self.lanes.stop = true;
+        self.lanes = self.lanes.classified();
     }
 
     /// Motor shaft angle of joint `j`, rad.
     pub fn motor_angle(&self, j: usize) -> f64 {
-        self.joints[j].n * self.x[j]
+        self.joints[j].n * self.x.q.as_array()[j]
+    }
+
+    /// Bristle rates `a = sigma0 |w| / g(w)` (1/s) of both joints; 0 without friction. Outside
+    /// the Stribeck region (`|w/vs|^2 > 40`) with `alpha = 2` this is `sigma0 |w| / Fc` in
+    /// three vector operations; elsewhere [`Bristle::rate`] per joint, out of line.
+    #[inline(always)]
+    fn bristle_rate(&self, w: Pair) -> Pair {
+        let l = &self.lanes;
+        if l.alpha2 {
+            let r = (w * l.inv_vs).abs();
+            let far = (r * r).simd_gt(Pair::splat(40.0)).to_bitmask() | l.frictionless;
+            if far == 0b11 {
+                return l.s0_over_fc * w.abs();
+            }
+        }
+        self.bristle_rates(w)
+    }
+
+    #[inline(never)]
+    fn bristle_rates(&self, w: Pair) -> Pair {
+        let w = w.to_array();
+        Pair::from([0, 1].map(|j| self.joints[j].bristle.map_or(0.0, |b| b.rate(w[j]))))
+    }
+
+    /// `(dz/dt, F)` of both joints at `(z, w)`: `dz/dt = w - a z`,
+    /// `F = sigma0 z + sigma1(w) dz/dt + sigma2 w`. A joint without friction has `a = 0` and
+    /// every sigma 0: F = 0, and its `z` (which then follows `q`) is reset after each tick.
+    #[inline(always)]
+    fn friction(&self, z: Pair, w: Pair) -> (Pair, Pair) {
+        let l = &self.lanes;
+        let zd = w - self.bristle_rate(w) * z;
+        let s1 = if l.roll_off { self.dampings(w) } else { l.s1 };
+        (zd, l.s0 * z + s1 * zd + l.s2 * w)
+    }
+
+    /// The call-free form of [`ArmPlant::friction`] for a [`Lanes::simple`] plant, taking
+    /// every joint to be outside the Stribeck region; `near` keeps the smallest `|w/vs|^2`
+    /// seen, so that the caller can tell whether that held (it must exceed 40).
+    #[inline(always)]
+    fn friction_far(&self, z: Pair, w: Pair, near: &mut Pair) -> (Pair, Pair) {
+        let l = &self.lanes;
+        let r = (w * l.inv_vs).abs();
+        *near = near.min(r * r);
+        let zd = w - l.s0_over_fc * w.abs() * z;
+        (zd, l.s0 * z + l.s1 * zd + l.s2 * w)
+    }
+
+    #[inline(never)]
+    fn dampings(&self, w: Pair) -> Pair {
+        let w = w.to_array();
+        Pair::from([0, 1].map(|j| self.joints[j].bristle.map_or(0.0, |b| b.damping(w[j]))))
+    }
+
+    /// Cogging and hard-stop torques of both joints, N m (out of line: most plants have
+    /// neither).
+    #[inline(never)]
+    fn disturbances(&self, q: Pair, w: Pair) -> Pair {
+        let (q, w) = (q.to_array(), w.to_array());
+        Pair::from([0, 1].map(|j| {
+            let jt = &self.joints[j];
+            jt.cogging_torque(q[j]) + jt.stop_torque(q[j], w[j])
+        }))
+    }
+
+    /// Winding resistances and temperature rates of both joints.
+    #[inline(never)]
+    fn thermal(&self, x: &State) -> (Pair, Pair) {
+        let (t, i) = (x.t.to_array(), x.i.to_array());
+        let [a, b] = [0, 1].map(|j| self.joints[j].thermal(t[j], i[j]));
+        (Pair::from([a.0, b.0]), Pair::from([a.1, b.1]))
     }
 
     /// `dx/dt` for armature voltages `u`, with the arm's trigonometry taken from `base` (the
-    /// tick's starting configuration) by the addition formulas; also the largest bristle rate.
-    fn derivative(
+    /// tick's starting configuration) by the addition formulas. Inlined into the RK4 loop.
+    ///
+    /// `FAST` is the call-free stage of a [`Lanes::simple`] plant: no branch, so a stage keeps
+    /// its values in registers. It assumes every joint outside the Stribeck region and the
+    /// configuration within 1e-2 rad of the base, and records in `seen` what it met (the
+    /// smallest `|w/vs|^2` and the largest move from the base) for the caller to check; where
+    /// both assumptions hold it computes exactly what the general stage does.
+    #[inline(always)]
+    fn derivative<const FAST: bool>(
         &self,
         x: &State,
-        u: &[f64; 2],
-        base: &(Vector2<f64>, Trig<f64>),
-    ) -> (State, f64) {
-        let mut dx = [0.0; N_STATE];
-        let mut tau = [0.0; 2];
-        let mut a_max = 0.0f64;
-        for j in 0..2 {
-            let jt = &self.joints[j];
-            let w = x[2 + j];
-            let (zd, f, a) = jt.friction(x[6 + j], w);
-            a_max = a_max.max(a);
-            let mut t = jt.n * jt.kt * x[4 + j] - jt.bm_joint * w - f;
-            if let Some(c) = jt.cogging {
-                t -= jt.n * c.amplitude * (c.poles * jt.n * x[j] + c.phase).sin();
-            }
-            if let Some(s) = jt.stop {
-                let pen = (x[j] - s.position) * s.direction;
-                if pen > 0.0 {
-                    t -= s.direction * (s.stiffness * pen + (s.damping * w * s.direction).max(0.0));
-                }
-            }
-            tau[j] = t;
-            let r = jt.resistance(x[8 + j]);
-            dx[4 + j] = (u[j] - r * x[4 + j] - jt.ke * jt.n * w) * jt.inv_l;
-            dx[6 + j] = zd;
-            dx[8 + j] = jt.thermal.map_or(0.0, |th| {
-                (r * x[4 + j] * x[4 + j] - (x[8 + j] - th.ambient) / th.resistance) / th.capacitance
-            });
-        }
-        let q = Vector2::new(x[0], x[1]);
-        let qd = Vector2::new(x[2], x[3]);
-        let d = q - base.0;
-        let trig = if d.amax() <= 1e-2 {
-            base.1.advanced(&d)
+        u: Pair,
+        base: &Base,
+        seen: &mut Seen,
+    ) -> State {
+        let l = &self.lanes;
+        let (zd, f) = if FAST {
+            self.friction_far(x.z, x.w, &mut seen.near)
         } else {
-            Trig::of(&q)
+            self.friction(x.z, x.w)
+        };
+        let mut tau = l.kt_n * x.i - l.bm * x.w - f;
+        if !FAST && (l.cogging || l.stop) {
+            tau -= self.disturbances(x.q, x.w);
+        }
+        let (r, dtemp) = if !FAST && l.thermal {
+            self.thermal(x)
+        } else {
+            (l.r, Pair::ZERO)
+        };
+        let di = (u - r * x.i - l.ke_n * x.w) * l.inv_l;
+        let d = x.q - base.q;
+        let trig = if FAST {
+            seen.moved = seen.moved.max(d.abs());
+            base.trig.advanced(&vector(d))
+        } else {
+            let [d1, d2] = d.abs().to_array();
+            if d1.max(d2) <= 1e-2 {
+                base.trig.advanced(&vector(d))
+            } else {
+                trig_of(&vector(x.q))
+            }
         };
         let qdd = self
             .arm
-            .forward_dynamics_at(&trig, &qd, &Vector2::new(tau[0], tau[1]));
-        dx[0] = x[2];
-        dx[1] = x[3];
-        dx[2] = qdd.x;
-        dx[3] = qdd.y;
-        (dx, a_max)
+            .forward_dynamics_at(&trig, &vector(x.w), &vector(tau));
+        State {
+            q: x.w,
+            w: Pair::from([qdd.x, qdd.y]),
+            i: di,
+            z: zd,
+            t: dtemp,
+        }
+    }
+
+    /// `n` RK4 steps of `dt` from `x` under `u`.
+    #[inline(always)]
+    fn integrate<const FAST: bool>(
+        &self,
+        mut x: State,
+        u: Pair,
+        base: &Base,
+        n: u32,
+        dt: f64,
+        seen: &mut Seen,
+    ) -> State {
+        let (half, sixth) = (0.5 * dt, dt / 6.0);
+        for _ in 0..n {
+            // x + dt/6 (k1 + 2 k2 + 2 k3 + k4), summed left to right as written
+            let k = self.derivative::<FAST>(&x, u, base, seen);
+            let mut sum = k;
+            let k = self.derivative::<FAST>(&x.axpy(half, &k), u, base, seen);
+            sum = sum.axpy(2.0, &k);
+            let k = self.derivative::<FAST>(&x.axpy(half, &k), u, base, seen);
+            sum = sum.axpy(2.0, &k);
+            let k = self.derivative::<FAST>(&x.axpy(dt, &k), u, base, seen);
+            x = State {
+                q: x.q + (sum.q + k.q) * sixth,
+                w: x.w + (sum.w + k.w) * sixth,
+                i: x.i + (sum.i + k.i) * sixth,
+                z: x.z + (sum.z + k.z) * sixth,
+                t: x.t + (sum.t + k.t) * sixth,
+            };
+        }
+        x
     }
 
     /// Advance one control tick. `u[j]` is joint `j`'s armature voltage (V) held over the
     /// tick, or `None` for a bridge with every switch off: the current then freewheels through
     /// the diodes against the bus (`u = -sgn(i) V_bus`) until it reaches zero and stays there.
+    ///
+    /// A [`Lanes::simple`] plant integrates the tick with the call-free stage first and keeps
+    /// the result if no stage met the Stribeck region or moved 1e-2 rad (the result is then
+    /// the general stage's, bit for bit); otherwise it integrates the tick again with the
+    /// general stage.
     pub fn step(&mut self, u: [Option<f64>; 2], bus_voltage: f64) {
-        let i0 = [self.x[4], self.x[5]];
+        let i0 = self.x.i.to_array();
+        let (w0, ke_n) = (self.x.w.to_array(), self.lanes.ke_n.to_array());
         let off = [u[0].is_none(), u[1].is_none()];
-        let u = [0, 1].map(|j| match u[j] {
+        let u = Pair::from([0, 1].map(|j| match u[j] {
             Some(v) => v,
             // open circuit: hold i = 0 against the back-EMF (below the bus voltage)
-            None if i0[j] == 0.0 => {
-                let jt = &self.joints[j];
-                jt.ke * jt.n * self.x[2 + j]
-            }
+            None if i0[j] == 0.0 => ke_n[j] * w0[j],
             None => -i0[j].signum() * bus_voltage,
-        });
-        let a = (0..2)
-            .map(|j| self.joints[j].friction(self.x[6 + j], self.x[2 + j]).2)
-            .fold(0.0, f64::max);
-        let q0 = Vector2::new(self.x[0], self.x[1]);
-        let base = (q0, Trig::of(&q0));
+        }));
+        let [a1, a2] = self.bristle_rate(self.x.w).to_array();
+        let a = a1.max(a2);
+        self.base = self.base.moved_to(self.x.q);
         let n = self.substeps.max((2.0 * a * self.h).ceil().min(1e4) as u32);
         self.last_substeps = n;
         let dt = self.h / f64::from(n);
-        for _ in 0..n {
-            let x = self.x;
-            let (k1, _) = self.derivative(&x, &u, &base);
-            let (k2, _) = self.derivative(&axpy(&x, 0.5 * dt, &k1), &u, &base);
-            let (k3, _) = self.derivative(&axpy(&x, 0.5 * dt, &k2), &u, &base);
-            let (k4, _) = self.derivative(&axpy(&x, dt, &k3), &u, &base);
-            for i in 0..N_STATE {
-                self.x[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            }
-        }
+        let mut seen = Seen::default();
+        let fast = if self.lanes.simple {
+            let x = self.integrate::<true>(self.x, u, &self.base, n, dt, &mut seen);
+            seen.held(self.lanes.frictionless).then_some(x)
+        } else {
+            None
+        };
+        self.x = fast
+            .unwrap_or_else(|| self.integrate::<false>(self.x, u, &self.base, n, dt, &mut seen));
+        self.x.z *= self.lanes.friction;
+        let mut i = self.x.i.to_array();
         for j in 0..2 {
             // a freewheeling current that reached or crossed zero stays there (the diodes block)
-            if off[j] && (i0[j] == 0.0 || self.x[4 + j].signum() != i0[j].signum()) {
-                self.x[4 + j] = 0.0;
+            if off[j] && (i0[j] == 0.0 || i[j].signum() != i0[j].signum()) {
+                i[j] = 0.0;
             }
         }
+        self.x.i = Pair::from(i);
     }
+}
+
+/// What the call-free stages of a tick met.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    /// Smallest `|w/vs|^2` per joint.
+    near: Pair,
+    /// Largest `|q - q_base|` per joint, rad.
+    moved: Pair,
+}
+
+impl Default for Seen {
+    fn default() -> Self {
+        Self {
+            near: Pair::splat(f64::INFINITY),
+            moved: Pair::ZERO,
+        }
+    }
+}
+
+impl Seen {
+    /// Every joint with friction stayed outside the Stribeck region (`|w/vs|^2 > 40`) and
+    /// within 1e-2 rad of the base. `frictionless` are the lanes to ignore for the first.
+    fn held(&self, frictionless: u32) -> bool {
+        let far = self.near.simd_gt(Pair::splat(40.0)).to_bitmask() | frictionless;
+        let close = self.moved.simd_le(Pair::splat(1e-2)).to_bitmask();
+        far == 0b11 && close == 0b11
+    }
+}
+
+/// [`Trig::of`] out of line: a stage that moved more than 1e-2 rad from the tick's start (only
+/// at extreme speeds) pays for two `sin_cos` calls; the usual stage advances the base instead.
+#[inline(never)]
+fn trig_of(q: &Vector2<f64>) -> Trig<f64> {
+    Trig::of(q)
 }
 
 #[cfg(test)]
@@ -451,6 +775,31 @@ mod tests {
         for w in e.windows(2) {
             let ratio = w[0] / w[1];
             assert!((12.0..20.0).contains(&ratio), "errors {e:?}");
+        }
+    }
+
+    /// The call-free stage computes exactly what the general stage does when its assumptions
+    /// hold (bit for bit, at 0.4 rad/s), reports when they do not (at 2 mrad/s a joint is in
+    /// the Stribeck region), and the tick then falls back to the general stage: the plant's
+    /// tick equals the general integration in both cases.
+    #[test]
+    fn call_free_stage_is_the_general_stage() {
+        for (w, held) in [([0.4, -0.3], true), ([0.002, -0.3], false)] {
+            let mut p = plant(Some(LugreParams::stiff_joint(10.0)), 50e-6, 4);
+            p.set_state([0.5, 0.3], w);
+            let u = Pair::from([12.0, -6.0]);
+            let base = Base::of(p.x.q);
+            let (mut fast, mut general) = (Seen::default(), Seen::default());
+            let a = p.integrate::<true>(p.x, u, &base, 4, 12.5e-6, &mut fast);
+            let b = p.integrate::<false>(p.x, u, &base, 4, 12.5e-6, &mut general);
+            assert_eq!(fast.held(p.lanes.frictionless), held);
+            if held {
+                assert_eq!(a, b);
+            }
+            p.step([Some(12.0), Some(-6.0)], 48.0);
+            let mut z = b;
+            z.z *= p.lanes.friction;
+            assert_eq!(p.x, z, "w = {w:?}");
         }
     }
 
@@ -561,11 +910,24 @@ mod thermal_and_cogging {
             4,
         )
         .unwrap();
-        let x = [0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 25.0, 25.0];
+        let x = State {
+            q: Pair::from([0.01, 0.0]),
+            w: Pair::ZERO,
+            i: Pair::ZERO,
+            z: Pair::ZERO,
+            t: Pair::splat(25.0),
+        };
         let q0 = Vector2::new(0.01, 0.0);
-        let base = (q0, Trig::of(&q0));
-        let (a, _) = p.derivative(&x, &[0.0, 0.0], &base);
-        let (b, _) = none.derivative(&x, &[0.0, 0.0], &base);
+        let base = Base::of(x.q);
+        let seen = &mut Seen::default();
+        let a = p
+            .derivative::<false>(&x, Pair::ZERO, &base, seen)
+            .w
+            .to_array();
+        let b = none
+            .derivative::<false>(&x, Pair::ZERO, &base, seen)
+            .w
+            .to_array();
         // the difference in joint acceleration is D^-1 [-N A sin(P N q), 0]
         let tau = Vector2::new(
             -100.0 * 0.01 * (6.0 * 100.0 * 0.01f64 + 0.3).sin(),
@@ -574,6 +936,6 @@ mod thermal_and_cogging {
         let qdd = p.arm().forward_dynamics(&q0, &Vector2::zeros(), &tau)
             - p.arm()
                 .forward_dynamics(&q0, &Vector2::zeros(), &Vector2::zeros());
-        assert!((a[2] - b[2] - qdd.x).abs() < 1e-12 && (a[3] - b[3] - qdd.y).abs() < 1e-12);
+        assert!((a[0] - b[0] - qdd.x).abs() < 1e-12 && (a[1] - b[1] - qdd.y).abs() < 1e-12);
     }
 }
