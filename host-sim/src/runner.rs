@@ -562,7 +562,7 @@ impl Runner {
         };
         for j in 0..2 {
             frame.encoder[j] = self.sensors.encoder(j, self.plant.motor_angle(j)) as u16;
-            frame.current[j] = self.sensors.current(j, self.plant.joint(j).i);
+            frame.current[j] = self.sensors.current(j, self.plant.current(j));
         }
         let np = u64::from(self.scenario.simulation.position_divider);
         if self.experiment.is_some() && (self.tick - 1).is_multiple_of(np) {
@@ -609,12 +609,11 @@ impl Runner {
     /// reference evaluated in f64 at the same instant: the true continuous reference, not the
     /// firmware's sampled one.
     fn account(&mut self, t: f64, cmd: &CommandFrame) -> Option<TraceRow> {
-        let st = [self.plant.joint(0), self.plant.joint(1)];
         let m = &mut self.metrics;
         m.ticks = self.tick;
         m.sim_seconds = t;
         for j in 0..2 {
-            m.peak_current_a[j] = m.peak_current_a[j].max(st[j].i.abs());
+            m.peak_current_a[j] = m.peak_current_a[j].max(self.plant.current(j).abs());
         }
         if !self
             .tick
@@ -622,6 +621,7 @@ impl Runner {
         {
             return None;
         }
+        let st = self.plant.joints();
         let arm = self.plant.arm();
         let q = Vector2::new(st[0].q, st[1].q);
         let r = self.truth.joint(t);

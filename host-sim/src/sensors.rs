@@ -123,7 +123,13 @@ impl Sensors {
 
     /// Bus-voltage reading (V).
     pub fn bus(&mut self, v: f64) -> f32 {
-        (v + self.bus.sample(&mut self.rng)) as f32
+        // a noise-free measurement draws nothing from the stream
+        let noise = if self.cfg.bus_noise > 0.0 {
+            self.bus.sample(&mut self.rng)
+        } else {
+            0.0
+        };
+        (v + noise) as f32
     }
 
     /// Freeze joint `j`'s encoder at its present reading.

@@ -335,6 +335,9 @@ impl State {
 struct Base {
     q: Pair,
     trig: Trig<f64>,
+    /// `[sin q1, sin q2]` and `[cos q1, cos q2]`, from `trig`.
+    sin: Pair,
+    cos: Pair,
     /// Ticks since `trig` was computed by `sin_cos` rather than advanced.
     age: u32,
 }
@@ -344,11 +347,55 @@ impl Base {
     /// ulp, so 64 keep the trigonometry within ~1e-14.
     const MAX_AGE: u32 = 64;
 
+    /// Moves up to this (rad) take the two-term series of [`Base::near`].
+    const NEAR: f64 = 1e-4;
+
     fn of(q: Pair) -> Self {
+        Self::with(q, Trig::of(&vector(q)), 0)
+    }
+
+    fn with(q: Pair, trig: Trig<f64>, age: u32) -> Self {
         Self {
             q,
-            trig: Trig::of(&vector(q)),
-            age: 0,
+            trig,
+            sin: Pair::from([trig.s1, trig.s2]),
+            cos: Pair::from([trig.c1, trig.c2]),
+            age,
+        }
+    }
+
+    /// The trigonometry at `base + d` for `|d| <= NEAR` (both joints in one vector):
+    /// `sin d = d (1 - d^2/6)`, `cos d = 1 - d^2/2`, whose truncation (`|d|^5/120`, `d^4/24`)
+    /// is below 5e-18, then the addition formulas.
+    #[inline(always)]
+    fn near(&self, d: Pair) -> Trig<f64> {
+        let d2 = d * d;
+        let sd = d * (Pair::ONE - d2 * Pair::splat(1.0 / 6.0));
+        let cd = Pair::ONE - d2 * Pair::HALF;
+        let [s1, s2] = (self.sin * cd + self.cos * sd).to_array();
+        let [c1, c2] = (self.cos * cd - self.sin * sd).to_array();
+        Trig {
+            s1,
+            c1,
+            s2,
+            c2,
+            s12: s1 * c2 + c1 * s2,
+            c12: c1 * c2 - s1 * s2,
+        }
+    }
+
+    /// The trigonometry at `q`: [`Base::near`], [`Trig::advanced`] (to 1e-2 rad) or afresh.
+    #[inline(always)]
+    fn at(&self, q: Pair) -> Trig<f64> {
+        let d = q - self.q;
+        let [d1, d2] = d.abs().to_array();
+        let far = d1.max(d2);
+        if far <= Self::NEAR {
+            self.near(d)
+        } else if far <= 1e-2 {
+            self.trig.advanced(&vector(d))
+        } else {
+            trig_of(&vector(q))
         }
     }
 
@@ -358,11 +405,7 @@ impl Base {
         let d = q - self.q;
         let [d1, d2] = d.abs().to_array();
         if self.age < Self::MAX_AGE && d1.max(d2) <= 1e-2 {
-            Self {
-                q,
-                trig: self.trig.advanced(&vector(d)),
-                age: self.age + 1,
-            }
+            Self::with(q, self.at(q), self.age + 1)
         } else {
             Self::of(q)
         }
@@ -458,18 +501,31 @@ impl ArmPlant {
 
     /// Joint `j`'s state.
     pub fn joint(&self, j: usize) -> JointState {
+        self.joints()[j.min(1)]
+    }
+
+    /// Both joints' states (one friction evaluation for the two).
+    pub fn joints(&self) -> [JointState; 2] {
         let x = &self.x;
         let (_, f) = self.friction(x.z, x.w);
-        let lane = |p: Pair| p.as_array()[j];
-        JointState {
-            q: lane(x.q),
-            w: lane(x.w),
-            i: lane(x.i),
-            z: lane(x.z),
-            temperature: lane(x.t),
-            friction: lane(f),
-            torque: lane(self.lanes.kt_n * x.i),
-        }
+        let torque = self.lanes.kt_n * x.i;
+        [0, 1].map(|j| {
+            let lane = |p: Pair| p.as_array()[j];
+            JointState {
+                q: lane(x.q),
+                w: lane(x.w),
+                i: lane(x.i),
+                z: lane(x.z),
+                temperature: lane(x.t),
+                friction: lane(f),
+                torque: lane(torque),
+            }
+        })
+    }
+
+    /// Joint `j`'s armature current, A.
+    pub fn current(&self, j: usize) -> f64 {
+        self.x.i.as_array()[j.min(1)]
     }
 
     /// Put a hard stop at joint `j` (fault injection: a stall).
@@ -559,7 +615,7 @@ impl ArmPlant {
     ///
     /// `FAST` is the call-free stage of a [`Lanes::simple`] plant: no branch, so a stage keeps
     /// its values in registers. It assumes every joint outside the Stribeck region and the
-    /// configuration within 1e-2 rad of the base, and records in `seen` what it met (the
+    /// configuration within [`Base::NEAR`] of the base, and records in `seen` what it met (the
     /// smallest `|w/vs|^2` and the largest move from the base) for the caller to check; where
     /// both assumptions hold it computes exactly what the general stage does.
     #[inline(always)]
@@ -586,17 +642,12 @@ impl ArmPlant {
             (l.r, Pair::ZERO)
         };
         let di = (u - r * x.i - l.ke_n * x.w) * l.inv_l;
-        let d = x.q - base.q;
         let trig = if FAST {
+            let d = x.q - base.q;
             seen.moved = seen.moved.max(d.abs());
-            base.trig.advanced(&vector(d))
+            base.near(d)
         } else {
-            let [d1, d2] = d.abs().to_array();
-            if d1.max(d2) <= 1e-2 {
-                base.trig.advanced(&vector(d))
-            } else {
-                trig_of(&vector(x.q))
-            }
+            base.at(x.q)
         };
         let qdd = self
             .arm
@@ -647,7 +698,7 @@ impl ArmPlant {
     /// the diodes against the bus (`u = -sgn(i) V_bus`) until it reaches zero and stays there.
     ///
     /// A [`Lanes::simple`] plant integrates the tick with the call-free stage first and keeps
-    /// the result if no stage met the Stribeck region or moved 1e-2 rad (the result is then
+    /// the result if no stage met the Stribeck region or moved [`Base::NEAR`] (the result is then
     /// the general stage's, bit for bit); otherwise it integrates the tick again with the
     /// general stage.
     pub fn step(&mut self, u: [Option<f64>; 2], bus_voltage: f64) {
@@ -707,10 +758,10 @@ impl Default for Seen {
 
 impl Seen {
     /// Every joint with friction stayed outside the Stribeck region (`|w/vs|^2 > 40`) and
-    /// within 1e-2 rad of the base. `frictionless` are the lanes to ignore for the first.
+    /// within [`Base::NEAR`] of the base. `frictionless` are the lanes to ignore for the first.
     fn held(&self, frictionless: u32) -> bool {
         let far = self.near.simd_gt(Pair::splat(40.0)).to_bitmask() | frictionless;
-        let close = self.moved.simd_le(Pair::splat(1e-2)).to_bitmask();
+        let close = self.moved.simd_le(Pair::splat(Base::NEAR)).to_bitmask();
         far == 0b11 && close == 0b11
     }
 }
