@@ -507,7 +507,7 @@ impl ArmPlant {
     /// Both joints' states (one friction evaluation for the two).
     pub fn joints(&self) -> [JointState; 2] {
         let x = &self.x;
-        let (_, f) = self.friction(x.z, x.w);
+        let f = self.friction(x.z, x.w).force();
         let torque = self.lanes.kt_n * x.i;
         [0, 1].map(|j| {
             let lane = |p: Pair| p.as_array()[j];
@@ -562,27 +562,32 @@ impl ArmPlant {
         Pair::from([0, 1].map(|j| self.joints[j].bristle.map_or(0.0, |b| b.rate(w[j]))))
     }
 
-    /// `(dz/dt, F)` of both joints at `(z, w)`: `dz/dt = w - a z`,
+    /// The bristle equations of both joints at `(z, w)`: `dz/dt = w - a z`,
     /// `F = sigma0 z + sigma1(w) dz/dt + sigma2 w`. A joint without friction has `a = 0` and
     /// every sigma 0: F = 0, and its `z` (which then follows `q`) is reset after each tick.
     #[inline(always)]
-    fn friction(&self, z: Pair, w: Pair) -> (Pair, Pair) {
+    fn friction(&self, z: Pair, w: Pair) -> Bristles {
         let l = &self.lanes;
-        let zd = w - self.bristle_rate(w) * z;
-        let s1 = if l.roll_off { self.dampings(w) } else { l.s1 };
-        (zd, l.s0 * z + s1 * zd + l.s2 * w)
+        Bristles {
+            zd: w - self.bristle_rate(w) * z,
+            elastic: l.s0 * z + l.s2 * w,
+            damping: if l.roll_off { self.dampings(w) } else { l.s1 },
+        }
     }
 
     /// The call-free form of [`ArmPlant::friction`] for a [`Lanes::simple`] plant, taking
     /// every joint to be outside the Stribeck region; `near` keeps the smallest `|w/vs|^2`
     /// seen, so that the caller can tell whether that held (it must exceed 40).
     #[inline(always)]
-    fn friction_far(&self, z: Pair, w: Pair, near: &mut Pair) -> (Pair, Pair) {
+    fn friction_far(&self, z: Pair, w: Pair, near: &mut Pair) -> Bristles {
         let l = &self.lanes;
         let r = (w * l.inv_vs).abs();
         *near = near.min(r * r);
-        let zd = w - l.s0_over_fc * w.abs() * z;
-        (zd, l.s0 * z + l.s1 * zd + l.s2 * w)
+        Bristles {
+            zd: w - l.s0_over_fc * w.abs() * z,
+            elastic: l.s0 * z + l.s2 * w,
+            damping: l.s1,
+        }
     }
 
     #[inline(never)]
@@ -627,12 +632,12 @@ impl ArmPlant {
         seen: &mut Seen,
     ) -> State {
         let l = &self.lanes;
-        let (zd, f) = if FAST {
+        let b = if FAST {
             self.friction_far(x.z, x.w, &mut seen.near)
         } else {
             self.friction(x.z, x.w)
         };
-        let mut tau = l.kt_n * x.i - l.bm * x.w - f;
+        let mut tau = (l.kt_n * x.i - l.bm * x.w - b.elastic) - b.damping * b.zd;
         if !FAST && (l.cogging || l.stop) {
             tau -= self.disturbances(x.q, x.w);
         }
@@ -656,7 +661,7 @@ impl ArmPlant {
             q: x.w,
             w: Pair::from([qdd.x, qdd.y]),
             i: di,
-            z: zd,
+            z: b.zd,
             t: dtemp,
         }
     }
@@ -735,6 +740,26 @@ impl ArmPlant {
             }
         }
         self.x.i = Pair::from(i);
+    }
+}
+
+/// Both joints' bristle rates and the parts of their friction force: `F = elastic + damping
+/// dz/dt`, with `elastic = sigma0 z + sigma2 w` free of the bristle rate, so that a stage's
+/// torque waits for `dz/dt` through one multiply-subtract only.
+#[derive(Debug, Clone, Copy)]
+struct Bristles {
+    /// `dz/dt`, rad/s.
+    zd: Pair,
+    /// `sigma0 z + sigma2 w`, N m.
+    elastic: Pair,
+    /// `sigma1(w)`, N m s/rad.
+    damping: Pair,
+}
+
+impl Bristles {
+    /// `F`, N m.
+    fn force(&self) -> Pair {
+        self.elastic + self.damping * self.zd
     }
 }
 
