@@ -722,8 +722,12 @@ impl ArmPlant {
         let n = self.substeps.max((2.0 * a * self.h).ceil().min(1e4) as u32);
         self.last_substeps = n;
         let dt = self.h / f64::from(n);
-        let mut seen = Seen::default();
-        let fast = if self.lanes.simple {
+        // a joint already in the Stribeck region would send the call-free tick back: skip it
+        let mut seen = Seen {
+            near: (self.x.w * self.lanes.inv_vs) * (self.x.w * self.lanes.inv_vs),
+            ..Seen::default()
+        };
+        let fast = if self.lanes.simple && seen.held(self.lanes.frictionless) {
             let x = self.integrate::<true>(self.x, u, &self.base, n, dt, &mut seen);
             seen.held(self.lanes.frictionless).then_some(x)
         } else {
