@@ -388,6 +388,13 @@ impl<T: ArmScalar> Trig<T> {
     pub fn of(q: &Vector2<T>) -> Self {
         let (s1, c1) = q.x.sin_cos_fast();
         let (s2, c2) = q.y.sin_cos_fast();
+        Self::from_joints(s1, c1, s2, c2)
+    }
+
+    /// From the sines and cosines of `q1` and `q2`; `q1 + q2` by the addition formulas:
+    /// `sin(q1 + q2) = s1 c2 + c1 s2`, `cos(q1 + q2) = c1 c2 - s1 s2`.
+    #[inline]
+    pub fn from_joints(s1: T, c1: T, s2: T, c2: T) -> Self {
         Self {
             s1,
             c1,
@@ -433,13 +440,6 @@ impl<T: ArmScalar> Trig<T> {
         let c1 = self.c1 * cd1 - self.s1 * sd1;
         let s2 = self.s2 * cd2 + self.c2 * sd2;
         let c2 = self.c2 * cd2 - self.s2 * sd2;
-        Self {
-            s1,
-            c1,
-            s2,
-            c2,
-            s12: s1 * c2 + c1 * s2,
-            c12: c1 * c2 - s1 * s2,
-        }
+        Self::from_joints(s1, c1, s2, c2)
     }
 }

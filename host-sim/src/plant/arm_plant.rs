@@ -374,14 +374,7 @@ impl Base {
         let cd = Pair::ONE - d2 * Pair::HALF;
         let [s1, s2] = (self.sin * cd + self.cos * sd).to_array();
         let [c1, c2] = (self.cos * cd - self.sin * sd).to_array();
-        Trig {
-            s1,
-            c1,
-            s2,
-            c2,
-            s12: s1 * c2 + c1 * s2,
-            c12: c1 * c2 - s1 * s2,
-        }
+        Trig::from_joints(s1, c1, s2, c2)
     }
 
     /// The trigonometry at `q`: [`Base::near`], [`Trig::advanced`] (to 1e-2 rad) or afresh.
@@ -550,16 +543,32 @@ impl ArmPlant {
             let r = (w * l.inv_vs).abs();
             let far = (r * r).simd_gt(Pair::splat(40.0)).to_bitmask() | l.frictionless;
             if far == 0b11 {
-                return l.s0_over_fc * w.abs();
+                return self.far_rate(w);
             }
         }
         self.bristle_rates(w)
     }
 
+    /// `a` outside the Stribeck region, `sigma0 |w| / Fc`.
+    #[inline(always)]
+    fn far_rate(&self, w: Pair) -> Pair {
+        self.lanes.s0_over_fc * w.abs()
+    }
+
     #[inline(never)]
     fn bristle_rates(&self, w: Pair) -> Pair {
+        self.per_bristle(w, Bristle::rate)
+    }
+
+    #[inline(never)]
+    fn dampings(&self, w: Pair) -> Pair {
+        self.per_bristle(w, Bristle::damping)
+    }
+
+    /// `f(bristle, w_j)` per joint, 0 for a joint without friction.
+    fn per_bristle(&self, w: Pair, f: fn(&Bristle, f64) -> f64) -> Pair {
         let w = w.to_array();
-        Pair::from([0, 1].map(|j| self.joints[j].bristle.map_or(0.0, |b| b.rate(w[j]))))
+        Pair::from([0, 1].map(|j| self.joints[j].bristle.map_or(0.0, |b| f(&b, w[j]))))
     }
 
     /// The bristle equations of both joints at `(z, w)`: `dz/dt = w - a z`,
@@ -568,11 +577,8 @@ impl ArmPlant {
     #[inline(always)]
     fn friction(&self, z: Pair, w: Pair) -> Bristles {
         let l = &self.lanes;
-        Bristles {
-            zd: w - self.bristle_rate(w) * z,
-            elastic: l.s0 * z + l.s2 * w,
-            damping: if l.roll_off { self.dampings(w) } else { l.s1 },
-        }
+        let damping = if l.roll_off { self.dampings(w) } else { l.s1 };
+        self.bristles(z, w, self.bristle_rate(w), damping)
     }
 
     /// The call-free form of [`ArmPlant::friction`] for a [`Lanes::simple`] plant, taking
@@ -580,20 +586,20 @@ impl ArmPlant {
     /// seen, so that the caller can tell whether that held (it must exceed 40).
     #[inline(always)]
     fn friction_far(&self, z: Pair, w: Pair, near: &mut Pair) -> Bristles {
-        let l = &self.lanes;
-        let r = (w * l.inv_vs).abs();
+        let r = (w * self.lanes.inv_vs).abs();
         *near = near.min(r * r);
-        Bristles {
-            zd: w - l.s0_over_fc * w.abs() * z,
-            elastic: l.s0 * z + l.s2 * w,
-            damping: l.s1,
-        }
+        self.bristles(z, w, self.far_rate(w), self.lanes.s1)
     }
 
-    #[inline(never)]
-    fn dampings(&self, w: Pair) -> Pair {
-        let w = w.to_array();
-        Pair::from([0, 1].map(|j| self.joints[j].bristle.map_or(0.0, |b| b.damping(w[j]))))
+    /// [`Bristles`] at `(z, w)` with bristle rate `a` and damping `sigma1`.
+    #[inline(always)]
+    fn bristles(&self, z: Pair, w: Pair, a: Pair, damping: Pair) -> Bristles {
+        let l = &self.lanes;
+        Bristles {
+            zd: w - a * z,
+            elastic: l.s0 * z + l.s2 * w,
+            damping,
+        }
     }
 
     /// Cogging and hard-stop torques of both joints, N m (out of line: most plants have
