@@ -266,6 +266,24 @@ impl<T: ArmScalar> Arm<T> {
         Matrix2::new(h * qd.y, h * (qd.x + qd.y), -h * qd.x, T::zero())
     }
 
+    /// Coriolis and centrifugal torque `C(q, qd) qd` at a configuration given by its [`Trig`],
+    /// N m: with `h = -p2 sin q2`, `[h qd2 (2 qd1 + qd2), -h qd1^2]` (four multiplications
+    /// instead of the matrix product's eight).
+    ///
+    /// ```
+    /// use firmware_core::arm::{Arm, Trig};
+    /// use nalgebra::Vector2;
+    /// let arm = Arm::<f64>::paper();
+    /// let (t, qd) = (Trig::of(&Vector2::new(0.3, 1.1)), Vector2::new(0.7, -1.9));
+    /// let d = arm.coriolis_torque_at(&t, &qd) - arm.coriolis_at(&t, &qd) * qd;
+    /// assert!(d.amax() < 1e-14);
+    /// ```
+    #[inline]
+    pub fn coriolis_torque_at(&self, t: &Trig<T>, qd: &Vector2<T>) -> Vector2<T> {
+        let h = -self.p[1] * t.s2;
+        Vector2::new(h * qd.y * (qd.x + qd.x + qd.y), -h * qd.x * qd.x)
+    }
+
     /// Gravity torque g(q), N m.
     #[inline]
     pub fn gravity(&self, q: &Vector2<T>) -> Vector2<T> {
@@ -309,7 +327,7 @@ impl<T: ArmScalar> Arm<T> {
         qd: &Vector2<T>,
         qdd: &Vector2<T>,
     ) -> Vector2<T> {
-        self.inertia_at(t) * qdd + self.coriolis_at(t, qd) * qd + self.gravity_at(t)
+        self.inertia_at(t) * qdd + self.coriolis_torque_at(t, qd) + self.gravity_at(t)
     }
 
     /// Forward dynamics: `qdd = D(q)^-1 (tau - C(q, qd) qd - g(q))`. D is positive definite by
@@ -334,7 +352,7 @@ impl<T: ArmScalar> Arm<T> {
         qd: &Vector2<T>,
         tau: &Vector2<T>,
     ) -> Vector2<T> {
-        self.inertia_inverse_at(t) * (tau - (self.coriolis_at(t, qd) * qd + self.gravity_at(t)))
+        self.inertia_inverse_at(t) * (tau - (self.coriolis_torque_at(t, qd) + self.gravity_at(t)))
     }
 
     /// `D^-1` at a configuration given by its [`Trig`], kg^-1 m^-2:

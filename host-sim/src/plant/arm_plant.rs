@@ -317,6 +317,18 @@ struct State {
 }
 
 impl State {
+    /// `self + 2 k`, with `2 k` as `k + k` (exact, like the multiplication, and on the adders).
+    #[inline(always)]
+    fn plus_twice(&self, k: &State) -> State {
+        State {
+            q: self.q + (k.q + k.q),
+            w: self.w + (k.w + k.w),
+            i: self.i + (k.i + k.i),
+            z: self.z + (k.z + k.z),
+            t: self.t + (k.t + k.t),
+        }
+    }
+
     /// `self + a k`.
     #[inline(always)]
     fn axpy(&self, a: f64, k: &State) -> State {
@@ -689,9 +701,9 @@ impl ArmPlant {
             let k = self.derivative::<FAST>(&x, u, base, seen);
             let mut sum = k;
             let k = self.derivative::<FAST>(&x.axpy(half, &k), u, base, seen);
-            sum = sum.axpy(2.0, &k);
+            sum = sum.plus_twice(&k);
             let k = self.derivative::<FAST>(&x.axpy(half, &k), u, base, seen);
-            sum = sum.axpy(2.0, &k);
+            sum = sum.plus_twice(&k);
             let k = self.derivative::<FAST>(&x.axpy(dt, &k), u, base, seen);
             x = State {
                 q: x.q + (sum.q + k.q) * sixth,
