@@ -18,6 +18,16 @@
 //! The bristle equation is stiff (`a = sigma0 |w| / g(w)` reaches 3.5e4 /s at 1 rad/s with the
 //! `stiff` set): RK4 is stable for `a dt < 2.78` and accurate well below it, so each tick uses
 //! `max(substeps, ceil(2 a_max h))` substeps, keeping `a dt <= 0.5` whatever the speed.
+//!
+//! Evaluation: each quantity is held for both joints in one SIMD pair (`wide::f64x2`), so the
+//! two armatures and bristles are computed side by side. The arm's trigonometry is advanced
+//! from the tick's base configuration by the addition formulas, not recomputed per stage.
+//! The common plant (no roll-off, cogging, stop or thermal model) integrates each tick first
+//! with a stage that holds no call or branch. If a joint met the Stribeck region on the way,
+//! the tick is integrated again by the general stage, which gives the same result bit for
+//! bit wherever the first applies. A tick is bound by the latency of its stages, each waiting
+//! on the previous one's speeds (criterion: about 310 ns for 16 stages on the machine of the
+//! README).
 
 use firmware_core::arm::{Arm, Trig};
 use firmware_core::friction::lugre::LugreParams;
@@ -720,10 +730,10 @@ impl ArmPlant {
     /// tick, or `None` for a bridge with every switch off: the current then freewheels through
     /// the diodes against the bus (`u = -sgn(i) V_bus`) until it reaches zero and stays there.
     ///
-    /// A [`Lanes::simple`] plant integrates the tick with the call-free stage first and keeps
-    /// the result if no stage met the Stribeck region or moved [`Base::NEAR`] (the result is then
-    /// the general stage's, bit for bit); otherwise it integrates the tick again with the
-    /// general stage.
+    /// A plant without roll-off, cogging, stop or thermal model integrates the tick with the
+    /// call-free stage first and keeps the result if no stage met the Stribeck region or moved
+    /// more than 1e-4 rad from the tick's base (the result is then the general stage's, bit for
+    /// bit); otherwise it integrates the tick again with the general stage.
     pub fn step(&mut self, u: [Option<f64>; 2], bus_voltage: f64) {
         let i0 = self.x.i.to_array();
         let (w0, ke_n) = (self.x.w.to_array(), self.lanes.ke_n.to_array());
