@@ -122,6 +122,7 @@ type Pair = f64x2;
 struct Bristle {
     s0: f64,
     s1: f64,
+    s2: f64,
     fc: f64,
     fs: f64,
     alpha: f64,
@@ -136,6 +137,7 @@ impl Bristle {
         Self {
             s0: f64::from(f.sigma0),
             s1: f64::from(f.sigma1),
+            s2: f64::from(f.sigma2),
             fc: f64::from(c.coulomb),
             fs: f64::from(c.stiction),
             alpha: f64::from(c.alpha),
@@ -233,10 +235,15 @@ struct Lanes {
     inv_l: Pair,
     /// Nominal winding resistance, ohm.
     r: Pair,
+    /// sigma0, N m/rad (0 without friction, like the next four).
     s0: Pair,
+    /// sigma1 without roll-off, N m s/rad.
     s1: Pair,
+    /// sigma2, N m s/rad.
     s2: Pair,
+    /// `1/vs`, s/rad.
     inv_vs: Pair,
+    /// `sigma0 / Fc`, 1/rad: the bristle rate per unit speed outside the Stribeck region.
     s0_over_fc: Pair,
     /// 1 for a joint with friction, 0 without (its bristle is reset to 0 after each tick).
     friction: Pair,
@@ -255,11 +262,11 @@ struct Lanes {
 
 impl Lanes {
     fn new(p: &[JointPlant; 2], j: &[Joint; 2]) -> Self {
+        // per joint k: a motor constant, or a bristle constant (0 without friction)
         let pair = |f: &dyn Fn(usize) -> f64| Pair::from([f(0), f(1)]);
         let m = |k: usize| &p[k].motor;
         let n = |k: usize| f64::from(m(k).gear_ratio);
         let b = |k: usize, f: &dyn Fn(&Bristle) -> f64| j[k].bristle.as_ref().map_or(0.0, f);
-        let s = |k: usize| p[k].friction.map_or(0.0, |f| f64::from(f.sigma2));
         Self {
             kt_n: pair(&|k| n(k) * f64::from(m(k).torque_constant)),
             ke_n: pair(&|k| f64::from(m(k).back_emf_constant) * n(k)),
@@ -268,7 +275,7 @@ impl Lanes {
             r: pair(&|k| j[k].r),
             s0: pair(&|k| b(k, &|b| b.s0)),
             s1: pair(&|k| b(k, &|b| b.s1)),
-            s2: pair(&s),
+            s2: pair(&|k| b(k, &|b| b.s2)),
             inv_vs: pair(&|k| b(k, &|b| b.inv_vs)),
             s0_over_fc: pair(&|k| b(k, &|b| b.s0_over_fc)),
             friction: pair(&|k| if j[k].bristle.is_some() { 1.0 } else { 0.0 }),
