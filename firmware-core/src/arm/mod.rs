@@ -331,8 +331,8 @@ impl<T: ArmScalar> Arm<T> {
     }
 
     /// Forward dynamics: `qdd = D(q)^-1 (tau - C(q, qd) qd - g(q))`. D is positive definite by
-    /// construction, so the 2x2 solve is defined for every finite `q`; a non-finite `q` gives
-    /// zero.
+    /// construction, so the 2x2 solve is defined for every finite `q`. D depends on `q2` only:
+    /// a non-finite `q2` gives zero (no inverse); a non-finite `q1` reaches g and gives NaN.
     #[inline]
     pub fn forward_dynamics(
         &self,
@@ -352,12 +352,14 @@ impl<T: ArmScalar> Arm<T> {
         qd: &Vector2<T>,
         tau: &Vector2<T>,
     ) -> Vector2<T> {
-        self.inertia_inverse_at(t) * (tau - (self.coriolis_torque_at(t, qd) + self.gravity_at(t)))
+        self.inertia_inverse_at(t).map_or(Vector2::zeros(), |inv| {
+            inv * (tau - (self.coriolis_torque_at(t, qd) + self.gravity_at(t)))
+        })
     }
 
     /// `D^-1` at a configuration given by its [`Trig`], kg^-1 m^-2:
     /// `[d22 -d12; -d21 d11] / det D`. D is positive definite by construction, so this is
-    /// defined for every finite configuration; a non-finite one gives the zero matrix. It
+    /// defined for every finite configuration; a non-finite one gives `None`. It
     /// depends on the configuration only, which lets a caller form it off the critical path
     /// of an integration stage (the torque depends on the speeds the previous stage made).
     ///
@@ -366,18 +368,24 @@ impl<T: ArmScalar> Arm<T> {
     /// use nalgebra::{Matrix2, Vector2};
     /// let arm = Arm::<f64>::paper();
     /// let t = Trig::of(&Vector2::new(0.3, 1.1));
-    /// let i = arm.inertia_inverse_at(&t) * arm.inertia_at(&t);
+    /// let i = arm.inertia_inverse_at(&t).unwrap() * arm.inertia_at(&t);
     /// assert!((i - Matrix2::identity()).amax() < 1e-12);
+    /// assert!(arm.inertia_inverse_at(&Trig::of(&Vector2::new(0.3, f64::NAN))).is_none());
     /// ```
     #[inline]
-    pub fn inertia_inverse_at(&self, t: &Trig<T>) -> Matrix2<T> {
+    pub fn inertia_inverse_at(&self, t: &Trig<T>) -> Option<Matrix2<T>> {
         let d = self.inertia_at(t);
         let det = d.m11 * d.m22 - d.m12 * d.m21;
         if det <= T::zero() || !det.is_finite() {
-            return Matrix2::zeros();
+            return None;
         }
         let inv = T::one() / det;
-        Matrix2::new(d.m22 * inv, -d.m12 * inv, -d.m21 * inv, d.m11 * inv)
+        Some(Matrix2::new(
+            d.m22 * inv,
+            -d.m12 * inv,
+            -d.m21 * inv,
+            d.m11 * inv,
+        ))
     }
 }
 
