@@ -379,6 +379,9 @@ impl Base {
     /// Moves up to this (rad) take the two-term series of [`Base::near`].
     const NEAR: f64 = 1e-4;
 
+    /// Moves up to this (rad) are within [`Trig::advanced`]'s range; beyond, `sin_cos`.
+    const ADVANCED: f64 = 1e-2;
+
     fn of(q: Pair) -> Self {
         Self::with(q, Trig::of(&vector(q)), 0)
     }
@@ -406,27 +409,32 @@ impl Base {
         Trig::from_joints(s1, c1, s2, c2)
     }
 
-    /// The trigonometry at `q`: [`Base::near`], [`Trig::advanced`] (to 1e-2 rad) or afresh.
+    /// The move from the base to `q` and its larger component, rad.
     #[inline(always)]
-    fn at(&self, q: Pair) -> Trig<f64> {
+    fn move_to(&self, q: Pair) -> (Pair, f64) {
         let d = q - self.q;
         let [d1, d2] = d.abs().to_array();
-        let far = d1.max(d2);
+        (d, d1.max(d2))
+    }
+
+    /// The trigonometry at `q`: [`Base::near`], [`Trig::advanced`] (within
+    /// [`Base::ADVANCED`]) or afresh.
+    #[inline(always)]
+    fn at(&self, q: Pair) -> Trig<f64> {
+        let (d, far) = self.move_to(q);
         if far <= Self::NEAR {
             self.near(d)
-        } else if far <= 1e-2 {
+        } else if far <= Self::ADVANCED {
             self.trig.advanced(&vector(d))
         } else {
             trig_of(&vector(q))
         }
     }
 
-    /// The base for the next tick at `q`: this one advanced by the addition formulas when it
-    /// is near and young enough, else computed afresh.
+    /// The base for the next tick at `q`: this one advanced when it is near and young enough,
+    /// else computed afresh.
     fn moved_to(&self, q: Pair) -> Self {
-        let d = q - self.q;
-        let [d1, d2] = d.abs().to_array();
-        if self.age < Self::MAX_AGE && d1.max(d2) <= 1e-2 {
+        if self.age < Self::MAX_AGE && self.move_to(q).1 <= Self::ADVANCED {
             Self::with(q, self.at(q), self.age + 1)
         } else {
             Self::of(q)
@@ -830,7 +838,7 @@ impl Seen {
     }
 }
 
-/// [`Trig::of`] out of line: a stage that moved more than 1e-2 rad from the tick's start (only
+/// [`Trig::of`] out of line: a stage that moved more than [`Base::ADVANCED`] from the tick's start (only
 /// at extreme speeds) pays for two `sin_cos` calls; the usual stage advances the base instead.
 #[inline(never)]
 fn trig_of(q: &Vector2<f64>) -> Trig<f64> {
