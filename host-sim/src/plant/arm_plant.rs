@@ -334,28 +334,28 @@ struct State {
 }
 
 impl State {
-    /// `self + 2 k`, with `2 k` as `k + k` (exact, like the multiplication, and on the adders).
+    /// `f(self, k)` quantity by quantity.
     #[inline(always)]
-    fn plus_twice(&self, k: &State) -> State {
+    fn zip(&self, k: &State, f: impl Fn(Pair, Pair) -> Pair) -> State {
         State {
-            q: self.q + (k.q + k.q),
-            w: self.w + (k.w + k.w),
-            i: self.i + (k.i + k.i),
-            z: self.z + (k.z + k.z),
-            t: self.t + (k.t + k.t),
+            q: f(self.q, k.q),
+            w: f(self.w, k.w),
+            i: f(self.i, k.i),
+            z: f(self.z, k.z),
+            t: f(self.t, k.t),
         }
+    }
+
+    /// `self + k`.
+    #[inline(always)]
+    fn plus(&self, k: &State) -> State {
+        self.zip(k, |x, k| x + k)
     }
 
     /// `self + a k`.
     #[inline(always)]
     fn axpy(&self, a: f64, k: &State) -> State {
-        State {
-            q: self.q + k.q * a,
-            w: self.w + k.w * a,
-            i: self.i + k.i * a,
-            z: self.z + k.z * a,
-            t: self.t + k.t * a,
-        }
+        self.zip(k, |x, k| x + k * a)
     }
 }
 
@@ -726,17 +726,12 @@ impl ArmPlant {
             let k = self.derivative::<FAST>(&x, u, base, seen);
             let mut sum = k;
             let k = self.derivative::<FAST>(&x.axpy(half, &k), u, base, seen);
-            sum = sum.plus_twice(&k);
+            // 2 k as k + k: exact, like the multiplication, and on the adders
+            sum = sum.plus(&k.plus(&k));
             let k = self.derivative::<FAST>(&x.axpy(half, &k), u, base, seen);
-            sum = sum.plus_twice(&k);
+            sum = sum.plus(&k.plus(&k));
             let k = self.derivative::<FAST>(&x.axpy(dt, &k), u, base, seen);
-            x = State {
-                q: x.q + (sum.q + k.q) * sixth,
-                w: x.w + (sum.w + k.w) * sixth,
-                i: x.i + (sum.i + k.i) * sixth,
-                z: x.z + (sum.z + k.z) * sixth,
-                t: x.t + (sum.t + k.t) * sixth,
-            };
+            x = x.axpy(sixth, &sum.plus(&k));
         }
         x
     }
