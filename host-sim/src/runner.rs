@@ -515,8 +515,16 @@ impl Runner {
 
     /// One control tick; returns the row when the tick is recorded.
     pub fn step(&mut self) -> Option<TraceRow> {
-        // the in-process stack has no link to fail
-        self.advance(None).unwrap_or_default()
+        let (t, frame) = self.sample();
+        let x = ServoInputs::from(&frame);
+        let out = if self.experiment.is_some() {
+            self.servo.tick_with(&x, &self.setpoints)
+        } else {
+            self.servo.tick(&x)
+        };
+        // the in-process stack has no link: its counters stay at zero
+        let cmd = CommandFrame::from_outputs(frame.seq, &out, Stats::default(), 0, 0);
+        self.apply(t, &frame, &cmd)
     }
 
     /// One control tick with the firmware in `drive` (processor in the loop) instead of in
@@ -525,7 +533,9 @@ impl Runner {
         if self.experiment.is_some() {
             return Err("a remote drive runs scenarios, not experiments".into());
         }
-        self.advance(Some(drive))
+        let (t, frame) = self.sample();
+        let cmd = drive.exchange(&frame)?;
+        Ok(self.apply(t, &frame, &cmd))
     }
 
     /// The in-process firmware stack (for inspection, e.g. its adapted friction levels).
@@ -543,17 +553,15 @@ impl Runner {
         &self.metrics
     }
 
-    fn advance(
-        &mut self,
-        remote: Option<&mut dyn RemoteDrive>,
-    ) -> Result<Option<TraceRow>, String> {
+    /// The plant over `[t - h, t]` under the duty of the previous tick, the faults due by `t`,
+    /// and the drives' measurement at `t` (with the experiment's setpoints refreshed at the
+    /// position rate).
+    fn sample(&mut self) -> (f64, MeasurementFrame) {
         let t = (self.tick + 1) as f64 * self.h;
-        // plant over [t - h, t] under the duty of the previous tick
         let u = [0, 1].map(|j| self.bridge_on[j].then_some(f64::from(self.duty[j]) * self.bus));
         self.plant.step(u, self.bus);
         self.tick += 1;
         self.inject(t);
-        // sample
         let bus = self.sensors.bus(self.bus);
         let mut frame = MeasurementFrame {
             seq: self.tick as u32,
@@ -568,18 +576,12 @@ impl Runner {
         if self.experiment.is_some() && (self.tick - 1).is_multiple_of(np) {
             self.experiment_setpoints(t);
         }
-        let cmd = match remote {
-            Some(r) => r.exchange(&frame)?,
-            None => {
-                let x = ServoInputs::from(&frame);
-                let out = if self.experiment.is_some() {
-                    self.servo.tick_with(&x, &self.setpoints)
-                } else {
-                    self.servo.tick(&x)
-                };
-                CommandFrame::from_outputs(frame.seq, &out, Stats::default(), 0, 0)
-            }
-        };
+        (t, frame)
+    }
+
+    /// The drives' answer `cmd` to `frame` taken at `t`: duties for the next tick, latched
+    /// faults, bridge states; the row when the tick is recorded.
+    fn apply(&mut self, t: f64, frame: &MeasurementFrame, cmd: &CommandFrame) -> Option<TraceRow> {
         self.last_measured = [0, 1].map(|j| {
             [
                 f64::from(cmd.position[j]),
@@ -602,7 +604,7 @@ impl Runner {
         // a disabled axis turns its bridge off (the motor coasts)
         self.bridge_on = [0, 1].map(|j| cmd.mode(j) != Some(Mode::Disabled));
         self.friction_estimate = cmd.friction;
-        Ok(self.account(t, &cmd))
+        self.account(t, cmd)
     }
 
     /// Errors are measured on the recorded ticks (every `trace_decimation`), against the
