@@ -2,7 +2,9 @@
 //! arm-level computed torque at 1 kHz, the RK4 plant with its substeps, sensors), and the wall
 //! time of the default 10 s scenario. Also its parts alone, replaying a closed-loop second of the
 //! default scenario: the plant tick (RK4 substeps) under the recorded armature voltages, the
-//! two-axis firmware stack under the recorded sensor readings, and one cascade tick.
+//! two-axis firmware stack under the recorded sensor readings, and one cascade tick. Last, the
+//! round trip between two cores, which bounds what running the plant and the firmware on
+//! separate cores could gain.
 #![allow(missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -12,6 +14,8 @@ use host_sim::runner::Runner;
 use host_sim::scenario::Scenario;
 use host_sim::sensors::Sensors;
 use std::hint::black_box;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 fn closed_loop(c: &mut Criterion) {
     let sc = Scenario::default_scenario();
@@ -97,5 +101,44 @@ fn parts(c: &mut Criterion, sc: &Scenario, runner: &mut Runner) {
     });
 }
 
-criterion_group!(benches, closed_loop);
+/// A value handed to another thread and back, each side spinning on the other's cache line.
+/// With the plant on one core and the firmware on another, each tick's cycle (the plant's
+/// state to the firmware, its duty back to the plant for the tick after) crosses twice.
+fn handoff(c: &mut Criterion) {
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
+        return;
+    }
+    #[repr(align(128))]
+    struct Line(AtomicU64);
+    let lines = Arc::new((Line(AtomicU64::new(0)), Line(AtomicU64::new(0))));
+    let stop = Arc::new(AtomicBool::new(false));
+    let echo = {
+        let (lines, stop) = (lines.clone(), stop.clone());
+        std::thread::spawn(move || {
+            let mut seen = 0;
+            while !stop.load(Ordering::Relaxed) {
+                let v = lines.0.0.load(Ordering::Acquire);
+                if v != seen {
+                    seen = v;
+                    lines.1.0.store(v, Ordering::Release);
+                }
+                std::hint::spin_loop();
+            }
+        })
+    };
+    let mut n = 0u64;
+    c.bench_function("round trip between two cores (spinning threads)", |b| {
+        b.iter(|| {
+            n += 1;
+            lines.0.0.store(n, Ordering::Release);
+            while lines.1.0.load(Ordering::Acquire) != n {
+                std::hint::spin_loop();
+            }
+        });
+    });
+    stop.store(true, Ordering::Relaxed);
+    echo.join().ok();
+}
+
+criterion_group!(benches, closed_loop, handoff);
 criterion_main!(benches);
