@@ -102,8 +102,8 @@ impl Sensors {
     /// Raw 16-bit counter value for a motor angle (rad).
     pub fn encoder(&mut self, j: usize, motor_angle: f64) -> u32 {
         let counts =
-            floor(motor_angle / std::f64::consts::TAU * f64::from(self.cfg.encoder_counts));
-        let raw = (counts as u32) & 0xffff;
+            (motor_angle / std::f64::consts::TAU * f64::from(self.cfg.encoder_counts)).floor();
+        let raw = (counts as i64 as u32) & 0xffff;
         match self.frozen[j] {
             Some(held) => held,
             None => raw,
@@ -114,7 +114,11 @@ impl Sensors {
     pub fn current(&mut self, j: usize, i: f64) -> f32 {
         let noisy = i + self.cfg.adc_offset + self.extra_offset[j] + self.adc.sample(&mut self.rng);
         let q = self.cfg.adc_resolution;
-        (if q > 0.0 { round(noisy / q) * q } else { noisy }) as f32
+        (if q > 0.0 {
+            (noisy / q).round() * q
+        } else {
+            noisy
+        }) as f32
     }
 
     /// Bus-voltage reading (V).
@@ -137,93 +141,5 @@ impl Sensors {
     /// Add an offset (A) to joint `j`'s current reading.
     pub fn add_current_offset(&mut self, j: usize, offset: f64) {
         self.extra_offset[j] += offset;
-    }
-}
-
-/// `x.round()` (half away from zero) by truncation, for |x| < 2^52 (a reading in LSBs): x86-64
-/// without SSE4.1 has no rounding instruction, and `round` is a library call there.
-/// `x - trunc(x)` is exact, so the comparison with 1/2 decides as `round` does.
-#[inline]
-fn round(x: f64) -> f64 {
-    if x.abs() < 4.5e15 {
-        let t = x as i64 as f64;
-        let r = if (x - t).abs() >= 0.5 {
-            t + 1f64.copysign(x)
-        } else {
-            t
-        };
-        // the conversion drops the sign of a zero
-        r.copysign(x)
-    } else {
-        x.round()
-    }
-}
-
-/// `x.floor() as i64` by truncation (see [`round`]); the cast saturates like `as` does.
-#[inline]
-fn floor(x: f64) -> i64 {
-    let t = x as i64;
-    if (t as f64) > x {
-        t.saturating_sub(1)
-    } else {
-        t
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::{floor, round};
-    use proptest::prelude::*;
-
-    #[test]
-    fn rounds_halves_away_from_zero() {
-        for (x, r) in [
-            (0.5, 1.0),
-            (-0.5, -1.0),
-            (1.5, 2.0),
-            (2.5, 3.0),
-            (-2.5, -3.0),
-            (0.49999999999999994, 0.0),
-            (-0.0, -0.0),
-            (4503599627370495.5, 4503599627370496.0),
-        ] {
-            assert_eq!(round(x).to_bits(), f64::round(x).to_bits(), "{x}");
-            assert_eq!(round(x), r);
-        }
-        assert!(round(f64::NAN).is_nan());
-        assert_eq!(round(f64::INFINITY), f64::INFINITY);
-    }
-
-    #[test]
-    fn floors_like_the_library() {
-        for x in [
-            0.0,
-            -0.0,
-            0.5,
-            -0.5,
-            -1.0,
-            1.0,
-            -1e-300,
-            2.5e18,
-            -9.3e18,
-            1e300,
-            -1e300,
-            f64::NAN,
-        ] {
-            assert_eq!(floor(x), x.floor() as i64, "{x}");
-        }
-    }
-
-    proptest! {
-        #[test]
-        fn floor_is_the_library_floor(x in proptest::num::f64::ANY) {
-            prop_assert_eq!(floor(x), x.floor() as i64);
-        }
-
-
-        #[test]
-        fn is_the_library_round(x in proptest::num::f64::ANY) {
-            prop_assert!(round(x).to_bits() == x.round().to_bits() || x.is_nan());
-        }
     }
 }
