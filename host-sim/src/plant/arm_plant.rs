@@ -26,7 +26,7 @@
 //! with a stage that holds no call or branch. If a joint met the Stribeck region on the way,
 //! the tick is integrated again by the general stage, which gives the same result bit for
 //! bit wherever the first applies. A tick is bound by the latency of its stages, each waiting
-//! on the previous one's speeds (criterion: about 310 ns for 16 stages on the machine of the
+//! on the previous one's speeds (criterion: about 275 ns for 16 stages on the machine of the
 //! README).
 
 use firmware_core::arm::{Arm, Trig};
