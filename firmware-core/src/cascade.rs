@@ -27,20 +27,24 @@ use crate::pid::{AntiWindup, Gains, PidCoefficients, PidConfig, PidState};
 /// Operating mode of the axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
+#[repr(u8)]
 pub enum Mode {
     /// No drive: duty 0, loops reset.
     #[default]
-    Disabled,
+    Disabled = 0,
     /// Current (torque) control: `Setpoint::current` is the reference.
-    Current,
+    Current = 1,
     /// Velocity control: `Setpoint::velocity` the reference, `Setpoint::torque` feedforward.
-    Velocity,
+    Velocity = 2,
     /// Position control: `Setpoint::position` the reference, `velocity` and `torque` feedforward.
-    Position,
+    Position = 3,
 }
 
 impl Mode {
-    /// A stable one-byte code for links and logs: 0 disabled, 1 current, 2 velocity, 3 position.
+    /// A stable one-byte code for links and logs (the explicit discriminant): 0 disabled,
+    /// 1 current, 2 velocity, 3 position.
     pub const fn code(self) -> u8 {
         self as u8
     }
@@ -66,6 +70,7 @@ impl Mode {
 /// Cascade configuration. Validated by [`Cascade::new`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct CascadeConfig {
     /// Control tick period (current-loop sample time), s.
     pub tick_period: f32,
@@ -96,6 +101,7 @@ pub struct CascadeConfig {
 /// Loop bandwidths and limits from which [`CascadeConfig::tuned`] derives the gains.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Tuning {
     /// Current-loop crossover ωc, rad/s.
     pub current_bandwidth: f32,

@@ -3,17 +3,38 @@
 /// What is wrong with a rejected configuration value.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
+#[repr(u8)]
 pub enum ErrorKind {
     /// The value is NaN or infinite.
-    NonFinite,
+    NonFinite = 0,
     /// The value must be strictly positive.
-    NonPositive,
+    NonPositive = 1,
     /// The value must be zero or positive.
-    Negative,
+    Negative = 2,
     /// The value lies outside the range the field allows (see the field's docs).
-    OutOfRange,
+    OutOfRange = 3,
     /// A `(min, max)` pair has `min > max`.
-    InvertedRange,
+    InvertedRange = 4,
+}
+
+impl ErrorKind {
+    /// What the value must satisfy, as written after the field's name (`must be > 0`).
+    ///
+    /// ```
+    /// use firmware_core::ErrorKind;
+    /// assert_eq!(ErrorKind::Negative.requirement(), "must be finite and >= 0");
+    /// ```
+    pub const fn requirement(self) -> &'static str {
+        match self {
+            ErrorKind::NonFinite => "must be finite",
+            ErrorKind::NonPositive => "must be finite and > 0",
+            ErrorKind::Negative => "must be finite and >= 0",
+            ErrorKind::OutOfRange => "is out of range",
+            ErrorKind::InvertedRange => "has min > max",
+        }
+    }
 }
 
 /// A configuration value was rejected at construction.
@@ -67,14 +88,7 @@ impl core::fmt::Display for ConfigError {
         if !self.scope.is_empty() {
             write!(f, "{}.", self.scope)?;
         }
-        let what = match self.kind {
-            ErrorKind::NonFinite => "must be finite",
-            ErrorKind::NonPositive => "must be > 0",
-            ErrorKind::Negative => "must be >= 0",
-            ErrorKind::OutOfRange => "is out of range",
-            ErrorKind::InvertedRange => "has min > max",
-        };
-        write!(f, "{} {what}", self.field)
+        write!(f, "{} {}", self.field, self.kind.requirement())
     }
 }
 

@@ -21,6 +21,7 @@ use crate::error::{ConfigError, check};
 /// Tracking-PLL configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct PllConfig {
     /// Bandwidth ω in rad/s, `> 0` and at most `0.5 / sample_time`.
     pub bandwidth: f32,
@@ -117,6 +118,7 @@ impl TrackingPll {
 /// Incremental-encoder configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct EncoderConfig {
     /// Counts per revolution of the shaft the encoder sits on (quadrature edges), `>= 1`.
     pub counts_per_rev: u32,

@@ -23,30 +23,33 @@ use crate::math::abs;
 /// Why an axis is in its safe state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
+#[repr(u8)]
 pub enum Fault {
     /// A measurement (position, velocity, current, bus voltage) was NaN or infinite.
-    NonFiniteMeasurement,
+    NonFiniteMeasurement = 1,
     /// A setpoint value was NaN or infinite.
-    NonFiniteSetpoint,
+    NonFiniteSetpoint = 2,
     /// Instantaneous current above the hard trip level.
-    OverCurrent,
+    OverCurrent = 3,
     /// Current above the sustained limit for too many consecutive ticks.
-    SustainedOverCurrent,
+    SustainedOverCurrent = 4,
     /// Position-mode tracking error above its limit.
-    FollowingError,
+    FollowingError = 5,
     /// Joint speed above the overspeed limit.
-    OverSpeed,
+    OverSpeed = 6,
     /// Bus voltage below its minimum.
-    UnderVoltage,
+    UnderVoltage = 7,
     /// Bus voltage above its maximum.
-    OverVoltage,
+    OverVoltage = 8,
     /// Joint position outside its soft limits.
-    PositionLimit,
+    PositionLimit = 9,
     /// A computed command was non-finite (never applied).
-    Numeric,
+    Numeric = 10,
     /// No valid measurement or command arrived within the watchdog period (raised by the
     /// caller through [`crate::cascade::Cascade::trip`], e.g. when a link to a host goes silent).
-    Watchdog,
+    Watchdog = 11,
 }
 
 impl Fault {
@@ -65,8 +68,8 @@ impl Fault {
         Fault::Watchdog,
     ];
 
-    /// A stable one-byte code for links and logs: `1 + ` the index in [`Fault::ALL`] (0 is
-    /// left for "no fault").
+    /// A stable one-byte code for links and logs: the explicit discriminant, `1 + ` the index
+    /// in [`Fault::ALL`] (0 is left for "no fault"). Codes are never reused.
     ///
     /// ```
     /// use firmware_core::fault::Fault;
@@ -75,18 +78,32 @@ impl Fault {
     /// assert_eq!(Fault::from_code(0), None);
     /// ```
     pub const fn code(self) -> u8 {
-        self as u8 + 1
+        self as u8
     }
 
     /// The fault with `code`, `None` for 0 or an unknown code.
-    pub fn from_code(code: u8) -> Option<Fault> {
-        Self::ALL.get(usize::from(code).wrapping_sub(1)).copied()
+    pub const fn from_code(code: u8) -> Option<Fault> {
+        Some(match code {
+            1 => Fault::NonFiniteMeasurement,
+            2 => Fault::NonFiniteSetpoint,
+            3 => Fault::OverCurrent,
+            4 => Fault::SustainedOverCurrent,
+            5 => Fault::FollowingError,
+            6 => Fault::OverSpeed,
+            7 => Fault::UnderVoltage,
+            8 => Fault::OverVoltage,
+            9 => Fault::PositionLimit,
+            10 => Fault::Numeric,
+            11 => Fault::Watchdog,
+            _ => return None,
+        })
     }
 }
 
 /// Fault thresholds. SI units, joint side.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct FaultConfig {
     /// Instant trip level on `|i|`, A, `> 0`.
     pub current_trip: f32,

@@ -14,6 +14,7 @@ use crate::error::{ConfigError, check};
 /// Parameters of a brushed DC motor behind an ideal gearbox.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct MotorParams {
     /// Armature resistance R in ohm.
     pub resistance: f32,

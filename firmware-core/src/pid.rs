@@ -28,6 +28,7 @@ use crate::math::clamp;
 /// Controller gains, in either of the two common forms. Units: output per unit of error.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Gains {
     /// Ideal form `kp (1 + 1/(Ti s) + Td s)`: `ti` in s (`f32::INFINITY` for no integral action),
     /// `td` in s (0 for no derivative action).
@@ -63,6 +64,7 @@ impl Gains {
 /// How the integrator is kept from winding up while the output saturates.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum AntiWindup {
     /// Integrate regardless (the integrator limits still apply).
     None,
@@ -81,6 +83,7 @@ pub enum AntiWindup {
 /// PID configuration, as a user writes it. Validated by [`PidCoefficients::new`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct PidConfig {
     /// Gains (ideal or parallel form).
     pub gains: Gains,

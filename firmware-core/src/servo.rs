@@ -32,11 +32,13 @@ use crate::friction::StaticFriction;
 use crate::friction::observer::{
     LevelAdaptation, LevelAdaptationConfig, LugreObserver, ObserverConfig, ObserverState,
 };
+use crate::joint::Joint;
 use crate::trajectory::{Reference, ReferenceConfig};
 
 /// How the arm-level controller drives the two axes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Structure {
     /// Each axis in position mode with velocity and model-torque feedforward.
     Cascade,
@@ -48,6 +50,7 @@ pub enum Structure {
 /// the cascade structure compensates inside each [`Cascade`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum ArmFriction {
     /// No friction term.
     None,
@@ -66,6 +69,7 @@ pub enum ArmFriction {
 
 /// Configuration of the whole stack (no `defmt::Format`: nalgebra's vectors have none).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ArmServoConfig {
     /// Each joint's drive (its `tick_period` is the stack's tick, its `position_divider` the
     /// arm task's divider).
@@ -194,7 +198,8 @@ pub struct ArmServo {
     structure: Structure,
     /// The computed-torque structure's friction term per joint.
     friction_terms: [FrictionTerm; 2],
-    amps_per_nm: f32,
+    /// Per joint `1 / (N Kt)`, A/(N m).
+    amps_per_nm: [f32; 2],
     tick_period: f32,
     position_divider: u32,
     /// Ticks done.
@@ -212,15 +217,13 @@ impl ArmServo {
     ///
     /// Errors: the drive's, encoder's, reference's or observer's own, within `drives`,
     /// `encoders`, `reference`, `friction`; `OutOfRange("drives")` if the joints differ in
-    /// tick period or divider; `NonFinite("origin")`.
+    /// tick period or position divider; `NonFinite("origin")`. The joints may differ in motor,
+    /// gear and limits.
     pub fn new(cfg: &ArmServoConfig) -> Result<Self, ConfigError> {
         let [c0, c1] = &cfg.drives;
         let d0 = Cascade::new(c0).map_err(|e| e.within("drives"))?;
         let d1 = Cascade::new(c1).map_err(|e| e.within("drives"))?;
-        if c0.tick_period != c1.tick_period
-            || c0.position_divider != c1.position_divider
-            || c0.motor.current_for_torque(1.0) != c1.motor.current_for_torque(1.0)
-        {
+        if c0.tick_period != c1.tick_period || c0.position_divider != c1.position_divider {
             return Err(ConfigError::new(ErrorKind::OutOfRange, "drives"));
         }
         let [e0, e1] = &cfg.encoders;
@@ -248,7 +251,7 @@ impl ArmServo {
             ct,
             structure: cfg.structure,
             friction_terms,
-            amps_per_nm: c0.motor.current_for_torque(1.0),
+            amps_per_nm: [c0, c1].map(|c| c.motor.current_for_torque(1.0)),
             tick_period: c0.tick_period,
             position_divider: c0.position_divider,
             tick: 0,
@@ -272,23 +275,14 @@ impl ArmServo {
         Ok(me)
     }
 
-    /// Joint `j`'s drive (0 or 1; any other index is joint 1).
-    pub fn drive(&self, j: usize) -> &Cascade {
-        if j == 0 {
-            &self.drives[0]
-        } else {
-            &self.drives[1]
-        }
+    /// Joint `j`'s drive.
+    pub const fn drive(&self, j: Joint) -> &Cascade {
+        j.of(&self.drives)
     }
 
     /// Request a mode on joint `j` (as [`Cascade::set_mode`]).
-    pub fn set_mode(&mut self, j: usize, mode: Mode) -> Result<(), Fault> {
-        let d = if j == 0 {
-            &mut self.drives[0]
-        } else {
-            &mut self.drives[1]
-        };
-        d.set_mode(mode)
+    pub fn set_mode(&mut self, j: Joint, mode: Mode) -> Result<(), Fault> {
+        j.of_mut(&mut self.drives).set_mode(mode)
     }
 
     /// Latch `fault` on both axes (e.g. [`Fault::Watchdog`] when the inputs stop arriving).
@@ -406,12 +400,15 @@ impl ArmServo {
                 }
                 self.friction = fhat;
                 let tau = self.ct.torque(&q, &qd, &r, &Vector2::new(fhat[0], fhat[1]));
-                let k = self.amps_per_nm;
-                self.setpoints = [(r.q.x, tau.x), (r.q.y, tau.y)].map(|(position, t)| Setpoint {
-                    position,
-                    current: t * k,
-                    ..Setpoint::default()
-                });
+                let [k0, k1] = self.amps_per_nm;
+                self.setpoints =
+                    [(r.q.x, tau.x * k0), (r.q.y, tau.y * k1)].map(|(position, current)| {
+                        Setpoint {
+                            position,
+                            current,
+                            ..Setpoint::default()
+                        }
+                    });
             }
         }
     }

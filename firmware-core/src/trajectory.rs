@@ -28,6 +28,7 @@ pub struct TaskReference<T: nalgebra::Scalar> {
 /// Circle parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct CircleParams<T> {
     /// Centre, m.
     pub centre: [T; 2],
@@ -222,6 +223,7 @@ impl<T: ArmScalar> MinimumJerk<T> {
 /// A joint-space step from `from` to `to` at time `at`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Step<T: nalgebra::Scalar> {
     /// Position before the step, rad.
     pub from: Vector2<T>,
@@ -246,6 +248,7 @@ impl<T: ArmScalar> Step<T> {
 /// Which reference a controller follows, as configured (validated by [`Reference::new`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum ReferenceConfig<T: nalgebra::Scalar> {
     /// A task-space [`Circle`].
     Circle(CircleParams<T>),
@@ -262,6 +265,49 @@ pub enum ReferenceConfig<T: nalgebra::Scalar> {
         /// Duration, s, `> 0`.
         duration: T,
     },
+}
+
+impl<T: nalgebra::Scalar + Copy> ReferenceConfig<T> {
+    /// The same reference with every number converted by `f` (e.g. the host's f64 reference
+    /// to the drive's f32).
+    ///
+    /// ```
+    /// use firmware_core::trajectory::{ReferenceConfig, Step};
+    /// use nalgebra::Vector2;
+    /// let r = ReferenceConfig::Step(Step { from: Vector2::new(0.1f64, 0.2), to: Vector2::new(0.3, 0.4), at: 0.5 });
+    /// let ReferenceConfig::Step(s) = r.map(|x| x as f32) else { unreachable!() };
+    /// assert_eq!((s.to.y, s.at), (0.4f32, 0.5f32));
+    /// ```
+    pub fn map<U: nalgebra::Scalar + Copy>(&self, f: impl Fn(T) -> U) -> ReferenceConfig<U> {
+        let v = |x: Vector2<T>| Vector2::new(f(x.x), f(x.y));
+        match *self {
+            Self::Circle(c) => ReferenceConfig::Circle(CircleParams {
+                centre: [f(c.centre[0]), f(c.centre[1])],
+                radius: f(c.radius),
+                period: f(c.period),
+                start_phase: f(c.start_phase),
+                ramp_time: f(c.ramp_time),
+                elbow: c.elbow,
+                margin: f(c.margin),
+            }),
+            Self::Step(s) => ReferenceConfig::Step(Step {
+                from: v(s.from),
+                to: v(s.to),
+                at: f(s.at),
+            }),
+            Self::MinimumJerk {
+                from,
+                to,
+                start,
+                duration,
+            } => ReferenceConfig::MinimumJerk {
+                from: v(from),
+                to: v(to),
+                start: f(start),
+                duration: f(duration),
+            },
+        }
+    }
 }
 
 /// One of the references above, validated; [`Reference::joint`] samples it at any time in O(1).
@@ -292,8 +338,14 @@ impl<T: ArmScalar> Reference<T> {
         Ok(match *cfg {
             ReferenceConfig::Circle(c) => Self::Circle(Circle::new(arm, &c)?),
             ReferenceConfig::Step(s) => {
-                if !(s.from.iter().chain(s.to.iter()).all(|x| x.is_finite()) && s.at.is_finite()) {
-                    return Err(ConfigError::new(ErrorKind::NonFinite, "step"));
+                for (ok, name) in [
+                    (s.from.iter().all(|x| x.is_finite()), "from"),
+                    (s.to.iter().all(|x| x.is_finite()), "to"),
+                    (s.at.is_finite(), "at"),
+                ] {
+                    if !ok {
+                        return Err(ConfigError::new(ErrorKind::NonFinite, name));
+                    }
                 }
                 Self::Step(s)
             }

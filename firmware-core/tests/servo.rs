@@ -6,6 +6,7 @@ use firmware_core::cascade::{CascadeConfig, Mode};
 use firmware_core::error::ErrorKind;
 use firmware_core::estimate::EncoderConfig;
 use firmware_core::fault::Fault;
+use firmware_core::joint::Joint;
 use firmware_core::servo::{ArmFriction, ArmServo, ArmServoConfig, ServoInputs, Structure};
 use firmware_core::trajectory::{ReferenceConfig, Step};
 use nalgebra::Vector2;
@@ -130,7 +131,10 @@ fn a_fault_on_one_axis_disables_the_other_and_a_trip_latches_both() {
             );
         }
     }
-    assert_eq!(s.set_mode(0, Mode::Position), Err(Fault::Watchdog));
+    assert_eq!(
+        s.set_mode(Joint::Shoulder, Mode::Position),
+        Err(Fault::Watchdog)
+    );
 }
 
 #[test]

@@ -15,6 +15,7 @@
 
 use firmware_core::friction::Stribeck;
 use firmware_core::friction::lugre::LugreParams;
+use firmware_core::joint::Joint;
 use nalgebra::{Matrix4, Vector2, Vector4};
 
 use crate::runner::{Excitation, Runner, TraceRow};
@@ -40,8 +41,10 @@ pub struct Identified {
     pub fit_rms: f64,
 }
 
-fn joint_torque_constant(sc: &Scenario) -> f64 {
-    sc.motor.gear_ratio * sc.motor.torque_constant
+/// Joint `joint`'s `N Kt`, N m/A.
+fn joint_torque_constant(sc: &Scenario, joint: usize) -> Result<f64, String> {
+    let j = Joint::from_index(joint).ok_or_else(|| format!("joint {joint}: must be 0 or 1"))?;
+    Ok(sc.motor.joint_torque_constant(j))
 }
 
 fn run(
@@ -85,7 +88,7 @@ fn curve_point(sc: &Scenario, joint: usize, v: f64) -> Result<CurvePoint, String
         Box::new(move |t| if t < t_run { v } else { -v }),
     )?;
     let arm = runner.plant().arm();
-    let kt = joint_torque_constant(sc);
+    let kt = joint_torque_constant(sc, joint)?;
     let mean = |lo: f64, hi: f64| {
         let sel: Vec<f64> = rows
             .iter()
@@ -173,7 +176,7 @@ fn fit(points: &[CurvePoint]) -> (Vector4<f64>, f64) {
 /// Fs/2 at 2 Hz, lock-in demodulated over 16 periods.
 fn presliding(sc: &Scenario, joint: usize, fs: f64) -> Result<(f64, f64), String> {
     let w = std::f64::consts::TAU * 2.0;
-    let kt = joint_torque_constant(sc);
+    let kt = joint_torque_constant(sc, joint)?;
     let probe = Runner::new(sc)?;
     let plant = probe.plant();
     let q = Vector2::new(plant.joint(0).q, plant.joint(1).q);

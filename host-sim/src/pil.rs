@@ -139,11 +139,13 @@ impl QemuDrive {
         match reply.result {
             Ok(()) => Ok(me),
             Err(e) => Err(format!(
-                "the drive refused the setup: {}{}{} (error kind {})",
+                "the drive refused the setup: {}{:?}: {}{}{} {}",
+                e.joint.map_or(String::new(), |j| format!("{j} ")),
+                e.part,
                 e.scope,
                 if e.scope.is_empty() { "" } else { "." },
                 e.field,
-                e.kind
+                e.kind.requirement()
             )),
         }
     }
@@ -289,7 +291,7 @@ pub fn compare(
     mut progress: impl FnMut(f64),
 ) -> Result<(Vec<TraceRow>, Metrics, PilReport), String> {
     let mut host = Runner::new(scenario)?;
-    let mut drive = QemuDrive::start(qemu, firmware, host.setup())?;
+    let mut drive = QemuDrive::start(qemu, firmware, host.design())?;
     let mut pil = Runner::new(scenario)?;
     let total = host.total_ticks();
     let chunk = (total / 100).max(1);

@@ -115,7 +115,7 @@ pub fn evaluate(
     let ss =
         (tail.iter().map(|(_, y)| e.size - y).sum::<f64>() / tail.len().max(1) as f64 / e.size)
             .abs();
-    let limit = sc.motor.current_limit;
+    let limit = sc.motor.current_limit.values()[e.joint];
     let sat = rows
         .iter()
         .filter(|r| r.t >= e.at)
@@ -284,8 +284,10 @@ pub fn scenario_gains(
     joint: usize,
     loop_kind: LoopKind,
 ) -> Result<LoopGains, String> {
+    let j = firmware_core::joint::Joint::from_index(joint)
+        .ok_or_else(|| format!("joint {joint}: must be 0 or 1"))?;
     let r = Runner::new(sc)?;
-    let c = r.cascade_config(joint);
+    let c = r.cascade_config(j);
     let pid = match loop_kind {
         LoopKind::Current => &c.current_loop,
         LoopKind::Velocity => &c.velocity_loop,

@@ -1,10 +1,14 @@
-//! The setup the host sends a PIL drive: every shipped scenario's fits one frame, survives the
-//! wire unchanged, and rebuilds on the far side into exactly the drives the host runs.
+//! The design the host sends a PIL drive: every shipped scenario's fits one frame and survives
+//! the wire unchanged; a design the drive must refuse is refused naming its field, on both
+//! sides of the wire.
 
+use firmware_core::design::{IdealGains, Loop, Part};
+use firmware_core::error::ErrorKind;
+use firmware_core::joint::Joint;
 use host_sim::runner::Runner;
 use host_sim::scenario::Scenario;
 use servo_link::frame::{Decoder, Kind, MAX_FRAME, decode, encode};
-use servo_link::message::Setup;
+use servo_link::message::{Setup, SetupError};
 
 fn scenarios() -> Vec<(String, Scenario)> {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
@@ -19,47 +23,80 @@ fn scenarios() -> Vec<(String, Scenario)> {
     v
 }
 
+/// `setup` through the encoder and the streaming decoder, and the frame's length.
+fn cross(setup: &Setup) -> (Setup, usize) {
+    let mut buf = [0u8; MAX_FRAME];
+    let n = encode(Kind::Setup, setup, &mut buf).expect("fits one frame");
+    let mut d = Decoder::new();
+    let mut got = None;
+    for &b in &buf[..n] {
+        if let Some((k, p)) = d.push(b) {
+            assert_eq!(k, Kind::Setup);
+            got = Some(decode::<Setup>(p).unwrap());
+        }
+    }
+    (got.expect("one frame"), n)
+}
+
 #[test]
-fn every_shipped_setup_crosses_the_link_intact_and_rebuilds_the_same_drives() {
+fn every_shipped_setup_crosses_the_link_intact() {
     for (name, sc) in scenarios() {
         let runner = Runner::new(&sc).unwrap();
-        let setup = runner.setup();
-        let mut buf = [0u8; MAX_FRAME];
-        let n = encode(Kind::Setup, setup, &mut buf).unwrap_or_else(|e| panic!("{name}: {e:?}"));
-        assert!(n <= MAX_FRAME, "{name}: {n} bytes");
-        let mut d = Decoder::new();
-        let mut got = None;
-        for &b in &buf[..n] {
-            if let Some((k, p)) = d.push(b) {
-                assert_eq!(k, Kind::Setup);
-                got = Some(decode::<Setup>(p).unwrap());
-            }
-        }
-        let got = got.unwrap_or_else(|| panic!("{name}: no frame"));
-        assert_eq!(&got, setup, "{name}");
-        let cfg = got.servo_config().unwrap();
-        for j in 0..2 {
-            assert_eq!(&cfg.drives[j], runner.cascade_config(j), "{name} joint {j}");
-        }
+        let (got, n) = cross(runner.design());
+        assert_eq!(&got, runner.design(), "{name}");
         println!("{name}: setup frame {n} bytes");
     }
 }
 
 #[test]
+fn per_joint_motors_and_absent_values_cross_the_link_as_they_are() {
+    let mut d = *Runner::new(&Scenario::default_scenario()).unwrap().design();
+    d.joints[1].motor.gear_ratio = 160.0;
+    d.joints[1].motor.torque_constant = 0.031;
+    d.joints[0].gains.velocity = Some(IdealGains {
+        kp: 2.0,
+        ti: None,
+        td: 0.0,
+    });
+    let (got, _) = cross(&d);
+    assert_eq!(got.joints[1].motor.gear_ratio, 160.0);
+    assert_eq!(got.joints[0].motor.gear_ratio, 100.0);
+    assert_eq!(got.joints[0].gains.velocity.unwrap().ti, None);
+    assert_eq!(got.joints[1].gains.velocity, None);
+    assert!(got.config().is_ok());
+}
+
+#[test]
 fn a_setup_the_drive_must_refuse_names_the_field() {
     let runner = Runner::new(&Scenario::default_scenario()).unwrap();
-    let mut bad = *runner.setup();
+    let mut bad = *runner.design();
     bad.tick_period = -50e-6;
-    let e = bad
-        .servo_config()
-        .and_then(|c| firmware_core::servo::ArmServo::new(&c))
-        .unwrap_err();
-    assert_eq!((e.scope, e.field), ("drives", "tick_period"));
-    let mut bad = *runner.setup();
+    let e = SetupError::from(cross(&bad).0.config().unwrap_err());
+    assert_eq!(
+        (e.part, e.kind, e.field),
+        (Part::TickPeriod, ErrorKind::NonPositive, "tick_period")
+    );
+
+    let mut bad = *runner.design();
     bad.pll_bandwidth = 1e9;
-    let e = bad
-        .servo_config()
-        .and_then(|c| firmware_core::servo::ArmServo::new(&c))
-        .unwrap_err();
-    assert_eq!((e.scope, e.field), ("encoders", "bandwidth"));
+    let e = cross(&bad).0.config().unwrap_err();
+    assert_eq!((e.part, e.error.field), (Part::PllBandwidth, "bandwidth"));
+
+    // no sentinel: an integral time of NaN is refused, not read as "no integral action"
+    let mut bad = *runner.design();
+    bad.joints[1].gains.position = Some(IdealGains {
+        kp: 20.0,
+        ti: Some(f32::NAN),
+        td: 0.0,
+    });
+    let e = cross(&bad).0.config().unwrap_err();
+    assert_eq!(
+        (e.joint, e.part, e.error.kind, e.error.field),
+        (
+            Some(Joint::Elbow),
+            Part::Gains(Loop::Position),
+            ErrorKind::NonFinite,
+            "ti"
+        )
+    );
 }

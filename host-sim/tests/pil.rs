@@ -65,7 +65,7 @@ fn pil_run_matches_the_host_build() {
 fn bad_frames_are_counted_and_refused_without_disturbing_the_run() {
     let sc = short();
     let mut host = Runner::new(&sc).unwrap();
-    let mut drive = QemuDrive::start("qemu-system-arm", &firmware(), host.setup()).unwrap();
+    let mut drive = QemuDrive::start("qemu-system-arm", &firmware(), host.design()).unwrap();
     let mut pil = Runner::new(&sc).unwrap();
     let mut frame = [0u8; MAX_FRAME];
     for k in 1..=2000u32 {
@@ -143,7 +143,7 @@ fn bad_frames_are_counted_and_refused_without_disturbing_the_run() {
 fn silence_trips_the_watchdog_to_the_safe_state() {
     let sc = short();
     let host = Runner::new(&sc).unwrap();
-    let mut drive = QemuDrive::start("qemu-system-arm", &firmware(), host.setup()).unwrap();
+    let mut drive = QemuDrive::start("qemu-system-arm", &firmware(), host.design()).unwrap();
     let mut m = MeasurementFrame {
         seq: 1,
         encoder: [0, 0],
@@ -158,10 +158,10 @@ fn silence_trips_the_watchdog_to_the_safe_state() {
     std::thread::sleep(Duration::from_millis(1200));
     m.seq = 101;
     let c = drive.exchange(&m).unwrap();
-    for j in 0..2 {
+    for j in firmware_core::joint::Joint::ALL {
         assert_eq!(c.fault(j), Some(Fault::Watchdog));
         assert_eq!(c.mode(j), Some(Mode::Disabled));
-        assert_eq!(c.duty[j], 0.0);
+        assert_eq!(c.duty[j.index()], 0.0);
     }
     let log = drive.stop().unwrap();
     assert!(log.contains("PIL watchdog: silent after tick 100"), "{log}");
@@ -173,10 +173,10 @@ fn silence_trips_the_watchdog_to_the_safe_state() {
 #[ignore = "needs QEMU and the PIL firmware: scripts/pil-run"]
 fn the_drive_refuses_a_bad_setup_naming_the_field() {
     let host = Runner::new(&short()).unwrap();
-    let mut bad = *host.setup();
+    let mut bad = *host.design();
     bad.velocity_divider = 0;
     let e = QemuDrive::start("qemu-system-arm", &firmware(), &bad)
         .err()
         .unwrap();
-    assert!(e.contains("drives.velocity_divider"), "{e}");
+    assert!(e.contains("VelocityDivider: velocity_divider"), "{e}");
 }

@@ -57,7 +57,9 @@ fn lugre_compensation_cuts_the_task_error_on_the_default_scenario() {
     for m in [&none, &lugre] {
         assert!(m.faults.is_empty(), "{:?}", m.faults);
         assert!(
-            m.peak_current_a.iter().all(|&i| i < sc.motor.current_limit),
+            m.peak_current_a
+                .iter()
+                .all(|&i| i < sc.motor.current_limit.max()),
             "{:?}",
             m.peak_current_a
         );

@@ -22,8 +22,9 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
     let sc = Scenario::default_scenario();
     let runner = Runner::new(&sc).unwrap();
     let mut with = sc.clone();
-    for j in 0..2 {
-        let truth: LugreParams = runner.true_friction(j).unwrap();
+    for joint in firmware_core::joint::Joint::ALL {
+        let j = joint.index();
+        let truth: LugreParams = runner.true_friction(joint).unwrap();
         let id = identify(&sc, j, |_, _| {}).unwrap().params;
         let (c, t) = (id.curve, truth.curve);
         assert!(

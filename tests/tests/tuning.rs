@@ -30,7 +30,7 @@ fn tuning_the_position_loop_from_a_poor_start() {
     let (c0, c1) = (t.initial.1.cost, t.tuned.1.cost);
     assert!(c1 < 0.7 * c0, "cost {c0} -> {c1}");
     assert!(
-        !t.tuned.1.faulted && t.tuned.1.peak_current <= sc.motor.current_limit * 1.01,
+        !t.tuned.1.faulted && t.tuned.1.peak_current <= sc.motor.current_limit.max() * 1.01,
         "{:?}",
         t.tuned.1
     );
@@ -69,7 +69,7 @@ fn tuning_the_current_loop_is_deterministic_and_its_block_loads() {
         a.initial.1.cost,
         a.tuned.1.cost
     );
-    assert!(!a.tuned.1.faulted && a.tuned.1.peak_current <= sc.motor.current_limit * 1.01);
+    assert!(!a.tuned.1.faulted && a.tuned.1.peak_current <= sc.motor.current_limit.max() * 1.01);
     // the TOML block is a scenario fragment as is
     let text = std::fs::read_to_string(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/scenarios/step.toml"),

@@ -71,8 +71,7 @@ pub fn run() -> ! {
         }
     }
     // the whole stack, as the control interrupt runs it, on the board's configuration
-    let setup = crate::config::setup();
-    if let Ok(mut servo) = setup.servo_config().and_then(|c| ArmServo::new(&c)) {
+    if let Ok(mut servo) = crate::config::design().servo() {
         let x = ServoInputs {
             encoder: [12, 65530],
             current: [1.0, -0.5],

@@ -113,15 +113,16 @@ fn main() -> ! {
 /// Configure the drive and hand it to the control interrupt; report its status.
 #[cfg(not(feature = "bench"))]
 fn drive(dp: pac::Peripherals) -> ! {
-    let setup = config::setup();
-    let servo = match setup.servo_config().and_then(|c| ArmServo::new(&c)) {
+    let servo = match config::design().servo() {
         Ok(s) => s,
         Err(e) => {
             defmt::error!(
-                "configuration refused: {=str}.{=str} ({})",
-                e.scope,
-                e.field,
-                e.kind
+                "configuration refused: {} {} {=str}.{=str} ({})",
+                e.joint,
+                e.part,
+                e.error.scope,
+                e.error.field,
+                e.error.kind
             );
             halt("configuration refused")
         }

@@ -16,6 +16,7 @@ use super::{Arm, ArmScalar, lit};
 /// Which of the two inverse-kinematics solutions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Elbow {
     /// `sin q2 >= 0`.
     #[default]

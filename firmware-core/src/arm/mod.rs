@@ -101,6 +101,7 @@ pub(crate) fn non_negative<T: ArmScalar>(x: T, name: &'static str) -> Result<T, 
 /// Physical parameters of a rigid planar two-link arm (SI).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct PhysicalParams<T> {
     /// Link masses m1, m2, kg.
     pub mass: [T; 2],
@@ -121,6 +122,36 @@ pub struct Arm<T> {
     p: [T; 4],
     g: [T; 2],
     a: [T; 2],
+}
+
+/// The serialised form of an [`Arm`]: its coefficients, validated on the way in.
+#[cfg(feature = "serde")]
+#[derive(serde::Serialize, serde::Deserialize)]
+struct ArmCoefficients<T> {
+    p: [T; 4],
+    g: [T; 2],
+    a: [T; 2],
+}
+
+#[cfg(feature = "serde")]
+impl<T: ArmScalar + serde::Serialize> serde::Serialize for Arm<T> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        ArmCoefficients {
+            p: self.p,
+            g: self.g,
+            a: self.a,
+        }
+        .serialize(s)
+    }
+}
+
+/// Deserialising validates as [`Arm::from_coefficients`] does.
+#[cfg(feature = "serde")]
+impl<'de, T: ArmScalar + serde::Deserialize<'de>> serde::Deserialize<'de> for Arm<T> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let c = ArmCoefficients::<T>::deserialize(d)?;
+        Arm::from_coefficients(c.p, c.g, c.a).map_err(serde::de::Error::custom)
+    }
 }
 
 impl<T: ArmScalar> Arm<T> {

@@ -21,6 +21,7 @@ use crate::error::ConfigError;
 /// Which velocity drives the compensator.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum VelocitySource {
     /// The loop's feedback velocity.
     Measured,
@@ -33,6 +34,7 @@ pub enum VelocitySource {
 /// Which tracking error drives the observer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum ErrorSource {
     /// `q - q_ref` (rad), zero outside position mode.
     Position,
@@ -43,6 +45,7 @@ pub enum ErrorSource {
 /// Friction compensation configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum CompensationConfig {
     /// No compensation.
     None,

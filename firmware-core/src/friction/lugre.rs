@@ -30,6 +30,7 @@ use crate::math::{abs, clamp, exp, one_minus_exp_neg, sqrt};
 /// State-update scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Scheme {
     /// Exact zero-order-hold solution (default).
     #[default]
@@ -41,6 +42,7 @@ pub enum Scheme {
 /// LuGre parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct LugreParams {
     /// Bristle stiffness sigma0 (force per displacement), `> 0`.
     pub sigma0: f32,

@@ -23,6 +23,7 @@ use crate::math::{abs, exp, powf, tanh};
 /// The Stribeck curve `g(v) = Fc + (Fs - Fc) exp(-|v/vs|^alpha)` (force units).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Stribeck {
     /// Coulomb level Fc, `> 0`.
     pub coulomb: f32,
@@ -85,6 +86,7 @@ impl Stribeck {
 /// `tanh(v / band)` in place of `sgn(v)` so that a compensator does not chatter on noise.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum StaticFriction {
     /// `F = Fc tanh(v/band) + fv v`.
     CoulombViscous {

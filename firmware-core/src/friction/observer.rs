@@ -18,6 +18,7 @@ use crate::error::{ConfigError, check};
 /// Observer configuration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ObserverConfig {
     /// The friction model the observer assumes.
     pub params: LugreParams,
@@ -96,6 +97,7 @@ impl LugreObserver {
 /// observer's rate by forward Euler on `θ̂`, projected onto its range.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct LevelAdaptationConfig {
     /// Adaptation gain γ, 1/(N m rad), `> 0`.
     pub gain: f32,

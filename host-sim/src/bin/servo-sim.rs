@@ -805,10 +805,10 @@ fn tune(a: &TuneArgs) -> Result<(), String> {
 fn identify(a: &IdentifyArgs) -> Result<(), String> {
     use host_sim::identify;
     let sc = load_scenario(&a.scenario)?;
-    if a.joint > 1 {
+    let Some(joint) = firmware_core::joint::Joint::from_index(a.joint) else {
         return Err(format!("--joint {}: must be 0 or 1", a.joint));
-    }
-    let truth = Runner::new(&sc)?.true_friction(a.joint);
+    };
+    let truth = Runner::new(&sc)?.true_friction(joint);
     let mut staging = Staging::new(&a.out)?;
     println!(
         "servo-sim identify: {} joint {} (plant friction {})",

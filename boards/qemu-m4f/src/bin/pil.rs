@@ -27,6 +27,7 @@ use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug::{self, EXIT_SUCCESS};
 use firmware_core::fault::Fault;
+use firmware_core::joint::Joint;
 use firmware_core::servo::{ArmServo, ServoInputs};
 use report::{fault_name, line};
 use servo_link::frame::{Decoder, Kind, MAX_FRAME, decode, encode};
@@ -118,10 +119,7 @@ fn main() -> ! {
         let reply = match kind {
             Kind::Setup => match decode::<Setup>(payload) {
                 Ok(setup) => {
-                    let built = setup
-                        .servo_config()
-                        .and_then(|cfg| ArmServo::new(&cfg))
-                        .map_err(SetupError::from);
+                    let built = setup.servo().map_err(SetupError::from);
                     let result = built.as_ref().map(|_| ()).map_err(|e| *e);
                     s.servo = built.ok();
                     s.expected = 1;
@@ -182,11 +180,13 @@ fn main() -> ! {
                     .text(if s.tripped { "tripped" } else { "quiet" })
                     .text(" faults ")
                     .text(fault_name(
-                        s.servo.as_ref().and_then(|v| v.drive(0).fault()),
+                        s.servo
+                            .as_ref()
+                            .and_then(|v| v.drive(Joint::Shoulder).fault()),
                     ))
                     .text(",")
                     .text(fault_name(
-                        s.servo.as_ref().and_then(|v| v.drive(1).fault()),
+                        s.servo.as_ref().and_then(|v| v.drive(Joint::Elbow).fault()),
                     ))
                     .emit();
                 debug::exit(EXIT_SUCCESS);

@@ -3,16 +3,23 @@
 //! The embedded default ([`Scenario::default_scenario`], `scenarios/default.toml`) is the first
 //! seed's experiment: 10 s of a circle (centre (1.2, 0.4) m, radius 0.25 m, period 5 s) drawn by
 //! the paper arm with SPEC motors (N = 100, 48 V, 20 A) and `stiff` LuGre joint friction.
-//! [`Scenario::validate`] checks every value and names the field and value it rejects.
+//! [`Scenario::validate`] checks every value and names the field and value it rejects: the
+//! simulator's own fields here, the drive's by firmware-core's design
+//! ([`crate::runner::setup`]).
 
+mod per_joint;
+
+use firmware_core::joint::Joint;
 use firmware_core::motor::MotorParams;
 use serde::{Deserialize, Serialize};
+
+pub use per_joint::PerJoint;
 
 use crate::plant::arm_plant::{Cogging, HardStop, Thermal};
 use crate::sensors::SensorConfig;
 
 /// The embedded default scenario's text.
-pub const DEFAULT_TOML: &str = include_str!("../scenarios/default.toml");
+pub const DEFAULT_TOML: &str = include_str!("../../scenarios/default.toml");
 
 /// A complete scenario.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
@@ -26,7 +33,7 @@ pub struct Scenario {
     /// Arm model.
     #[serde(default)]
     pub arm: ArmModel,
-    /// Motors (both joints).
+    /// Motors and gearboxes (each value for both joints or per joint).
     #[serde(default)]
     pub motor: Motor,
     /// Friction: the plant's truth set and the firmware's compensation.
@@ -147,48 +154,71 @@ fn gravity() -> f64 {
     9.8
 }
 
-/// Motor parameters for both joints (SPEC defaults; any field may be omitted).
+/// Motor and gearbox parameters (SPEC defaults; any field may be omitted). Each drive
+/// parameter is one number for both joints or an array `[shoulder, elbow]`.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Motor {
     /// Ohm.
-    pub resistance: f64,
+    pub resistance: PerJoint,
     /// H.
-    pub inductance: f64,
+    pub inductance: PerJoint,
     /// N m/A.
-    pub torque_constant: f64,
+    pub torque_constant: PerJoint,
     /// V s/rad.
-    pub back_emf_constant: f64,
+    pub back_emf_constant: PerJoint,
     /// kg m^2.
-    pub rotor_inertia: f64,
+    pub rotor_inertia: PerJoint,
     /// N m s/rad (motor side).
-    pub viscous_friction: f64,
+    pub viscous_friction: PerJoint,
     /// Gear ratio.
-    pub gear_ratio: f64,
-    /// Bus voltage, V.
+    pub gear_ratio: PerJoint,
+    /// Bus voltage, V (one bus feeds both bridges).
     pub bus_voltage: f64,
     /// Current limit, A.
-    pub current_limit: f64,
-    /// Cogging, if any.
+    pub current_limit: PerJoint,
+    /// Cogging, if any (both motors).
     pub cogging: Option<Cogging>,
-    /// Winding thermal model, if any.
+    /// Winding thermal model, if any (both motors).
     pub thermal: Option<Thermal>,
+}
+
+impl Motor {
+    /// Joint `j`'s motor and gearbox as firmware-core's parameters (f32).
+    pub fn params(&self, j: Joint) -> MotorParams {
+        let f = |p: &PerJoint| p.get(j) as f32;
+        MotorParams {
+            resistance: f(&self.resistance),
+            inductance: f(&self.inductance),
+            torque_constant: f(&self.torque_constant),
+            back_emf_constant: f(&self.back_emf_constant),
+            rotor_inertia: f(&self.rotor_inertia),
+            viscous_friction: f(&self.viscous_friction),
+            gear_ratio: f(&self.gear_ratio),
+        }
+    }
+
+    /// Joint `j`'s joint torque per ampere `N Kt`, N m/A.
+    pub fn joint_torque_constant(&self, j: Joint) -> f64 {
+        self.gear_ratio.get(j) * self.torque_constant.get(j)
+    }
 }
 
 impl Default for Motor {
     /// firmware-core's [`MotorParams::SPEC_DEFAULT`], 48 V, 20 A.
     fn default() -> Self {
         let m = MotorParams::SPEC_DEFAULT;
+        let both = |x: f32| PerJoint::Both(x.into());
         Self {
-            resistance: m.resistance.into(),
-            inductance: m.inductance.into(),
-            torque_constant: m.torque_constant.into(),
-            back_emf_constant: m.back_emf_constant.into(),
-            rotor_inertia: m.rotor_inertia.into(),
-            viscous_friction: m.viscous_friction.into(),
-            gear_ratio: m.gear_ratio.into(),
+            resistance: both(m.resistance),
+            inductance: both(m.inductance),
+            torque_constant: both(m.torque_constant),
+            back_emf_constant: both(m.back_emf_constant),
+            rotor_inertia: both(m.rotor_inertia),
+            viscous_friction: both(m.viscous_friction),
+            gear_ratio: both(m.gear_ratio),
             bus_voltage: 48.0,
-            current_limit: 20.0,
+            current_limit: PerJoint::Both(20.0),
             cogging: None,
             thermal: None,
         }
@@ -515,8 +545,18 @@ impl Scenario {
         Self::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 
-    /// Check every value that serde's types do not already constrain.
+    /// Check every value that serde's types do not already constrain: the simulator's own
+    /// fields here, the drive's through firmware-core's design
+    /// ([`ArmDesign::config`](firmware_core::design::ArmDesign::config)), its errors named as
+    /// this scenario's fields.
     pub fn validate(&self) -> Result<(), String> {
+        self.validate_simulator()?;
+        crate::runner::setup::Setup::new(self)?;
+        Ok(())
+    }
+
+    /// Check the simulator's own fields only (timing, plant effects, indices, injected faults).
+    pub fn validate_simulator(&self) -> Result<(), String> {
         let s = &self.simulation;
         check(
             s.duration.is_finite() && s.duration > 0.0 && s.duration <= 3600.0,
@@ -545,24 +585,8 @@ impl Scenario {
             "must be <= 1000",
         )?;
         let m = &self.motor;
-        for (v, f) in [
-            (m.resistance, "motor.resistance"),
-            (m.inductance, "motor.inductance"),
-            (m.torque_constant, "motor.torque_constant"),
-            (m.back_emf_constant, "motor.back_emf_constant"),
-            (m.rotor_inertia, "motor.rotor_inertia"),
-            (m.gear_ratio, "motor.gear_ratio"),
-            (m.bus_voltage, "motor.bus_voltage"),
-            (m.current_limit, "motor.current_limit"),
-        ] {
-            positive(v, f)?;
-        }
-        check(
-            m.viscous_friction.is_finite() && m.viscous_friction >= 0.0,
-            "motor.viscous_friction",
-            m.viscous_friction,
-            "must be >= 0",
-        )?;
+        // finite: the plant takes them in f64 before the design sees them in f32
+        positive(m.bus_voltage, "motor.bus_voltage")?;
         if let Some(c) = m.cogging {
             finite(c.amplitude, "motor.cogging.amplitude")?;
             finite(c.poles, "motor.cogging.poles")?;
@@ -574,81 +598,6 @@ impl Scenario {
             finite(t.ambient, "motor.thermal.ambient")?;
             finite(t.alpha, "motor.thermal.alpha")?;
         }
-        check(
-            self.friction.observer_gain.is_finite() && self.friction.observer_gain >= 0.0,
-            "friction.observer_gain",
-            self.friction.observer_gain,
-            "must be >= 0",
-        )?;
-        if let Some(a) = self.friction.adaptation {
-            positive(a.gain, "friction.adaptation.gain")?;
-            check(
-                a.lambda.is_finite() && a.lambda >= 0.0,
-                "friction.adaptation.lambda",
-                a.lambda,
-                "must be >= 0",
-            )?;
-            positive(a.max, "friction.adaptation.max")?;
-            check(
-                a.initial.is_finite() && (0.0..=a.max).contains(&a.initial),
-                "friction.adaptation.initial",
-                a.initial,
-                "must be in [0, friction.adaptation.max]",
-            )?;
-        }
-        let c = &self.control;
-        for (v, f) in [
-            (c.current_bandwidth_hz, "control.current_bandwidth_hz"),
-            (c.velocity_bandwidth_hz, "control.velocity_bandwidth_hz"),
-            (c.position_bandwidth_hz, "control.position_bandwidth_hz"),
-            (
-                c.computed_torque_bandwidth_hz,
-                "control.computed_torque_bandwidth_hz",
-            ),
-            (c.pll_bandwidth, "control.pll_bandwidth"),
-        ] {
-            positive(v, f)?;
-        }
-        match self.trajectory {
-            Trajectory::Circle {
-                centre,
-                radius,
-                period,
-                start_phase,
-                ramp_time,
-                ..
-            } => {
-                finite(centre[0], "trajectory.centre")?;
-                finite(centre[1], "trajectory.centre")?;
-                positive(radius, "trajectory.radius")?;
-                positive(period, "trajectory.period")?;
-                finite(start_phase, "trajectory.start_phase")?;
-                check(
-                    ramp_time.is_finite() && ramp_time >= 0.0,
-                    "trajectory.ramp_time",
-                    ramp_time,
-                    "must be >= 0",
-                )?;
-            }
-            Trajectory::Step { from, to, at } => {
-                for v in from.iter().chain(&to) {
-                    finite(*v, "trajectory.from/to")?;
-                }
-                finite(at, "trajectory.at")?;
-            }
-            Trajectory::MinJerk {
-                from,
-                to,
-                start,
-                duration,
-            } => {
-                for v in from.iter().chain(&to) {
-                    finite(*v, "trajectory.from/to")?;
-                }
-                finite(start, "trajectory.start")?;
-                positive(duration, "trajectory.duration")?;
-            }
-        }
         for (k, f) in self.friction.identified.iter().enumerate() {
             check(
                 f.joint < 2,
@@ -656,9 +605,6 @@ impl Scenario {
                 f.joint,
                 "must be 0 or 1",
             )?;
-            f.params()
-                .validate()
-                .map_err(|e| format!("friction.identified[{k}].{}: {e}", e.field))?;
         }
         for (k, g) in self.gains.iter().enumerate() {
             check(
@@ -666,21 +612,6 @@ impl Scenario {
                 &format!("gains[{k}].joint"),
                 g.joint,
                 "must be 0 or 1",
-            )?;
-            check(
-                g.kp.is_finite() && g.kp >= 0.0,
-                &format!("gains[{k}].kp"),
-                g.kp,
-                "must be finite and >= 0",
-            )?;
-            if let Some(ti) = g.ti {
-                positive(ti, &format!("gains[{k}].ti"))?;
-            }
-            check(
-                g.td.is_finite() && g.td >= 0.0,
-                &format!("gains[{k}].td"),
-                g.td,
-                "must be finite and >= 0",
             )?;
         }
         for (k, f) in self.faults.iter().enumerate() {

@@ -5,26 +5,23 @@
 
 #![allow(clippy::needless_range_loop)] // per-joint arrays side by side read best by index
 
-use firmware_core::arm::Arm;
+pub mod setup;
+
 use firmware_core::cascade::{CascadeConfig, Mode, Setpoint};
+use firmware_core::design::ArmDesign;
 use firmware_core::fault::Fault;
 use firmware_core::friction::lugre::LugreParams;
-use firmware_core::motor::MotorParams;
+use firmware_core::joint::Joint;
 use firmware_core::servo::{ArmServo, ServoInputs};
 use firmware_core::trajectory::Reference;
 use nalgebra::Vector2;
 use servo_link::frame::Stats;
-use servo_link::message::{
-    CommandFrame, CompensationSetup, FaultSetup, GainSetup, LoopSetup, LugreSetup,
-    MeasurementFrame, MotorSetup, ReferenceSetup, Setup,
-};
+use servo_link::message::{CommandFrame, MeasurementFrame};
 
-use crate::plant::arm_plant::{ArmPlant, JointPlant};
-use crate::scenario::{
-    ArmModel, CompensationKind, ElbowArg, FaultInjection, FrictionSet, LoopKind, Scenario,
-    Structure, Trajectory,
-};
+use crate::plant::arm_plant::ArmPlant;
+use crate::scenario::{FaultInjection, LoopKind, Scenario, Structure};
 use crate::sensors::Sensors;
+pub use setup::{Setup, friction_params};
 
 /// One recorded row of the trace.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -113,68 +110,6 @@ pub struct Metrics {
     pub ticks: u64,
 }
 
-/// The scenario's trajectory (f64; the link carries it in f32).
-fn reference_setup(tr: &Trajectory) -> ReferenceSetup<f64> {
-    match *tr {
-        Trajectory::Circle {
-            centre,
-            radius,
-            period,
-            start_phase,
-            ramp_time,
-            elbow,
-        } => ReferenceSetup::Circle {
-            centre,
-            radius,
-            period,
-            start_phase,
-            ramp_time,
-            elbow_positive: elbow == ElbowArg::Positive,
-        },
-        Trajectory::Step { from, to, at } => ReferenceSetup::Step { from, to, at },
-        Trajectory::MinJerk {
-            from,
-            to,
-            start,
-            duration,
-        } => ReferenceSetup::MinimumJerk {
-            from,
-            to,
-            start,
-            duration,
-        },
-    }
-}
-
-/// A firmware [`ConfigError`](firmware_core::ConfigError) as the scenario field it came from.
-fn scenario_error(e: firmware_core::ConfigError, sc: &Scenario) -> String {
-    match e.scope {
-        "reference" => format!(
-            "trajectory.{}: {e} (the circle must stay 2 cm inside the workspace)",
-            e.field
-        ),
-        "motor" => format!("motor.{}: {e}", e.field),
-        "encoders" if e.field == "bandwidth" => format!(
-            "control.pll_bandwidth = {}: must be at most {} rad/s",
-            sc.control.pll_bandwidth,
-            0.5 / sc.simulation.tick
-        ),
-        "arm" => format!("arm: {e}"),
-        "friction" => format!("friction: {e}"),
-        _ => format!("control: {e}"),
-    }
-}
-
-/// The friction set as LuGre parameters (joint inertia for the `stiff` damping: the arm's
-/// largest D_jj plus the reflected rotor inertia).
-pub fn friction_params(set: FrictionSet, inertia: f32) -> Option<LugreParams> {
-    match set {
-        FrictionSet::None => None,
-        FrictionSet::Paper => Some(LugreParams::PAPER_JOINT),
-        FrictionSet::Stiff => Some(LugreParams::stiff_joint(inertia)),
-    }
-}
-
 /// A drive reached over a link (processor in the loop): it answers each tick's measurement
 /// frame with its command frame.
 pub trait RemoteDrive {
@@ -190,7 +125,7 @@ pub struct Runner {
     /// The firmware stack, built in this process (also when a remote drive runs it: that
     /// validates the setup and keeps the configuration for inspection).
     servo: ArmServo,
-    setup: Setup,
+    design: ArmDesign,
     truth: Reference<f64>,
     samples: u64,
     duty: [f32; 2],
@@ -256,140 +191,19 @@ impl Runner {
     }
 
     fn build(scenario: &Scenario, experiment: Option<Excitation>) -> Result<Self, String> {
-        scenario.validate()?;
+        scenario.validate_simulator()?;
         let sc = scenario;
-        let m = &sc.motor;
-        let motor = MotorParams {
-            resistance: m.resistance as f32,
-            inductance: m.inductance as f32,
-            torque_constant: m.torque_constant as f32,
-            back_emf_constant: m.back_emf_constant as f32,
-            rotor_inertia: m.rotor_inertia as f32,
-            viscous_friction: m.viscous_friction as f32,
-            gear_ratio: m.gear_ratio as f32,
-        };
-        motor
-            .validate()
-            .map_err(|e| format!("motor.{}: {e}", e.field))?;
-        let arm64 = match sc.arm {
-            ArmModel::Paper => Arm::<f64>::paper(),
-            ArmModel::Physical {
-                mass,
-                length,
-                com,
-                inertia,
-                gravity,
-            } => Arm::from_physical(&firmware_core::arm::PhysicalParams {
-                mass,
-                length,
-                com,
-                inertia,
-                gravity,
-            })
-            .map_err(|e| format!("arm.{}: {e}", e.field))?,
-        };
-        let reflected = f64::from(motor.reflected_inertia());
-        // inertia seen by each joint's velocity loop: the largest D_jj, rotor included
-        let [p1, p2, _, p4] = arm64.coefficients();
-        let inertia = [p1 + 2.0 * p2.abs() + reflected, p4 + reflected];
-        let truth: [Option<LugreParams>; 2] =
-            [0, 1].map(|j| friction_params(sc.friction.plant, inertia[j] as f32));
-        let model_set = sc.friction.model.unwrap_or(match sc.friction.plant {
-            FrictionSet::None => FrictionSet::Stiff,
-            s => s,
-        });
-        let model: [Option<LugreParams>; 2] =
-            [0, 1].map(
-                |j| match sc.friction.identified.iter().find(|f| f.joint == j) {
-                    Some(f) => Some(f.params()),
-                    None => friction_params(model_set, inertia[j] as f32),
-                },
-            );
-        let joints = [0, 1].map(|j| JointPlant {
-            motor,
-            friction: truth[j],
-            cogging: m.cogging,
-            thermal: m.thermal,
-            hard_stop: None,
-        });
+        let setup = Setup::new(sc)?;
         let h = sc.simulation.tick;
-        let mut plant = ArmPlant::new(&arm64, &joints, h, sc.simulation.substeps)?;
+        let mut plant = ArmPlant::new(&setup.arm, &setup.joints, h, sc.simulation.substeps)?;
         let sensors = Sensors::new(&sc.sensors, sc.simulation.seed)?;
-        let c = &sc.control;
-        let tau = std::f64::consts::TAU;
-        let mut gains = [None; 6];
-        for (slot, g) in gains.iter_mut().zip(&sc.gains) {
-            *slot = Some(GainSetup {
-                joint: g.joint as u8,
-                loop_kind: match g.loop_kind {
-                    LoopKind::Current => LoopSetup::Current,
-                    LoopKind::Velocity => LoopSetup::Velocity,
-                    LoopKind::Position => LoopSetup::Position,
-                },
-                kp: g.kp as f32,
-                ti: g.ti.map_or(0.0, |t| t as f32),
-                td: g.td as f32,
-            });
-        }
-        let reference64 = reference_setup(&sc.trajectory);
-        let truth_reference = Reference::new(&reference64.config(), plant.arm())
-            .map_err(|e| scenario_error(e.within("reference"), sc))?;
-        let r0 = truth_reference.joint(0.0);
-        let origin = [r0.q.x as f32, r0.q.y as f32];
-        let setup = Setup {
-            tick_period: h as f32,
-            velocity_divider: sc.simulation.velocity_divider,
-            position_divider: sc.simulation.position_divider,
-            motor: MotorSetup::from(motor),
-            current_limit: m.current_limit as f32,
-            bus_voltage: m.bus_voltage as f32,
-            velocity_limit: (0.8 * m.bus_voltage / (m.back_emf_constant * m.gear_ratio)) as f32,
-            bandwidth: [
-                (tau * c.current_bandwidth_hz) as f32,
-                (tau * c.velocity_bandwidth_hz) as f32,
-                (tau * c.position_bandwidth_hz) as f32,
-            ],
-            joint_inertia: inertia.map(|x| x as f32),
-            faults: FaultSetup {
-                current_trip: (1.5 * m.current_limit) as f32,
-                current_sustained: (0.9 * m.current_limit) as f32,
-                sustained_ticks: (1.0 / h) as u32,
-                following_error: 0.2,
-                overspeed: (0.95 * m.bus_voltage / (m.back_emf_constant * m.gear_ratio)) as f32,
-                bus_voltage: ((0.5 * m.bus_voltage) as f32, (1.25 * m.bus_voltage) as f32),
-                position_limits: (-10.0, 10.0),
-            },
-            gains,
-            computed_torque: sc.control.structure == Structure::ComputedTorque,
-            computed_torque_bandwidth: (tau * c.computed_torque_bandwidth_hz) as f32,
-            compensation: match sc.friction.compensation {
-                CompensationKind::None => CompensationSetup::None,
-                CompensationKind::Static => CompensationSetup::Static,
-                CompensationKind::Lugre => CompensationSetup::Lugre,
-            },
-            observer_gain: sc.friction.observer_gain as f32,
-            friction_model: model.map(|p| p.map(LugreSetup::from)),
-            friction_adaptation: sc
-                .friction
-                .adaptation
-                .map(|a| [a.gain, a.lambda, a.max, a.initial].map(|x| x as f32)),
-            encoder_counts: sc.sensors.encoder_counts,
-            pll_bandwidth: c.pll_bandwidth as f32,
-            origin,
-            arm: (
-                arm64.coefficients().map(|x| x as f32),
-                arm64.gravity_coefficients().map(|x| x as f32),
-                arm64.lengths().map(|x| x as f32),
-            ),
-            reference: reference64.map(|x| x as f32),
-        };
-        let cfg = setup.servo_config().map_err(|e| scenario_error(e, sc))?;
-        let mut servo = ArmServo::new(&cfg).map_err(|e| scenario_error(e, sc))?;
+        let mut servo = ArmServo::new(&setup.config).map_err(|e| format!("control: {e}"))?;
         // start at rest on the reference
+        let r0 = setup.reference.joint(0.0);
         plant.set_state([r0.q.x, r0.q.y], [0.0; 2]);
         if let Some(e) = &experiment {
-            for j in 0..2 {
-                let mode = if e.joint == j {
+            for j in Joint::ALL {
+                let mode = if e.joint == j.index() {
                     match e.loop_kind {
                         LoopKind::Current => Mode::Current,
                         LoopKind::Velocity => Mode::Velocity,
@@ -408,11 +222,11 @@ impl Runner {
             plant,
             sensors,
             servo,
-            setup,
-            truth: truth_reference,
+            design: setup.design,
+            truth: setup.reference,
             samples: 0,
             duty: [0.0; 2],
-            bus: m.bus_voltage,
+            bus: sc.motor.bus_voltage,
             tick: 0,
             h,
             setpoints: [Setpoint::default(); 2],
@@ -425,24 +239,24 @@ impl Runner {
             bridge_on: [true; 2],
             experiment,
             last_measured: [[0.0; 3]; 2],
-            configs: cfg.drives,
-            truth_friction: truth,
+            configs: setup.config.drives,
+            truth_friction: setup.truth_friction,
         })
     }
 
-    /// What the drive is sent at start: its configuration in primitive form.
-    pub fn setup(&self) -> &Setup {
-        &self.setup
+    /// What the drive is sent at start: its design.
+    pub fn design(&self) -> &ArmDesign {
+        &self.design
     }
 
     /// The plant's true friction parameters at joint `j` (`None` for a friction-free plant).
-    pub fn true_friction(&self, j: usize) -> Option<LugreParams> {
-        self.truth_friction[j.min(1)]
+    pub const fn true_friction(&self, j: Joint) -> Option<LugreParams> {
+        *j.of(&self.truth_friction)
     }
 
     /// The cascade configuration of joint `j`'s drive (gains as designed or overridden).
-    pub fn cascade_config(&self, j: usize) -> &CascadeConfig {
-        &self.configs[j.min(1)]
+    pub const fn cascade_config(&self, j: Joint) -> &CascadeConfig {
+        j.of(&self.configs)
     }
 
     /// Ticks in the scenario.
@@ -497,7 +311,7 @@ impl Runner {
             position: q,
             ..Setpoint::default()
         };
-        let origin = self.setup.origin;
+        let origin = self.design.origin;
         let mut sp = [hold(origin[0]), hold(origin[1])];
         sp[e.joint] = match e.loop_kind {
             LoopKind::Current => Setpoint {
@@ -589,20 +403,21 @@ impl Runner {
                 f64::from(frame.current[j]),
             ]
         });
-        for j in 0..2 {
-            self.duty[j] = cmd.duty[j];
-            if let (Some(f), false) = (cmd.fault(j), self.latched[j]) {
-                self.latched[j] = true;
+        for j in Joint::ALL {
+            let k = j.index();
+            self.duty[k] = cmd.duty[k];
+            if let (Some(f), false) = (cmd.fault(j), self.latched[k]) {
+                self.latched[k] = true;
                 self.metrics.faults.push(FaultEvent {
-                    joint: j,
+                    joint: k,
                     fault: f,
                     t,
-                    duty: f64::from(cmd.duty[j]),
+                    duty: f64::from(cmd.duty[k]),
                 });
             }
         }
         // a disabled axis turns its bridge off (the motor coasts)
-        self.bridge_on = [0, 1].map(|j| cmd.mode(j) != Some(Mode::Disabled));
+        self.bridge_on = Joint::ALL.map(|j| cmd.mode(j) != Some(Mode::Disabled));
         self.friction_estimate = cmd.friction;
         self.account(t, cmd)
     }

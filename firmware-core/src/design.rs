@@ -1,0 +1,614 @@
+//! Drive design: from a description of the physical drive (per joint: motor and gearbox,
+//! supply, limits, loop bandwidths, encoder, friction model, gain overrides; for the arm: the
+//! link model, structure, compensation and reference) to the validated [`ArmServoConfig`].
+//!
+//! This is the one home of the drive-design rules; the host simulator, the QEMU firmware, the
+//! link and the STM32 board all call [`ArmDesign::config`]:
+//!
+//! | quantity | rule |
+//! |---|---|
+//! | top speed | `w_top = V_bus / (Ke N)` (no-load joint speed at the nominal bus) |
+//! | velocity limit (position loop output) | `VELOCITY_LIMIT_RATIO w_top` = 0.8 `w_top` |
+//! | over-speed trip | `OVERSPEED_RATIO w_top` = 0.95 `w_top` |
+//! | instant over-current trip | `CURRENT_TRIP_RATIO I_max` = 1.5 `I_max` |
+//! | sustained over-current | `CURRENT_SUSTAINED_RATIO I_max` = 0.9 `I_max` for `SUSTAINED_TIME` = 1 s |
+//! | bus window | `[BUS_MIN_RATIO, BUS_MAX_RATIO] V_bus` = `[0.5, 1.25] V_bus` |
+//! | velocity-loop inertia | shoulder `p1 + 2|p2| + N1² Jm1`, elbow `p4 + N2² Jm2` (the largest `D_jj`) |
+//! | arm model | the link coefficients plus `N_j² Jm_j` on `D_jj` |
+//! | loop gains | [`CascadeConfig::tuned`] from the bandwidths, then the overrides ([`IdealGains`]) |
+//! | static compensation | the LuGre set's Stribeck curve plus `sigma2 v`, linear within ±[`STATIC_BAND`] |
+//! | computed-torque gains | `Kp = ω²`, `Kv = 2ω` |
+//!
+//! ```
+//! use firmware_core::design::ArmDesign;
+//! use firmware_core::servo::ArmServo;
+//! let design = ArmDesign::spec_default();
+//! let cfg = design.config().unwrap();
+//! // velocity limit 0.8 * 48 V / (0.056 V s/rad * 100) = 6.857 rad/s
+//! let (_, w_max) = cfg.drives[0].position_loop.output_limits;
+//! assert!((w_max - 6.857_143).abs() < 1e-5);
+//! assert!(ArmServo::new(&cfg).is_ok());
+//! ```
+
+use crate::arm::Arm;
+use crate::cascade::{Cascade, CascadeConfig, Tuning};
+use crate::error::{ConfigError, check};
+use crate::estimate::{Encoder, EncoderConfig};
+use crate::fault::FaultConfig;
+use crate::friction::StaticFriction;
+use crate::friction::compensation::CompensationConfig;
+use crate::friction::lugre::{LugreParams, Scheme};
+use crate::friction::observer::{LevelAdaptation, LevelAdaptationConfig, ObserverConfig};
+use crate::joint::Joint;
+use crate::motor::MotorParams;
+use crate::pid::{AntiWindup, Gains, PidConfig};
+use crate::servo::{ArmFriction, ArmServo, ArmServoConfig, Structure};
+use crate::trajectory::{Reference, ReferenceConfig};
+
+/// Velocity limit of the position loop as a fraction of the top speed.
+pub const VELOCITY_LIMIT_RATIO: f32 = 0.8;
+/// Over-speed trip as a fraction of the top speed.
+pub const OVERSPEED_RATIO: f32 = 0.95;
+/// Instant over-current trip as a multiple of the current limit.
+pub const CURRENT_TRIP_RATIO: f32 = 1.5;
+/// Sustained over-current level as a fraction of the current limit.
+pub const CURRENT_SUSTAINED_RATIO: f32 = 0.9;
+/// Time above the sustained level that trips, s.
+pub const SUSTAINED_TIME: f32 = 1.0;
+/// Lowest allowed bus voltage as a fraction of the nominal.
+pub const BUS_MIN_RATIO: f32 = 0.5;
+/// Highest allowed bus voltage as a multiple of the nominal.
+pub const BUS_MAX_RATIO: f32 = 1.25;
+/// Half-width of the static friction model's linear band around zero speed, rad/s.
+pub const STATIC_BAND: f32 = 1e-3;
+/// Clearance of a circle reference from the workspace boundary, m.
+pub const CIRCLE_MARGIN: f32 = 0.02;
+/// Width of the encoder counters, bits (the timers of the supported boards).
+pub const COUNTER_BITS: u32 = 16;
+
+/// Loop bandwidths, rad/s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Bandwidths {
+    /// Current-loop crossover ωc, rad/s, `> R/L`.
+    pub current: f32,
+    /// Velocity-loop crossover ωv, rad/s, `> 0`.
+    pub velocity: f32,
+    /// Position-loop bandwidth ωp, rad/s, `> 0`.
+    pub position: f32,
+}
+
+/// Ideal-form gains `kp (1 + 1/(Ti s) + Td s)` replacing one loop's design.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct IdealGains {
+    /// Proportional gain (V/A, A/(rad/s) or (rad/s)/rad), `>= 0`.
+    pub kp: f32,
+    /// Integral time, s, `> 0`; `None` for no integral action.
+    pub ti: Option<f32>,
+    /// Derivative time, s, `>= 0`.
+    pub td: f32,
+}
+
+impl IdealGains {
+    /// The loop `base` with these gains: back-calculation anti-windup with
+    /// `Tt = max(Ti, 20 h)` (`h` the loop's tick, s), clamping without integral.
+    fn apply(&self, base: PidConfig, tick: f32) -> PidConfig {
+        PidConfig {
+            gains: Gains::Ideal {
+                kp: self.kp,
+                ti: self.ti.unwrap_or(f32::INFINITY),
+                td: self.td,
+            },
+            anti_windup: match self.ti {
+                Some(ti) => AntiWindup::BackCalculation {
+                    tracking_time: if ti > 20.0 * tick { ti } else { 20.0 * tick },
+                },
+                None => AntiWindup::Clamping,
+            },
+            ..base
+        }
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        check::non_negative(self.kp, "kp")?;
+        if let Some(ti) = self.ti {
+            check::positive(ti, "ti")?;
+        }
+        check::non_negative(self.td, "td")?;
+        Ok(())
+    }
+}
+
+/// One of a drive's three loops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[repr(u8)]
+pub enum Loop {
+    /// The current PI.
+    Current = 0,
+    /// The velocity PI.
+    Velocity = 1,
+    /// The position P/PID.
+    Position = 2,
+}
+
+/// Gain overrides per loop; `None` keeps the bandwidth design.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct LoopGains {
+    /// Current loop (the override uses setpoint weight 1: the design's weight cancels `R i_ref`
+    /// for its own gains only).
+    pub current: Option<IdealGains>,
+    /// Velocity loop.
+    pub velocity: Option<IdealGains>,
+    /// Position loop.
+    pub position: Option<IdealGains>,
+}
+
+impl LoopGains {
+    /// The override of loop `l`.
+    pub const fn get(&self, l: Loop) -> Option<IdealGains> {
+        match l {
+            Loop::Current => self.current,
+            Loop::Velocity => self.velocity,
+            Loop::Position => self.position,
+        }
+    }
+
+    /// The override of loop `l`, to set.
+    pub const fn get_mut(&mut self, l: Loop) -> &mut Option<IdealGains> {
+        match l {
+            Loop::Current => &mut self.current,
+            Loop::Velocity => &mut self.velocity,
+            Loop::Position => &mut self.position,
+        }
+    }
+}
+
+/// One joint's drive: motor and gearbox, supply and limits, loop design, encoder, friction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct JointDesign {
+    /// Motor and gearbox.
+    pub motor: MotorParams,
+    /// Nominal bus voltage, V, `> 0` (the current loop's voltage limit).
+    pub bus_voltage: f32,
+    /// Continuous current limit `I_max`, A, `> 0` (the velocity loop's output limit).
+    pub current_limit: f32,
+    /// Loop bandwidths.
+    pub bandwidth: Bandwidths,
+    /// Gain overrides.
+    pub gains: LoopGains,
+    /// Position-mode following-error trip, rad, `> 0`.
+    pub following_error: f32,
+    /// Soft joint limits `(min, max)`, rad.
+    pub position_limits: (f32, f32),
+    /// Encoder counts per motor revolution (quadrature edges), `>= 1`.
+    pub encoder_counts: u32,
+    /// The joint's friction as the compensation models it; `None` for no model (no
+    /// compensation on this joint).
+    pub friction: Option<LugreParams>,
+}
+
+impl JointDesign {
+    /// The SPEC joint: SPEC motor (N = 100), 48 V, 20 A, ωc = 2π 1 kHz, ωv = 2π 50 Hz,
+    /// ωp = 2π 10 Hz, following error 0.2 rad, ±10 rad, 16384 counts, no friction model.
+    pub const SPEC_DEFAULT: Self = Self {
+        motor: MotorParams::SPEC_DEFAULT,
+        bus_voltage: 48.0,
+        current_limit: 20.0,
+        bandwidth: Bandwidths {
+            current: core::f32::consts::TAU * 1000.0,
+            velocity: core::f32::consts::TAU * 50.0,
+            position: core::f32::consts::TAU * 10.0,
+        },
+        gains: LoopGains {
+            current: None,
+            velocity: None,
+            position: None,
+        },
+        following_error: 0.2,
+        position_limits: (-10.0, 10.0),
+        encoder_counts: 16384,
+        friction: None,
+    };
+
+    /// No-load joint speed at the nominal bus, `V_bus / (Ke N)`, rad/s.
+    pub fn top_speed(&self) -> f32 {
+        self.motor.no_load_speed(self.bus_voltage)
+    }
+
+    /// The fault thresholds of the table above for control tick `h` (s).
+    pub fn faults(&self, h: f32) -> FaultConfig {
+        let top = self.top_speed();
+        FaultConfig {
+            current_trip: CURRENT_TRIP_RATIO * self.current_limit,
+            current_sustained: CURRENT_SUSTAINED_RATIO * self.current_limit,
+            sustained_ticks: sustained_ticks(h),
+            following_error: self.following_error,
+            overspeed: OVERSPEED_RATIO * top,
+            bus_voltage: (
+                BUS_MIN_RATIO * self.bus_voltage,
+                BUS_MAX_RATIO * self.bus_voltage,
+            ),
+            position_limits: self.position_limits,
+        }
+    }
+
+    /// Check the fields this type owns (the motor, supply, limits and overrides).
+    fn validate(&self) -> Result<(), (Part, ConfigError)> {
+        self.motor.validate().map_err(|e| (Part::Motor, e))?;
+        let at = |p: Part| move |e: ConfigError| (p, e);
+        check::positive(self.bus_voltage, "bus_voltage").map_err(at(Part::BusVoltage))?;
+        check::positive(self.current_limit, "current_limit").map_err(at(Part::CurrentLimit))?;
+        let b = &self.bandwidth;
+        check::positive(b.current, "current").map_err(at(Part::Bandwidth(Loop::Current)))?;
+        check::positive(b.velocity, "velocity").map_err(at(Part::Bandwidth(Loop::Velocity)))?;
+        check::positive(b.position, "position").map_err(at(Part::Bandwidth(Loop::Position)))?;
+        for l in [Loop::Current, Loop::Velocity, Loop::Position] {
+            if let Some(g) = self.gains.get(l) {
+                g.validate().map_err(at(Part::Gains(l)))?;
+            }
+        }
+        check::positive(self.following_error, "following_error")
+            .map_err(at(Part::FollowingError))?;
+        check::range(self.position_limits, "position_limits").map_err(at(Part::PositionLimits))?;
+        check::nonzero(self.encoder_counts, "encoder_counts").map_err(at(Part::EncoderCounts))?;
+        if let Some(p) = &self.friction {
+            p.validate().map_err(at(Part::Friction))?;
+        }
+        Ok(())
+    }
+}
+
+/// Ticks of [`SUSTAINED_TIME`] at tick `h`, rounded, at least 1.
+fn sustained_ticks(h: f32) -> u32 {
+    let n = libm::roundf(SUSTAINED_TIME / h);
+    // saturating float-to-int: NaN gives 0, which the max lifts to 1
+    (n as u32).max(1)
+}
+
+/// The friction compensation the drive applies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum Compensation {
+    /// None.
+    None,
+    /// Each joint's static model ([`static_model`]) at the reference velocity.
+    Static,
+    /// A LuGre observer per joint.
+    Lugre {
+        /// Observer gain k, 1/s, `>= 0`.
+        observer_gain: f32,
+        /// Friction-level adaptation (computed-torque structure), if any.
+        adaptation: Option<LevelAdaptationConfig>,
+    },
+}
+
+/// The whole drive: both joints, the arm, the control structure, the reference.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct ArmDesign {
+    /// Control tick (current-loop period), s, `> 0`.
+    pub tick_period: f32,
+    /// The velocity loops run every `velocity_divider` ticks, `>= 1`.
+    pub velocity_divider: u32,
+    /// The position loops and the arm task run every `position_divider` ticks, `>= 1`.
+    pub position_divider: u32,
+    /// Per joint, shoulder first.
+    pub joints: [JointDesign; 2],
+    /// The links (without the motors: the design adds each reflected rotor inertia).
+    pub arm: Arm<f32>,
+    /// Control structure.
+    pub structure: Structure,
+    /// Computed-torque error bandwidth ω, rad/s, `> 0` (`Kp = ω²`, `Kv = 2ω`; the cascade
+    /// structure uses the controller for its model feedforward only).
+    pub computed_torque_bandwidth: f32,
+    /// Friction compensation.
+    pub compensation: Compensation,
+    /// Encoder tracking-PLL bandwidth, rad/s, in `(0, 0.5 / tick_period]`.
+    pub pll_bandwidth: f32,
+    /// Joint angles at the encoders' zero, rad (homing).
+    pub origin: [f32; 2],
+    /// The reference the arm follows.
+    pub reference: ReferenceConfig<f32>,
+}
+
+/// The part of an [`ArmDesign`] a [`DesignError`] is about: one variant per field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[non_exhaustive]
+pub enum Part {
+    /// [`ArmDesign::tick_period`].
+    TickPeriod,
+    /// [`ArmDesign::velocity_divider`].
+    VelocityDivider,
+    /// [`ArmDesign::position_divider`].
+    PositionDivider,
+    /// [`JointDesign::motor`] (the error's field is the [`MotorParams`] field).
+    Motor,
+    /// [`JointDesign::bus_voltage`].
+    BusVoltage,
+    /// [`JointDesign::current_limit`].
+    CurrentLimit,
+    /// One of [`JointDesign::bandwidth`].
+    Bandwidth(Loop),
+    /// One loop of [`JointDesign::gains`] (the error's field is `kp`, `ti` or `td`).
+    Gains(Loop),
+    /// [`JointDesign::following_error`].
+    FollowingError,
+    /// [`JointDesign::position_limits`].
+    PositionLimits,
+    /// [`JointDesign::encoder_counts`].
+    EncoderCounts,
+    /// [`JointDesign::friction`] (the error's field is the [`LugreParams`] field).
+    Friction,
+    /// The joint's cascade as derived (a loop the bandwidths and the tick cannot realise, e.g.
+    /// `ωc <= R/L` or a PLL faster than half the tick rate; the error names the loop's field).
+    Drive,
+    /// [`ArmDesign::arm`] with the reflected rotor inertia.
+    Arm,
+    /// [`ArmDesign::computed_torque_bandwidth`].
+    ComputedTorqueBandwidth,
+    /// [`Compensation::Lugre::observer_gain`].
+    ObserverGain,
+    /// [`Compensation::Lugre::adaptation`] (the error's field is the
+    /// [`LevelAdaptationConfig`] field).
+    Adaptation,
+    /// [`ArmDesign::pll_bandwidth`].
+    PllBandwidth,
+    /// [`ArmDesign::origin`].
+    Origin,
+    /// [`ArmDesign::reference`] (the error's field is the reference's).
+    Reference,
+    /// A configuration [`ArmDesign::config`] derived that the stack still refused (none is
+    /// known: the property tests build the stack from every design they generate).
+    Stack,
+}
+
+/// A refused [`ArmDesign`]: which joint (if the field is per joint), which field, and what is
+/// wrong with it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct DesignError {
+    /// The joint, for a field of [`JointDesign`].
+    pub joint: Option<Joint>,
+    /// The field.
+    pub part: Part,
+    /// The check that failed (its `field` is the leaf inside `part`).
+    pub error: ConfigError,
+}
+
+impl core::fmt::Display for DesignError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        if let Some(j) = self.joint {
+            write!(f, "{j} ")?;
+        }
+        write!(f, "{:?}: {}", self.part, self.error)
+    }
+}
+
+impl core::error::Error for DesignError {}
+
+/// The static model the compensation uses for a LuGre set: its steady-state Stribeck curve plus
+/// the viscous term, linear within ±[`STATIC_BAND`].
+pub const fn static_model(p: &LugreParams) -> StaticFriction {
+    StaticFriction::Stribeck {
+        curve: p.curve,
+        viscous: p.sigma2,
+        band: STATIC_BAND,
+    }
+}
+
+impl ArmDesign {
+    /// The SPEC drive on the paper arm at 20 kHz (dividers 4 and 20), cascade structure, no
+    /// compensation, holding the power-up position (a zero step), ω_ct = 2π 5 Hz, PLL 1000 rad/s.
+    pub fn spec_default() -> Self {
+        use nalgebra::Vector2;
+        Self {
+            tick_period: 50e-6,
+            velocity_divider: 4,
+            position_divider: 20,
+            joints: [JointDesign::SPEC_DEFAULT; 2],
+            arm: Arm::paper(),
+            structure: Structure::Cascade,
+            computed_torque_bandwidth: core::f32::consts::TAU * 5.0,
+            compensation: Compensation::None,
+            pll_bandwidth: 1000.0,
+            origin: [0.0; 2],
+            reference: ReferenceConfig::Step(crate::trajectory::Step {
+                from: Vector2::zeros(),
+                to: Vector2::zeros(),
+                at: 0.0,
+            }),
+        }
+    }
+
+    /// The arm model the stack uses: the links plus each joint's `N² Jm` on `D_jj`.
+    pub fn arm_with_rotors(&self) -> Result<Arm<f32>, ConfigError> {
+        let [j0, j1] = &self.joints;
+        self.arm
+            .with_reflected_inertia([j0.motor.reflected_inertia(), j1.motor.reflected_inertia()])
+    }
+
+    /// Inertia each joint's velocity loop is designed for, kg m²: the largest `D_jj` over
+    /// `q2` with the rotors, shoulder `p1 + 2|p2|`, elbow `p4`.
+    pub fn joint_inertia(&self) -> Result<[f32; 2], ConfigError> {
+        let [p1, p2, _, p4] = self.arm_with_rotors()?.coefficients();
+        Ok([p1 + 2.0 * crate::math::abs(p2), p4])
+    }
+
+    /// Validate the design and derive the stack's configuration (the table in the module
+    /// docs). A configuration this returns is accepted by
+    /// [`ArmServo::new`](crate::servo::ArmServo::new).
+    pub fn config(&self) -> Result<ArmServoConfig, DesignError> {
+        let top = |part: Part| {
+            move |error: ConfigError| DesignError {
+                joint: None,
+                part,
+                error,
+            }
+        };
+        let h = check::positive(self.tick_period, "tick_period").map_err(top(Part::TickPeriod))?;
+        let nv = check::nonzero(self.velocity_divider, "velocity_divider")
+            .map_err(top(Part::VelocityDivider))?;
+        let np = check::nonzero(self.position_divider, "position_divider")
+            .map_err(top(Part::PositionDivider))?;
+        for j in Joint::ALL {
+            j.of(&self.joints)
+                .validate()
+                .map_err(|(part, error)| DesignError {
+                    joint: Some(j),
+                    part,
+                    error,
+                })?;
+        }
+        let arm = self.arm_with_rotors().map_err(top(Part::Arm))?;
+        let inertia = self.joint_inertia().map_err(top(Part::Arm))?;
+        let w = check::positive(self.computed_torque_bandwidth, "computed_torque_bandwidth")
+            .map_err(top(Part::ComputedTorqueBandwidth))?;
+        let hp = h * np as f32;
+        if let Compensation::Lugre {
+            observer_gain,
+            adaptation,
+        } = &self.compensation
+        {
+            check::non_negative(*observer_gain, "observer_gain")
+                .map_err(top(Part::ObserverGain))?;
+            if let Some(a) = adaptation {
+                LevelAdaptation::new(a, hp).map_err(top(Part::Adaptation))?;
+            }
+        }
+        check::finite(self.origin[0], "origin").map_err(top(Part::Origin))?;
+        check::finite(self.origin[1], "origin").map_err(top(Part::Origin))?;
+        Reference::new(&self.reference, &arm).map_err(top(Part::Reference))?;
+
+        let mut drives = [CascadeConfig::spec_default(); 2];
+        let mut encoders = [self.encoder(&self.joints[0])?; 2];
+        let mut friction = [ArmFriction::None; 2];
+        for j in Joint::ALL {
+            let d = j.of(&self.joints);
+            let at = |part: Part| {
+                move |error: ConfigError| DesignError {
+                    joint: Some(j),
+                    part,
+                    error,
+                }
+            };
+            let cfg = self.drive(d, *j.of(&inertia), h, nv, np);
+            Cascade::new(&cfg).map_err(at(Part::Drive))?;
+            *j.of_mut(&mut drives) = cfg;
+            *j.of_mut(&mut encoders) = self.encoder(d)?;
+            *j.of_mut(&mut friction) = self.arm_friction(d);
+        }
+        Ok(ArmServoConfig {
+            drives,
+            encoders,
+            origin: self.origin,
+            arm,
+            reference: self.reference,
+            structure: self.structure,
+            computed_torque_gains: ([w * w; 2], [2.0 * w; 2]),
+            friction,
+        })
+    }
+
+    /// [`ArmDesign::config`], then the stack built from it, with every axis enabled in the
+    /// structure's mode (see [`ArmServo::new`]).
+    pub fn servo(&self) -> Result<ArmServo, DesignError> {
+        ArmServo::new(&self.config()?).map_err(|error| DesignError {
+            joint: None,
+            part: Part::Stack,
+            error,
+        })
+    }
+
+    /// Joint `d`'s cascade: bandwidth design, overrides, the cascade structure's compensation.
+    fn drive(&self, d: &JointDesign, inertia: f32, h: f32, nv: u32, np: u32) -> CascadeConfig {
+        let b = &d.bandwidth;
+        let tuning = Tuning {
+            current_bandwidth: b.current,
+            velocity_bandwidth: b.velocity,
+            position_bandwidth: b.position,
+            joint_inertia: inertia,
+            current_limit: d.current_limit,
+            velocity_limit: VELOCITY_LIMIT_RATIO * d.top_speed(),
+            voltage_limit: d.bus_voltage,
+        };
+        let mut cfg = CascadeConfig::tuned(&d.motor, &tuning, h, d.faults(h));
+        if let Some(g) = d.gains.current {
+            cfg.current_loop = PidConfig {
+                setpoint_weight: 1.0,
+                ..g.apply(cfg.current_loop, h)
+            };
+        }
+        if let Some(g) = d.gains.velocity {
+            cfg.velocity_loop = g.apply(cfg.velocity_loop, h);
+        }
+        if let Some(g) = d.gains.position {
+            cfg.position_loop = g.apply(cfg.position_loop, h);
+        }
+        cfg.velocity_divider = nv;
+        cfg.position_divider = np;
+        cfg.friction = match (self.structure, self.compensation, d.friction) {
+            (Structure::Cascade, Compensation::Lugre { observer_gain, .. }, Some(p)) => {
+                CompensationConfig::lugre(p, observer_gain)
+            }
+            (Structure::Cascade, Compensation::Static, Some(p)) => {
+                CompensationConfig::static_model(static_model(&p))
+            }
+            _ => CompensationConfig::None,
+        };
+        cfg
+    }
+
+    /// Joint `d`'s term in the computed torque.
+    fn arm_friction(&self, d: &JointDesign) -> ArmFriction {
+        match (self.structure, self.compensation, d.friction) {
+            (
+                Structure::ComputedTorque,
+                Compensation::Lugre {
+                    observer_gain,
+                    adaptation,
+                },
+                Some(p),
+            ) => ArmFriction::Lugre {
+                observer: ObserverConfig {
+                    params: p,
+                    gain: observer_gain,
+                    scheme: Scheme::default(),
+                },
+                adaptation,
+            },
+            (Structure::ComputedTorque, Compensation::Static, Some(p)) => {
+                ArmFriction::Static(static_model(&p))
+            }
+            _ => ArmFriction::None,
+        }
+    }
+
+    /// Joint `d`'s encoder on the motor shaft, validated.
+    fn encoder(&self, d: &JointDesign) -> Result<EncoderConfig, DesignError> {
+        let cfg = EncoderConfig {
+            counts_per_rev: d.encoder_counts,
+            counter_bits: COUNTER_BITS,
+            ratio: d.motor.gear_ratio,
+            bandwidth: self.pll_bandwidth,
+            sample_time: self.tick_period,
+        };
+        Encoder::new(&cfg).map_err(|error| DesignError {
+            joint: None,
+            part: Part::PllBandwidth,
+            error,
+        })?;
+        Ok(cfg)
+    }
+}

@@ -1,0 +1,277 @@
+//! The drive design against the rules written out by hand (SPEC motor, paper arm), per-joint
+//! motors, typed errors, and "a design `config` accepts builds a stack that cannot panic".
+
+use firmware_core::design::{
+    ArmDesign, Compensation, DesignError, IdealGains, JointDesign, Loop, Part,
+};
+use firmware_core::error::ErrorKind;
+use firmware_core::friction::compensation::CompensationConfig;
+use firmware_core::friction::lugre::LugreParams;
+use firmware_core::joint::Joint;
+use firmware_core::pid::{AntiWindup, Gains};
+use firmware_core::servo::{ArmFriction, ArmServo, ServoInputs, Structure};
+use proptest::prelude::*;
+
+fn rel(a: f32, b: f32) -> f32 {
+    ((a - b) / b).abs()
+}
+
+#[test]
+fn spec_design_gives_the_hand_derived_limits_and_gains() {
+    let cfg = ArmDesign::spec_default().config().unwrap();
+    let d = &cfg.drives[0];
+    // top speed 48 / (0.056 * 100) = 8.5714 rad/s
+    assert!(rel(d.position_loop.output_limits.1, 0.8 * 8.571_428) < 1e-6);
+    assert!(rel(d.faults.overspeed, 0.95 * 8.571_428) < 1e-6);
+    assert_eq!(d.faults.current_trip, 30.0);
+    assert_eq!(d.faults.current_sustained, 18.0);
+    assert_eq!(d.faults.sustained_ticks, 20_000);
+    assert_eq!(d.faults.bus_voltage, (24.0, 60.0));
+    assert_eq!(d.faults.position_limits, (-10.0, 10.0));
+    assert_eq!(d.velocity_loop.output_limits, (-20.0, 20.0));
+    assert_eq!(d.current_loop.output_limits, (-48.0, 48.0));
+    // current PI: kp = L ωc = 1.4e-3 * 2π 1000 = 8.7965 V/A, Ti = L/R = 2.333 ms
+    let Gains::Ideal { kp, ti, .. } = d.current_loop.gains else {
+        panic!("ideal form")
+    };
+    assert!(rel(kp, 8.796_459) < 1e-6 && rel(ti, 1.4e-3 / 0.6) < 1e-6);
+    // velocity PI on J = p1 + 2 p2 + N² Jm = 8.77 + 1.02 + 0.366 = 10.156 kg m²:
+    // kp = J ωv / (N Kt) = 10.156 * 2π 50 / 5.6 = 569.87 A/(rad/s); the elbow's J = 0.62 + 0.366
+    let Gains::Ideal { kp, ti, .. } = d.velocity_loop.gains else {
+        panic!("ideal form")
+    };
+    assert!(rel(kp, 10.156 * 314.159_27 / 5.6) < 1e-5, "{kp}");
+    assert!(rel(ti, 4.0 / 314.159_27) < 1e-6);
+    let Gains::Ideal { kp, .. } = cfg.drives[1].velocity_loop.gains else {
+        panic!("ideal form")
+    };
+    assert!(rel(kp, 0.986 * 314.159_27 / 5.6) < 1e-5, "{kp}");
+    // computed torque ω = 2π 5: Kp = ω² = 986.96, Kv = 2ω = 62.83
+    assert!(rel(cfg.computed_torque_gains.0[1], 986.960_4) < 1e-6);
+    assert!(rel(cfg.computed_torque_gains.1[0], 62.831_85) < 1e-6);
+    // the stack's arm carries the rotors: p1 = 8.77 + 0.366, p4 = 0.62 + 0.366
+    let [p1, p2, _, p4] = cfg.arm.coefficients();
+    assert!(rel(p1, 9.136) < 1e-6 && rel(p2, 0.51) < 1e-6 && rel(p4, 0.986) < 1e-6);
+}
+
+/// A shoulder and an elbow with different gearboxes and motors.
+fn mixed() -> ArmDesign {
+    let mut d = ArmDesign::spec_default();
+    let e = &mut d.joints[1];
+    e.motor.gear_ratio = 160.0;
+    e.motor.torque_constant = 0.031;
+    e.motor.back_emf_constant = 0.031;
+    e.motor.rotor_inertia = 1.2e-5;
+    e.current_limit = 8.0;
+    d
+}
+
+#[test]
+fn each_joint_is_designed_with_its_own_motor_gear_and_limits() {
+    let cfg = mixed().config().unwrap();
+    let [s, e] = &cfg.drives;
+    assert_eq!(s.motor.gear_ratio, 100.0);
+    assert_eq!(e.motor.gear_ratio, 160.0);
+    // elbow: top speed 48 / (0.031 * 160) = 9.6774 rad/s, trip 1.5 * 8 A
+    assert!(rel(e.position_loop.output_limits.1, 0.8 * 9.677_419) < 1e-6);
+    assert_eq!(e.faults.current_trip, 12.0);
+    assert_eq!(s.faults.current_trip, 30.0);
+    // the elbow's reflected rotor: 160² * 1.2e-5 = 0.3072 kg m² on p4
+    let [_, _, _, p4] = cfg.arm.coefficients();
+    assert!(rel(p4, 0.62 + 0.3072) < 1e-6);
+    // velocity kp = J ωv / (N Kt) with the elbow's own J and N Kt = 4.96 N m/A
+    let Gains::Ideal { kp, .. } = e.velocity_loop.gains else {
+        panic!("ideal form")
+    };
+    assert!(rel(kp, 0.9272 * 314.159_27 / 4.96) < 1e-5, "{kp}");
+    assert!(ArmServo::new(&cfg).is_ok());
+}
+
+#[test]
+fn computed_torque_sends_each_joint_its_own_current_per_newton_metre() {
+    // the encoders' zero at q = (0, 5 mrad), the reference holding q = 0: eq. 11 at rest gives
+    // tau = D(q) (-Kp e) + g(q) with e = (0, 0.005), Kp = (2π 5)² = 986.96 1/s², and each
+    // drive's current reference is its joint's torque over its own N Kt
+    let mut d = mixed();
+    d.structure = Structure::ComputedTorque;
+    d.origin = [0.0, 0.005];
+    let mut s = ArmServo::new(&d.config().unwrap()).unwrap();
+    let o = s.tick(&ServoInputs {
+        encoder: [0; 2],
+        current: [0.0; 2],
+        bus_voltage: 48.0,
+    });
+    let kp_e = 986.960_4 * 0.005;
+    let g2 = 6.174 * 0.005f32.sin();
+    // D12 = p3 + p2 cos q2, D22 = p4 + N2² Jm2 = 0.62 + 160² 1.2e-5
+    let tau1 = -(0.76 + 0.51 * 0.005f32.cos()) * kp_e + g2;
+    let tau2 = -(0.62 + 0.3072) * kp_e + g2;
+    let [i1, i2] = o.commands.map(|c| c.current_ref);
+    assert!(rel(i1, tau1 / 5.6) < 1e-4, "{i1} vs {}", tau1 / 5.6);
+    assert!(rel(i2, tau2 / 4.96) < 1e-4, "{i2} vs {}", tau2 / 4.96);
+}
+
+#[test]
+fn errors_name_the_joint_and_the_design_field() {
+    let mut d = ArmDesign::spec_default();
+    d.joints[1].motor.resistance = -0.6;
+    let e = d.config().unwrap_err();
+    assert_eq!(
+        (e.joint, e.part, e.error.kind, e.error.field),
+        (
+            Some(Joint::Elbow),
+            Part::Motor,
+            ErrorKind::NonPositive,
+            "resistance"
+        )
+    );
+
+    let mut d = ArmDesign::spec_default();
+    d.joints[0].gains.velocity = Some(IdealGains {
+        kp: 1.0,
+        ti: Some(-1.0),
+        td: 0.0,
+    });
+    let e = d.config().unwrap_err();
+    assert_eq!(
+        (e.joint, e.part, e.error.field),
+        (Some(Joint::Shoulder), Part::Gains(Loop::Velocity), "ti")
+    );
+
+    // a current loop slower than the armature's own pole R/L = 428.6 rad/s cannot be designed
+    let mut d = ArmDesign::spec_default();
+    d.joints[0].bandwidth.current = 400.0;
+    let e = d.config().unwrap_err();
+    assert_eq!((e.joint, e.part), (Some(Joint::Shoulder), Part::Drive));
+    assert_eq!(e.error.field, "setpoint_weight");
+
+    let mut d = ArmDesign::spec_default();
+    d.pll_bandwidth = 0.5 / 50e-6 * 1.01;
+    assert_eq!(d.config().unwrap_err().part, Part::PllBandwidth);
+
+    let mut d = ArmDesign::spec_default();
+    d.compensation = Compensation::Lugre {
+        observer_gain: f32::NAN,
+        adaptation: None,
+    };
+    let e: DesignError = d.config().unwrap_err();
+    assert_eq!((e.joint, e.part), (None, Part::ObserverGain));
+}
+
+#[test]
+fn overrides_replace_one_loop_with_the_stated_anti_windup() {
+    let mut d = ArmDesign::spec_default();
+    d.joints[1].gains.current = Some(IdealGains {
+        kp: 5.0,
+        ti: Some(1e-4),
+        td: 0.0,
+    });
+    d.joints[1].gains.position = Some(IdealGains {
+        kp: 30.0,
+        ti: None,
+        td: 0.0,
+    });
+    let cfg = d.config().unwrap();
+    let c = &cfg.drives[1].current_loop;
+    assert_eq!(c.setpoint_weight, 1.0);
+    // Tt = max(Ti, 20 h) = max(0.1 ms, 1 ms)
+    assert_eq!(
+        c.anti_windup,
+        AntiWindup::BackCalculation {
+            tracking_time: 20.0 * 50e-6
+        }
+    );
+    let p = &cfg.drives[1].position_loop;
+    assert_eq!(p.anti_windup, AntiWindup::Clamping);
+    assert!(matches!(p.gains, Gains::Ideal { kp: 30.0, ti, .. } if ti.is_infinite()));
+    // the shoulder keeps its bandwidth design
+    assert_eq!(
+        cfg.drives[0].current_loop,
+        ArmDesign::spec_default().config().unwrap().drives[0].current_loop
+    );
+}
+
+#[test]
+fn compensation_goes_where_the_structure_applies_it() {
+    let mut d = ArmDesign::spec_default();
+    d.joints[0].friction = Some(LugreParams::PAPER_JOINT);
+    d.compensation = Compensation::Lugre {
+        observer_gain: 10.0,
+        adaptation: None,
+    };
+    let cascade = d.config().unwrap();
+    assert!(matches!(
+        cascade.drives[0].friction,
+        CompensationConfig::Lugre { .. }
+    ));
+    // the elbow has no model: no compensation there
+    assert_eq!(cascade.drives[1].friction, CompensationConfig::None);
+    assert_eq!(cascade.friction, [ArmFriction::None; 2]);
+    d.structure = Structure::ComputedTorque;
+    let ct = d.config().unwrap();
+    assert_eq!(ct.drives[0].friction, CompensationConfig::None);
+    assert!(matches!(ct.friction[0], ArmFriction::Lugre { .. }));
+    assert_eq!(ct.friction[1], ArmFriction::None);
+}
+
+fn joint_design() -> impl Strategy<Value = JointDesign> {
+    (
+        (0.05f32..5.0, 1e-4f32..1e-2, 0.01f32..0.5, 1e-6f32..1e-3),
+        (10.0f32..300.0, 12.0f32..100.0, 1.0f32..40.0),
+        (500.0f32..20_000.0, 20.0f32..2_000.0, 1.0f32..200.0),
+        (256u32..100_000, -1.0f32..2.0),
+    )
+        .prop_map(
+            |((r, l, kt, jm), (n, v, i), (wc, wv, wp), (counts, kind))| {
+                let mut j = JointDesign::SPEC_DEFAULT;
+                j.motor.resistance = r;
+                j.motor.inductance = l;
+                j.motor.torque_constant = kt;
+                j.motor.back_emf_constant = kt;
+                j.motor.rotor_inertia = jm;
+                j.motor.gear_ratio = n;
+                j.bus_voltage = v;
+                j.current_limit = i;
+                j.bandwidth.current = wc;
+                j.bandwidth.velocity = wv;
+                j.bandwidth.position = wp;
+                j.encoder_counts = counts;
+                // sometimes a refused value: the design must say so, not build
+                if kind < 0.0 {
+                    j.motor.inductance = -l;
+                }
+                j
+            },
+        )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+    /// Whatever the design, `config` either refuses it or gives a configuration the stack
+    /// accepts; that stack then runs any inputs with its duties inside ±duty_max.
+    #[test]
+    fn an_accepted_design_builds_a_stack_that_stays_in_its_limits(
+        joints in [joint_design(), joint_design()],
+        ct in any::<bool>(),
+        raw in prop::array::uniform2(any::<u32>()),
+        current in prop::array::uniform2(-50.0f32..50.0),
+        bus in prop_oneof![Just(f32::NAN), 0.0f32..100.0],
+    ) {
+        let d = ArmDesign {
+            joints,
+            structure: if ct { Structure::ComputedTorque } else { Structure::Cascade },
+            ..ArmDesign::spec_default()
+        };
+        if let Ok(cfg) = d.config() {
+            let mut s = ArmServo::new(&cfg).expect("config() promises an accepted stack");
+            for _ in 0..25 {
+                let o = s.tick(&ServoInputs { encoder: raw, current, bus_voltage: bus });
+                for c in o.commands {
+                    prop_assert!(c.duty.is_finite() && c.duty.abs() <= 0.95);
+                }
+            }
+        } else {
+            prop_assert!(d.servo().is_err());
+        }
+    }
+}

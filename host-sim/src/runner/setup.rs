@@ -1,0 +1,367 @@
+//! From a [`Scenario`] to what a run needs: firmware-core's [`ArmDesign`] (the drive, as a
+//! board would describe itself, validated and derived by [`ArmDesign::config`]), the plant's
+//! joints and arm, and the true reference in f64. A refused design is reported as the
+//! scenario's own field, from the [`DesignError`]'s typed [`Part`] and joint.
+
+use firmware_core::arm::{Arm, PhysicalParams};
+use firmware_core::design::{
+    ArmDesign, Bandwidths, CIRCLE_MARGIN, Compensation, DesignError, IdealGains, JointDesign, Loop,
+    LoopGains, Part,
+};
+use firmware_core::error::ErrorKind;
+use firmware_core::friction::lugre::LugreParams;
+use firmware_core::friction::observer::LevelAdaptationConfig;
+use firmware_core::joint::Joint;
+use firmware_core::servo::{ArmServoConfig, Structure};
+use firmware_core::trajectory::{CircleParams, Reference, ReferenceConfig, Step};
+use firmware_core::{ConfigError, arm::kinematics::Elbow};
+use nalgebra::Vector2;
+use serde::Serialize;
+
+use crate::plant::arm_plant::JointPlant;
+use crate::scenario::{
+    ArmModel, CompensationKind, ElbowArg, FrictionSet, LoopKind, Scenario, Structure as Sc,
+    Trajectory,
+};
+
+/// The simulator's drive: position-mode following-error trip, rad.
+pub const FOLLOWING_ERROR: f32 = 0.2;
+/// The simulator's drive: soft joint limits, rad.
+pub const POSITION_LIMITS: (f32, f32) = (-10.0, 10.0);
+
+/// A scenario translated: the drive's design and configuration, the plant, the truth.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    /// The drive as described to firmware-core (what a PIL drive is sent).
+    pub design: ArmDesign,
+    /// [`ArmDesign::config`] of it.
+    pub config: ArmServoConfig,
+    /// The plant's arm (links only; the plant adds its rotors), f64.
+    pub arm: Arm<f64>,
+    /// The plant's joints (motor, true friction, cogging, thermal).
+    pub joints: [JointPlant; 2],
+    /// The plant's true friction per joint.
+    pub truth_friction: [Option<LugreParams>; 2],
+    /// The reference evaluated in f64: the truth errors are measured against.
+    pub reference: Reference<f64>,
+}
+
+impl Setup {
+    /// Translate and validate `sc` (the simulator's own fields are [`Scenario::validate`]'s).
+    pub fn new(sc: &Scenario) -> Result<Self, String> {
+        let arm = plant_arm(&sc.arm)?;
+        let motors = Joint::ALL.map(|j| sc.motor.params(j));
+        let reference64 = reference_config(&sc.trajectory);
+        let tau = std::f64::consts::TAU;
+        let c = &sc.control;
+        let hz = |f: f64| (tau * f) as f32;
+        let joint = |j: Joint| JointDesign {
+            motor: *j.of(&motors),
+            bus_voltage: sc.motor.bus_voltage as f32,
+            current_limit: sc.motor.current_limit.get(j) as f32,
+            bandwidth: Bandwidths {
+                current: hz(c.current_bandwidth_hz),
+                velocity: hz(c.velocity_bandwidth_hz),
+                position: hz(c.position_bandwidth_hz),
+            },
+            gains: gains(sc, j),
+            following_error: FOLLOWING_ERROR,
+            position_limits: POSITION_LIMITS,
+            encoder_counts: sc.sensors.encoder_counts,
+            friction: None,
+        };
+        let arm32 = Arm::from_coefficients(
+            arm.coefficients().map(|x| x as f32),
+            arm.gravity_coefficients().map(|x| x as f32),
+            arm.lengths().map(|x| x as f32),
+        )
+        .map_err(|e| format!("arm.{}: {e}", e.field))?;
+        let mut design = ArmDesign {
+            tick_period: sc.simulation.tick as f32,
+            velocity_divider: sc.simulation.velocity_divider,
+            position_divider: sc.simulation.position_divider,
+            joints: Joint::ALL.map(joint),
+            arm: arm32,
+            structure: match c.structure {
+                Sc::Cascade => Structure::Cascade,
+                Sc::ComputedTorque => Structure::ComputedTorque,
+            },
+            computed_torque_bandwidth: hz(c.computed_torque_bandwidth_hz),
+            compensation: match sc.friction.compensation {
+                CompensationKind::None => Compensation::None,
+                CompensationKind::Static => Compensation::Static,
+                CompensationKind::Lugre => Compensation::Lugre {
+                    observer_gain: sc.friction.observer_gain as f32,
+                    adaptation: sc.friction.adaptation.map(|a| LevelAdaptationConfig {
+                        gain: a.gain as f32,
+                        lambda: a.lambda as f32,
+                        max: a.max as f32,
+                        initial: a.initial as f32,
+                    }),
+                },
+            },
+            pll_bandwidth: c.pll_bandwidth as f32,
+            origin: [0.0; 2],
+            reference: reference64.map(|x| x as f32),
+        };
+        // the stiff set's damping is designed for the velocity loop's inertia
+        let inertia = design
+            .joint_inertia()
+            .map_err(|error| describe(&at(Part::Arm, error), sc))?;
+        let truth = Joint::ALL.map(|j| friction_params(sc.friction.plant, *j.of(&inertia)));
+        let model_set = sc.friction.model.unwrap_or(match sc.friction.plant {
+            FrictionSet::None => FrictionSet::Stiff,
+            s => s,
+        });
+        for j in Joint::ALL {
+            j.of_mut(&mut design.joints).friction =
+                match sc.friction.identified.iter().find(|f| f.joint == j.index()) {
+                    Some(f) => Some(f.params()),
+                    None => friction_params(model_set, *j.of(&inertia)),
+                };
+        }
+        let plant_arm = arm
+            .with_reflected_inertia(motors.map(|m| f64::from(m.reflected_inertia())))
+            .map_err(|error| describe(&at(Part::Arm, error), sc))?;
+        let reference = Reference::new(&reference64, &plant_arm)
+            .map_err(|error| describe(&at(Part::Reference, error), sc))?;
+        let r0 = reference.joint(0.0);
+        design.origin = [r0.q.x as f32, r0.q.y as f32];
+        let config = design.config().map_err(|e| describe(&e, sc))?;
+        Ok(Self {
+            design,
+            config,
+            arm,
+            joints: Joint::ALL.map(|j| JointPlant {
+                motor: *j.of(&motors),
+                friction: *j.of(&truth),
+                cogging: sc.motor.cogging,
+                thermal: sc.motor.thermal,
+                hard_stop: None,
+            }),
+            truth_friction: truth,
+            reference,
+        })
+    }
+}
+
+/// An arm-wide design error.
+const fn at(part: Part, error: ConfigError) -> DesignError {
+    DesignError {
+        joint: None,
+        part,
+        error,
+    }
+}
+
+/// The scenario's arm in f64 (links only).
+fn plant_arm(m: &ArmModel) -> Result<Arm<f64>, String> {
+    match *m {
+        ArmModel::Paper => Ok(Arm::<f64>::paper()),
+        ArmModel::Physical {
+            mass,
+            length,
+            com,
+            inertia,
+            gravity,
+        } => Arm::from_physical(&PhysicalParams {
+            mass,
+            length,
+            com,
+            inertia,
+            gravity,
+        })
+        .map_err(|e| format!("arm.{}: {e}", e.field)),
+    }
+}
+
+/// The trajectory as firmware-core's reference, in f64 (a circle keeps [`CIRCLE_MARGIN`]).
+fn reference_config(tr: &Trajectory) -> ReferenceConfig<f64> {
+    let v = |a: [f64; 2]| Vector2::new(a[0], a[1]);
+    match *tr {
+        Trajectory::Circle {
+            centre,
+            radius,
+            period,
+            start_phase,
+            ramp_time,
+            elbow,
+        } => ReferenceConfig::Circle(CircleParams {
+            centre,
+            radius,
+            period,
+            start_phase,
+            ramp_time,
+            elbow: match elbow {
+                ElbowArg::Positive => Elbow::Positive,
+                ElbowArg::Negative => Elbow::Negative,
+            },
+            margin: f64::from(CIRCLE_MARGIN),
+        }),
+        Trajectory::Step { from, to, at } => ReferenceConfig::Step(Step {
+            from: v(from),
+            to: v(to),
+            at,
+        }),
+        Trajectory::MinJerk {
+            from,
+            to,
+            start,
+            duration,
+        } => ReferenceConfig::MinimumJerk {
+            from: v(from),
+            to: v(to),
+            start,
+            duration,
+        },
+    }
+}
+
+/// The scenario's loop kind as firmware-core's.
+pub const fn design_loop(k: LoopKind) -> Loop {
+    match k {
+        LoopKind::Current => Loop::Current,
+        LoopKind::Velocity => Loop::Velocity,
+        LoopKind::Position => Loop::Position,
+    }
+}
+
+/// Joint `j`'s gain overrides (a later entry for the same loop replaces an earlier one; the
+/// identified friction sets take the first entry per joint).
+fn gains(sc: &Scenario, j: Joint) -> LoopGains {
+    let mut g = LoopGains::default();
+    for o in sc.gains.iter().filter(|o| o.joint == j.index()) {
+        *g.get_mut(design_loop(o.loop_kind)) = Some(IdealGains {
+            kp: o.kp as f32,
+            ti: o.ti.map(|t| t as f32),
+            td: o.td as f32,
+        });
+    }
+    g
+}
+
+/// The friction set as LuGre parameters (`inertia`: the joint inertia the `stiff` set's
+/// damping is designed for, kg m²).
+pub fn friction_params(set: FrictionSet, inertia: f32) -> Option<LugreParams> {
+    match set {
+        FrictionSet::None => None,
+        FrictionSet::Paper => Some(LugreParams::PAPER_JOINT),
+        FrictionSet::Stiff => Some(LugreParams::stiff_joint(inertia)),
+    }
+}
+
+/// `section.field` of a scenario section, as written.
+fn value_of(section: &impl Serialize, field: &str) -> Option<String> {
+    toml::Value::try_from(section)
+        .ok()?
+        .get(field)
+        .map(|v| v.to_string())
+}
+
+/// A design error as the scenario field it came from: `path = value: requirement`.
+fn describe(e: &DesignError, sc: &Scenario) -> String {
+    let field = e.error.field;
+    let c = &sc.control;
+    let s = &sc.simulation;
+    let first = |pred: &dyn Fn(usize) -> bool, n: usize| (0..n).find(|&k| pred(k));
+    let (path, value): (String, Option<String>) = match e.part {
+        Part::TickPeriod => ("simulation.tick".into(), Some(s.tick.to_string())),
+        Part::VelocityDivider => (
+            "simulation.velocity_divider".into(),
+            Some(s.velocity_divider.to_string()),
+        ),
+        Part::PositionDivider => (
+            "simulation.position_divider".into(),
+            Some(s.position_divider.to_string()),
+        ),
+        Part::Motor => (format!("motor.{field}"), value_of(&sc.motor, field)),
+        Part::BusVoltage => (
+            "motor.bus_voltage".into(),
+            Some(sc.motor.bus_voltage.to_string()),
+        ),
+        Part::CurrentLimit => (
+            "motor.current_limit".into(),
+            Some(sc.motor.current_limit.to_string()),
+        ),
+        Part::Bandwidth(l) => {
+            let (name, v) = match l {
+                Loop::Current => ("current", c.current_bandwidth_hz),
+                Loop::Velocity => ("velocity", c.velocity_bandwidth_hz),
+                Loop::Position => ("position", c.position_bandwidth_hz),
+            };
+            (format!("control.{name}_bandwidth_hz"), Some(v.to_string()))
+        }
+        Part::Gains(l) => {
+            let j = e.joint.map_or(usize::MAX, Joint::index);
+            let is = |k: usize| sc.gains[k].joint == j && design_loop(sc.gains[k].loop_kind) == l;
+            match (0..sc.gains.len()).rev().find(|&k| is(k)) {
+                Some(k) => (format!("gains[{k}].{field}"), value_of(&sc.gains[k], field)),
+                None => ("gains".into(), None),
+            }
+        }
+        Part::EncoderCounts => (
+            "sensors.encoder_counts".into(),
+            Some(sc.sensors.encoder_counts.to_string()),
+        ),
+        Part::Friction => {
+            let j = e.joint.map_or(usize::MAX, Joint::index);
+            let ids = &sc.friction.identified;
+            match first(&|k| ids[k].joint == j, ids.len()) {
+                Some(k) => (
+                    format!("friction.identified[{k}].{field}"),
+                    value_of(&ids[k], field),
+                ),
+                None => ("friction.model".into(), None),
+            }
+        }
+        Part::Arm => (format!("arm.{field}"), None),
+        Part::ComputedTorqueBandwidth => (
+            "control.computed_torque_bandwidth_hz".into(),
+            Some(c.computed_torque_bandwidth_hz.to_string()),
+        ),
+        Part::ObserverGain => (
+            "friction.observer_gain".into(),
+            Some(sc.friction.observer_gain.to_string()),
+        ),
+        Part::Adaptation => (
+            format!("friction.adaptation.{field}"),
+            sc.friction.adaptation.and_then(|a| value_of(&a, field)),
+        ),
+        Part::PllBandwidth if e.error.kind == ErrorKind::OutOfRange => {
+            return format!(
+                "control.pll_bandwidth = {}: must be at most {} rad/s (half the tick rate)",
+                c.pll_bandwidth,
+                0.5 / s.tick
+            );
+        }
+        Part::PllBandwidth => (
+            "control.pll_bandwidth".into(),
+            Some(c.pll_bandwidth.to_string()),
+        ),
+        Part::Reference => {
+            let hint = if e.error.kind == ErrorKind::OutOfRange {
+                " (the circle must stay 2 cm inside the workspace)"
+            } else {
+                ""
+            };
+            let v = value_of(&sc.trajectory, field).map_or(String::new(), |v| format!(" = {v}"));
+            return format!(
+                "trajectory.{field}{v}: {}{hint}",
+                e.error.kind.requirement()
+            );
+        }
+        // the simulator's own constants, or a loop the bandwidths and tick cannot realise
+        _ => {
+            let joint = e.joint.map_or(String::new(), |j| format!(" ({j} drive)"));
+            return format!("control{joint}: {}", e.error);
+        }
+    };
+    let joint = match (e.joint, &value) {
+        (Some(j), Some(v)) if v.starts_with('[') => format!(" ({j})"),
+        _ => String::new(),
+    };
+    match value {
+        Some(v) => format!("{path} = {v}{joint}: {}", e.error.kind.requirement()),
+        None => format!("{path}: {}", e.error.kind.requirement()),
+    }
+}
