@@ -256,3 +256,55 @@ fn every_shipped_scenario_loads_and_a_physical_arm_runs() {
     let (_, m) = run(&sc);
     assert!(m.faults.is_empty() && m.rms_task_error_mm < 0.5, "{m:?}");
 }
+
+/// The default circle with an elbow of its own (gear 160, Kt = Ke = 0.031, Jm = 1.2e-5, 12 A):
+/// both structures track as with two SPEC joints, and the elbow draws its torque through its
+/// own N Kt = 4.96 N m/A instead of the shoulder's 5.6.
+#[test]
+fn a_different_elbow_motor_and_gear_tracks_the_default_circle() {
+    let mixed_text = host_sim::scenario::DEFAULT_TOML
+        .replace("gear_ratio = 100.0", "gear_ratio = [100.0, 160.0]")
+        .replace(
+            "torque_constant = 0.056",
+            "torque_constant = [0.056, 0.031]",
+        )
+        .replace(
+            "back_emf_constant = 0.056",
+            "back_emf_constant = [0.056, 0.031]",
+        )
+        .replace(
+            "rotor_inertia = 3.66e-5",
+            "rotor_inertia = [3.66e-5, 1.2e-5]",
+        )
+        .replace("current_limit = 20.0", "current_limit = [20.0, 12.0]");
+    for structure in ["computed-torque", "cascade"] {
+        let load = |text: &str| {
+            let text = text.replace(
+                "structure = \"computed-torque\"",
+                &format!("structure = \"{structure}\""),
+            );
+            let mut sc = Scenario::from_toml(&text).unwrap();
+            sc.simulation.duration = 6.0;
+            sc
+        };
+        let (_, spec) = run(&load(host_sim::scenario::DEFAULT_TOML));
+        let (_, mixed) = run(&load(&mixed_text));
+        assert!(mixed.faults.is_empty(), "{structure}: {:?}", mixed.faults);
+        // 10 s runs measured 0.0357 mm (computed torque) and 0.0101 mm (cascade) for both
+        // elbows; a drive sending the elbow the shoulder's current per N m would leave 13 % of
+        // its torque to the loops
+        assert!(
+            (mixed.rms_task_error_mm / spec.rms_task_error_mm - 1.0).abs() < 0.05,
+            "{structure}: {} mm vs {} mm",
+            mixed.rms_task_error_mm,
+            spec.rms_task_error_mm
+        );
+        // same arm, nearly the same torque (the lighter elbow rotor: 0.307 against 0.366 kg m²
+        // reflected), so the peak elbow current scales by 5.6 / 4.96 = 1.129 (10 s: 1.122)
+        let ratio = mixed.peak_current_a[1] / spec.peak_current_a[1];
+        assert!(
+            (ratio / (5.6 / 4.96) - 1.0).abs() < 0.03,
+            "{structure}: elbow current ratio {ratio}"
+        );
+    }
+}
