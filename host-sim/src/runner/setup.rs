@@ -365,3 +365,60 @@ fn describe(e: &DesignError, sc: &Scenario) -> String {
         None => format!("{path}: {}", e.error.kind.requirement()),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::scenario::{DEFAULT_TOML, Scenario};
+
+    /// The default scenario with `from` replaced by `to`, refused with exactly `message`.
+    fn refused(from: &str, to: &str, message: &str) {
+        assert!(DEFAULT_TOML.contains(from), "{from}");
+        let e = Scenario::from_toml(&DEFAULT_TOML.replace(from, to)).unwrap_err();
+        assert_eq!(e, message);
+    }
+
+    #[test]
+    fn design_errors_come_back_as_the_scenario_field_and_value() {
+        refused(
+            "resistance = 0.6",
+            "resistance = [0.6, -0.6]",
+            "motor.resistance = [0.6, -0.6] (elbow): must be finite and > 0",
+        );
+        refused(
+            "current_limit = 20.0",
+            "current_limit = 0.0",
+            "motor.current_limit = 0: must be finite and > 0",
+        );
+        refused(
+            "pll_bandwidth = 1000.0",
+            "pll_bandwidth = 20000.0",
+            "control.pll_bandwidth = 20000: must be at most 10000 rad/s (half the tick rate)",
+        );
+        refused(
+            "radius = 0.25",
+            "radius = -0.25",
+            "trajectory.radius = -0.25: must be finite and > 0",
+        );
+        refused(
+            "radius = 0.25",
+            "radius = 0.9",
+            "trajectory.radius = 0.9: is out of range (the circle must stay 2 cm inside the workspace)",
+        );
+        refused(
+            "lambda = 30.0",
+            "lambda = -30.0",
+            "friction.adaptation.lambda = -30.0: must be finite and >= 0",
+        );
+        refused(
+            "velocity_bandwidth_hz = 50.0",
+            "velocity_bandwidth_hz = nan",
+            "control.velocity_bandwidth_hz = NaN: must be finite",
+        );
+        // no sentinel: an integral time of NaN is refused, not read as "no integral action"
+        refused(
+            "[sensors]",
+            "[[gains]]\njoint = 1\nloop = \"position\"\nkp = 20.0\nti = nan\n\n[sensors]",
+            "gains[0].ti = nan: must be finite",
+        );
+    }
+}
