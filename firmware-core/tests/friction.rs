@@ -160,10 +160,28 @@ fn velocity_dependent_damping_rolls_off() {
     assert!((damping - CLASSIC.sigma1 * (1.0 - (-1.0f32).exp())).abs() < 1e-2 * CLASSIC.sigma1);
 }
 
+/// The exact step of `dz/dt = u - a z` over `h` with `u`, `a` held, in f64:
+/// `z_ss + (z0 - z_ss) e^{-a h}` with `z_ss = u / a`, or `z0 + h u` at `a = 0`.
+fn zoh64(z0: f64, u: f64, a: f64, h: f64) -> f64 {
+    if a == 0.0 {
+        z0 + h * u
+    } else {
+        u / a + (z0 - u / a) * (-a * h).exp()
+    }
+}
+
+/// With k = 0 the observer is the LuGre model: checked against the model's solution computed
+/// here in f64 (the closed-form ZOH step with `a = sigma0 |v| / g(v)` and
+/// `F = sigma0 z + sigma1 (v - a z) + sigma2 v`), along a slow sine through zero (0.02 m/s
+/// amplitude, so a h runs from 0 through the Stribeck region up to 2 at 1 ms).
+///
+/// Tolerance: the ZOH step contracts errors (`e^{-a h} <= 1`), so the f32 state stays within a
+/// few rounding steps of the f64 one instead of accumulating: measured 2.7e-12 m on z
+/// (1.8e-7 of z_max = 1.5e-5 m) and 3.2e-7 N on F (2.1e-7 of Fs). Bound: `ZOH_TOLERANCE`
+/// relative to z_max and to Fs (1e-6 with libm, 1e-2 with micromath's exp).
 #[test]
-fn observer_without_gain_is_the_model_and_with_gain_corrects_the_error() {
-    let h = 1e-3;
-    let m = Lugre::new(&CLASSIC, h, Scheme::Zoh).unwrap();
+fn observer_without_gain_follows_the_model_solution() {
+    let h = 1e-3f32;
     let obs = LugreObserver::new(
         &ObserverConfig {
             params: CLASSIC,
@@ -173,37 +191,104 @@ fn observer_without_gain_is_the_model_and_with_gain_corrects_the_error() {
         h,
     )
     .unwrap();
-    let (mut s, mut o) = (LugreState::default(), ObserverState::default());
+    let (s0, s1, s2) = (
+        f64::from(CLASSIC.sigma0),
+        f64::from(CLASSIC.sigma1),
+        f64::from(CLASSIC.sigma2),
+    );
+    let z_max = f64::from(CLASSIC.max_deflection());
+    let fs = f64::from(CLASSIC.curve.stiction);
+    let mut o = ObserverState::default();
+    let mut z = 0.0f64;
+    let (mut worst_z, mut worst_f) = (0.0f64, 0.0f64);
     for k in 0..3000 {
-        let v = 0.02 * (k as f32 * 0.01).sin();
-        let a = m.step(&mut s, v);
-        let b = obs.update(&mut o, v, 0.0);
-        assert_eq!((a.force, a.z), (b.force, b.z));
+        let v32 = 0.02 * (k as f32 * 0.01).sin();
+        let v = f64::from(v32);
+        let a = s0 * v.abs() / g64(&CLASSIC, v);
+        z = zoh64(z, v, a, f64::from(h));
+        let f = s0 * z + s1 * (v - a * z) + s2 * v;
+        let out = obs.update(&mut o, v32, 0.0);
+        worst_z = worst_z.max((f64::from(out.z) - z).abs());
+        worst_f = worst_f.max((f64::from(out.force) - f).abs());
     }
-    // at rest with a constant error the estimate integrates -k e (zhat grows against e)
+    println!("worst |dz| = {worst_z:e} m, |dF| = {worst_f:e} N");
+    assert!(worst_z < ZOH_TOLERANCE * z_max, "z off by {worst_z:e}");
+    assert!(worst_f < ZOH_TOLERANCE * fs, "F off by {worst_f:e}");
+}
+
+/// With k > 0 the error enters as the ZOH input `u = v - k e` while the rate `a` stays that of
+/// the measured `v`. One step by hand: classic set, h = 1 ms, v = 5 mm/s (|v/vs| = 5, so
+/// g = Fc + 0.5 e^-25 = 1 N to f32 precision and a = 1e5 · 5e-3 / 1 = 500 /s, a h = 0.5),
+/// k = 20 /s, e = 1e-4 m: u = 5e-3 - 2e-3 = 3e-3 m/s, z_ss(u) = u / a = 6e-6 m, and from
+/// z0 = 1e-6 m: `z1 = 6e-6 - 5e-6 e^-0.5 = 2.967347e-6 m`,
+/// `F = 1e5 z1 + 316.23 (3e-3 - 500 z1) + 0.4 · 5e-3 = 0.2967347 + 0.4795046 + 0.002 = 0.7782393 N`.
+/// (Without the correction, z1 = 1e-5 - 9e-6 e^-0.5 = 4.541224e-6 m: the two differ by
+/// 1.6e-6 m, half of z1, against the 1e-5 relative tolerance.) Tolerance 1e-5 relative with libm: a handful of
+/// f32 roundings in `exp` and the sums, with F a difference of terms of 0.3 and 0.5 N.
+#[test]
+fn observer_gain_enters_the_state_update_as_minus_k_e() {
+    let obs = LugreObserver::new(
+        &ObserverConfig {
+            params: CLASSIC,
+            gain: 20.0,
+            scheme: Scheme::Zoh,
+        },
+        1e-3,
+    )
+    .unwrap();
+    let mut o = ObserverState { zhat: 1e-6 };
+    let out = obs.update(&mut o, 5e-3, 1e-4);
+    let z1 = 6e-6 - 5e-6 * (-0.5f64).exp();
+    assert!((z1 - 2.967_347e-6).abs() < 1e-12);
+    let f = 1e5 * z1 + 316.227_77 * (3e-3 - 500.0 * z1) + 0.4 * 5e-3;
+    assert!((f - 0.778_239_3).abs() < 1e-6);
+    let tol = ZOH_TOLERANCE.max(1e-5);
+    assert!(
+        (f64::from(out.z) - z1).abs() < tol * z1,
+        "z1 = {:e}, expected {z1:e}",
+        out.z
+    );
+    assert!(
+        (f64::from(o.zhat) - z1).abs() < tol * z1,
+        "state {:e}",
+        o.zhat
+    );
+    assert!(
+        (f64::from(out.force) - f).abs() < tol * f,
+        "F = {}, expected {f}",
+        out.force
+    );
+    // dz/dt reported at the new state, u - a z1
+    let zdot = 3e-3 - 500.0 * z1;
+    assert!((f64::from(out.zdot) - zdot).abs() < tol * zdot.abs());
+
+    // at rest (a = 0) with a constant error the estimate integrates -k e exactly:
+    // 100 steps of h k |e| = 1e-3 · 2 · 1e-5 = 2e-8 m make 2e-6 m
     let obs = LugreObserver::new(
         &ObserverConfig {
             params: CLASSIC,
             gain: 2.0,
             scheme: Scheme::Zoh,
         },
-        h,
+        1e-3,
     )
     .unwrap();
     let mut o = ObserverState::default();
     for _ in 0..100 {
         obs.update(&mut o, 0.0, -1e-5);
     }
-    assert!(
-        (o.zhat - 100.0 * 1e-3 * 2.0 * 1e-5).abs() < 1e-9,
-        "{}",
-        o.zhat
-    );
-    // and never leaves the physical range
+    // f32 sum of 100 equal increments: relative rounding below 100 · 6e-8
+    assert!((f64::from(o.zhat) - 2e-6).abs() < 1e-5 * 2e-6, "{}", o.zhat);
+    // a persistent error drives the estimate to the physical bound Fs/sigma0 and no further
     for _ in 0..1_000_000 {
         obs.update(&mut o, 0.0, -1.0);
     }
     assert_eq!(o.zhat, CLASSIC.max_deflection());
+    // and the opposite error brings it back off at once, by h k e = 1e-3 · 2 · 1e-3 = 2e-6 m
+    // (no memory of the million steps spent pushing against the bound)
+    obs.update(&mut o, 0.0, 1e-3);
+    let back = f64::from(CLASSIC.max_deflection()) - 2e-6;
+    assert!((f64::from(o.zhat) - back).abs() < 1e-11, "{:e}", o.zhat);
 }
 
 #[test]
@@ -330,39 +415,104 @@ proptest! {
     }
 }
 
-fn any_f32() -> impl Strategy<Value = f32> {
-    prop_oneof![
-        -1e3f32..1e3,
-        Just(f32::NAN),
-        Just(f32::INFINITY),
-        Just(f32::NEG_INFINITY),
-        Just(1e30f32),
-        Just(-1e30f32),
-    ]
+fn adaptation(gain: f32, lambda: f32, max: f32, initial: f32, h: f32) -> LevelAdaptation {
+    LevelAdaptation::new(
+        &LevelAdaptationConfig {
+            gain,
+            lambda,
+            max,
+            initial,
+        },
+        h,
+    )
+    .unwrap()
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig::with_cases(300))]
-    /// The adapted level never leaves [0, max], whatever the inputs, and the output is the
-    /// level times the model force.
-    #[test]
-    fn level_adaptation_stays_in_its_range(
-        gain in 1e-3f32..1e6,
-        lambda in 0.0f32..100.0,
-        max in 0.1f32..5.0,
-        steps in proptest::collection::vec((any_f32(), any_f32(), any_f32()), 1..200),
-    ) {
-        let a = LevelAdaptation::new(
-            &LevelAdaptationConfig { gain, lambda, max, initial: max / 2.0 }, 2e-4,
-        ).unwrap();
-        let mut theta = a.initial();
-        for (f, e, ed) in steps {
-            let out = a.update(&mut theta, f, e, ed);
-            prop_assert!((0.0..=max).contains(&theta), "theta {}", theta);
-            if f.is_finite() {
-                prop_assert!(out == theta * f);
-            }
-        }
+/// `dθ/dt = -γ (ė + λ e) F̂` by forward Euler, three steps written out by hand (γ = 100,
+/// λ = 10, h = 1 ms, so γ h = 0.1):
+///
+/// | step | F̂ (N m) | e (rad) | ė (rad/s) | s = ė + λ e | Δθ = -γ h s F̂ | θ      |
+/// |------|---------|---------|-----------|-------------|---------------|--------|
+/// | 0    |         |         |           |             |               | 1      |
+/// | 1    | 2       | 1e-3    | 0         | 0.01        | -0.002        | 0.998  |
+/// | 2    | -1      | 2e-3    | 0.05      | 0.07        | +0.007        | 1.005  |
+/// | 3    | 0.5     | -1e-3   | -0.02     | -0.03       | +0.0015       | 1.0065 |
+///
+/// Step 1: the joint runs ahead (e > 0) while the model pushes forward: too much compensation,
+/// the level drops. Steps 2 and 3: the model pushes back while the joint is ahead, or forward
+/// while it lags: too little, the level rises. The output is the updated level times F̂
+/// (2 · 0.998, -1.005, 0.5 · 1.0065). Tolerance 1e-6: f32 rounding of sums near 1 (6e-8 each).
+#[test]
+fn level_adaptation_follows_the_gradient_law_step_by_step() {
+    let a = adaptation(100.0, 10.0, 2.0, 1.0, 1e-3);
+    let mut theta = a.initial();
+    assert_eq!(theta, 1.0);
+    for (f, e, ed, theta_hand, out_hand) in [
+        (2.0f32, 1e-3f32, 0.0f32, 0.998f32, 1.996f32),
+        (-1.0, 2e-3, 0.05, 1.005, -1.005),
+        (0.5, -1e-3, -0.02, 1.0065, 0.503_25),
+    ] {
+        let out = a.update(&mut theta, f, e, ed);
+        assert!(
+            (theta - theta_hand).abs() < 1e-6,
+            "theta {theta} vs {theta_hand}"
+        );
+        assert!((out - out_hand).abs() < 1e-6, "out {out} vs {out_hand}");
+    }
+    // no error, or no model force: the level holds exactly
+    for (f, e, ed) in [(3.0, 0.0, 0.0), (0.0, 0.2, -0.5)] {
+        let before = theta;
+        a.update(&mut theta, f, e, ed);
+        assert_eq!(theta, before);
+    }
+    // with lambda = 0 only the velocity error counts: s = ė = 0.1, Δθ = -0.1 · 0.1 · 2 = -0.02
+    let a0 = adaptation(100.0, 0.0, 2.0, 1.0, 1e-3);
+    let mut theta = a0.initial();
+    a0.update(&mut theta, 2.0, 5.0, 0.1);
+    assert!((theta - 0.98).abs() < 1e-6, "{theta}");
+}
+
+/// The projection onto [0, θ_max]: driven against a bound the level stops exactly on it, stays
+/// there however long the push lasts, and comes off by exactly one Euler step as soon as the
+/// push reverses (no windup: the steps spent against the bound are not remembered).
+/// γ h = 1e4 · 2e-4 = 2, λ = 0, ė = ±0.01, F̂ = ∓1: |Δθ| = 2 · 0.01 · 1 = 0.02 per step.
+#[test]
+fn level_adaptation_stops_at_its_bounds_and_comes_straight_back() {
+    let a = adaptation(1e4, 0.0, 2.0, 1.95, 2e-4);
+    let mut theta = a.initial();
+    // upwards: s F̂ = 0.01 · (-1) < 0 raises theta: 1.95 -> 1.97 -> 1.99 -> 2 (not 2.01) -> 2 ...
+    for expected in [1.97f32, 1.99, 2.0, 2.0, 2.0] {
+        a.update(&mut theta, -1.0, 0.0, 0.01);
+        assert!((theta - expected).abs() < 1e-6, "{theta} vs {expected}");
+    }
+    assert_eq!(theta, 2.0);
+    for _ in 0..10_000 {
+        a.update(&mut theta, -1.0, 0.0, 0.01);
+    }
+    assert_eq!(theta, 2.0);
+    // reversed: one step off the bound, 2 - 0.02 = 1.98
+    a.update(&mut theta, -1.0, 0.0, -0.01);
+    assert!((theta - 1.98).abs() < 1e-6, "{theta}");
+    // the same at 0, from 0.03: -> 0.01 -> 0 (not -0.01) -> 0, then back up to 0.02
+    let a = adaptation(1e4, 0.0, 2.0, 0.03, 2e-4);
+    let mut theta = a.initial();
+    for expected in [0.01f32, 0.0, 0.0] {
+        let out = a.update(&mut theta, 1.0, 0.0, 0.01);
+        assert!((theta - expected).abs() < 1e-6, "{theta} vs {expected}");
+        assert!((out - expected).abs() < 1e-6, "output {out}");
+    }
+    assert_eq!(theta, 0.0);
+    a.update(&mut theta, 1.0, 0.0, -0.01);
+    assert!((theta - 0.02).abs() < 1e-6, "{theta}");
+    // an update that is not finite (overflowing or NaN input) leaves the level where it was
+    for (f, e, ed) in [
+        (f32::INFINITY, 0.0, 0.0),
+        (f32::NAN, 0.0, 0.01),
+        (1.0, f32::NAN, 0.0),
+        (1e30, 0.0, 1e30),
+    ] {
+        a.update(&mut theta, f, e, ed);
+        assert!((theta - 0.02).abs() < 1e-6, "{f} {e} {ed}: {theta}");
     }
 }
 
