@@ -174,23 +174,67 @@ fn setpoint_weight_and_feedforward() {
     assert_eq!(c.update(&mut s, 2.0, -5.0, 1.5), 10.0);
 }
 
+/// Both gain forms against the discrete law worked by hand. Ideal kp = 2, Ti = 0.5 s,
+/// Td = 0.1 s is parallel kp = 2, ki = kp/Ti = 4 /s, kd = kp Td = 0.2 s; with N = 10 and
+/// h = 10 ms: Tf = Td/N = 0.01 s, ad = Tf/(Tf + h) = 0.5, bd = kd/(Tf + h) = 10, ki h = 0.04.
+/// Setpoint r = 1 (b = 1), no feedforward, limits far away, measurements y = 0, 0.1, 0.3, 0.4,
+/// 0.4 (the first update primes the derivative, so D_0 = 0):
+///
+/// | k | y   | P = kp (r - y) | D = ad D' - bd Δy        | I (before) | u = P + I + D |
+/// |---|-----|----------------|--------------------------|------------|---------------|
+/// | 0 | 0   | 2.0            | 0                        | 0          | 2.0           |
+/// | 1 | 0.1 | 1.8            | 0 - 10 · 0.1 = -1.0      | 0.04       | 0.84          |
+/// | 2 | 0.3 | 1.4            | -0.5 - 10 · 0.2 = -2.5   | 0.076      | -1.024        |
+/// | 3 | 0.4 | 1.2            | -1.25 - 10 · 0.1 = -2.25 | 0.104      | -0.946        |
+/// | 4 | 0.4 | 1.2            | -1.125 - 0 = -1.125      | 0.128      | 0.203         |
+///
+/// (I gains ki h e = 0.04 (1 - y) after each update.) Tolerance 1e-5: f32 rounding of terms of
+/// a few units (about 1e-6 after five steps); an error in any one coefficient (ad, bd, ki h or
+/// the Ti/Td conversion) moves some output by at least 0.01.
 #[test]
-fn ideal_and_parallel_forms_agree() {
-    let (kp, ti, td) = (3.0f32, 0.2f32, 0.05f32);
-    let a = pid(Gains::Ideal { kp, ti, td }, (-50.0, 50.0), 1e-3);
-    let b = pid(
-        Gains::Parallel {
-            kp,
-            ki: kp / ti,
-            kd: kp * td,
+fn ideal_and_parallel_forms_give_the_hand_computed_outputs() {
+    let ys = [0.0f32, 0.1, 0.3, 0.4, 0.4];
+    let u_hand = [2.0f32, 0.84, -1.024, -0.946, 0.203];
+    let d_hand = [0.0f32, -1.0, -2.5, -2.25, -1.125];
+    let i_after = [0.04f32, 0.076, 0.104, 0.128, 0.152];
+    for gains in [
+        Gains::Ideal {
+            kp: 2.0,
+            ti: 0.5,
+            td: 0.1,
         },
-        (-50.0, 50.0),
-        1e-3,
-    );
-    let (mut sa, mut sb) = (PidState::new(), PidState::new());
-    for k in 0..500 {
-        let y = (k as f32 * 0.01).sin();
-        assert!((a.update(&mut sa, 1.0, y, 0.1) - b.update(&mut sb, 1.0, y, 0.1)).abs() < 1e-5);
+        Gains::Parallel {
+            kp: 2.0,
+            ki: 4.0,
+            kd: 0.2,
+        },
+    ] {
+        let cfg = PidConfig {
+            derivative_filter: 10.0,
+            ..PidConfig::new(gains, (-50.0, 50.0))
+        };
+        let c = PidCoefficients::new(&cfg, 0.01).unwrap();
+        let mut s = PidState::new();
+        for k in 0..ys.len() {
+            let u = c.update(&mut s, 1.0, ys[k], 0.0);
+            assert!(
+                (u - u_hand[k]).abs() < 1e-5,
+                "{gains:?} k={k}: u {u} vs {}",
+                u_hand[k]
+            );
+            assert!(
+                (s.derivative() - d_hand[k]).abs() < 1e-5,
+                "{gains:?} k={k}: D {} vs {}",
+                s.derivative(),
+                d_hand[k]
+            );
+            assert!(
+                (s.integral() - i_after[k]).abs() < 1e-5,
+                "{gains:?} k={k}: I {} vs {}",
+                s.integral(),
+                i_after[k]
+            );
+        }
     }
 }
 
@@ -385,10 +429,41 @@ proptest! {
             ..PidConfig::new(Gains::Ideal { kp: 2.0, ti: 0.05, td: 0.01 }, (-3.0, 4.0)) };
         let c = PidCoefficients::new(&cfg, 1e-3).unwrap();
         let mut s = PidState::new();
+        // Finite inputs cannot make a NaN: |r|, |y| <= 1e30 give |e| <= 2e30, |P| <= 4e30,
+        // |D| <= bd |Δy| / (1 - ad) = 10 · 2e30 / 0.5 = 4e31 (kd = 0.02, Tf = 1e-3 s), and the
+        // integrator increments ki h e and (h/Tt)(u - v) stay below 1e32: all far from f32::MAX,
+        // so v is finite and the clamps apply.
         for (r, y) in seq {
             let u = c.update(&mut s, r, y, 0.0);
-            prop_assert!((-3.0..=4.0).contains(&u) || u.is_nan());
-            prop_assert!((-1.0..=2.0).contains(&s.integral()) || s.integral().is_nan());
+            prop_assert!((-3.0..=4.0).contains(&u), "u = {}", u);
+            prop_assert!((-1.0..=2.0).contains(&s.integral()), "I = {}", s.integral());
         }
     }
+}
+
+/// A NaN measurement is passed through, not hidden behind a limit (`math::clamp` keeps NaN so
+/// that the caller can detect it; the cascade's fault monitor rejects non-finite measurements
+/// before its loops run): the output of that update is NaN, and so is every later one, since
+/// the derivative and the integrator hold it, until `reset`.
+#[test]
+fn a_nan_measurement_gives_a_nan_output_until_reset() {
+    let c = pid(
+        Gains::Ideal {
+            kp: 2.0,
+            ti: 0.05,
+            td: 0.01,
+        },
+        (-3.0, 4.0),
+        1e-3,
+    );
+    let mut s = PidState::new();
+    for _ in 0..5 {
+        assert!(c.update(&mut s, 0.5, 0.1, 0.0).is_finite());
+    }
+    assert!(c.update(&mut s, 0.5, f32::NAN, 0.0).is_nan());
+    assert!(c.update(&mut s, 0.5, 0.1, 0.0).is_nan());
+    assert!(s.integral().is_nan() && s.derivative().is_nan());
+    s.reset();
+    // after reset: u = kp (r - y) = 2 · 0.4 = 0.8 (no derivative kick on the first update)
+    assert!((c.update(&mut s, 0.5, 0.1, 0.0) - 0.8).abs() < 1e-6);
 }
