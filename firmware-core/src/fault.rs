@@ -81,6 +81,28 @@ impl Fault {
         self as u8
     }
 
+    /// A short stable name for logs and reports (kebab case, no formatting machinery needed).
+    ///
+    /// ```
+    /// use firmware_core::fault::Fault;
+    /// assert_eq!(Fault::SustainedOverCurrent.name(), "sustained-over-current");
+    /// ```
+    pub const fn name(self) -> &'static str {
+        match self {
+            Fault::NonFiniteMeasurement => "non-finite-measurement",
+            Fault::NonFiniteSetpoint => "non-finite-setpoint",
+            Fault::OverCurrent => "over-current",
+            Fault::SustainedOverCurrent => "sustained-over-current",
+            Fault::FollowingError => "following-error",
+            Fault::OverSpeed => "over-speed",
+            Fault::UnderVoltage => "under-voltage",
+            Fault::OverVoltage => "over-voltage",
+            Fault::PositionLimit => "position-limit",
+            Fault::Numeric => "numeric",
+            Fault::Watchdog => "watchdog",
+        }
+    }
+
     /// The fault with `code`, `None` for 0 or an unknown code.
     pub const fn from_code(code: u8) -> Option<Fault> {
         Some(match code {

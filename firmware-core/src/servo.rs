@@ -29,9 +29,8 @@ use crate::error::{ConfigError, ErrorKind, check};
 use crate::estimate::{Encoder, EncoderConfig};
 use crate::fault::Fault;
 use crate::friction::StaticFriction;
-use crate::friction::observer::{
-    LevelAdaptation, LevelAdaptationConfig, LugreObserver, ObserverConfig, ObserverState,
-};
+use crate::friction::adaptation::{LevelAdaptation, LevelAdaptationConfig};
+use crate::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
 use crate::joint::Joint;
 use crate::trajectory::{Reference, ReferenceConfig};
 

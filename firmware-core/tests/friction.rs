@@ -1,10 +1,9 @@
 //! LuGre model and observer against the closed-form solution and the steady-state formula.
 
 use firmware_core::ErrorKind;
+use firmware_core::friction::adaptation::{LevelAdaptation, LevelAdaptationConfig};
 use firmware_core::friction::lugre::{Lugre, LugreParams, LugreState, Scheme};
-use firmware_core::friction::observer::{
-    LevelAdaptation, LevelAdaptationConfig, LugreObserver, ObserverConfig, ObserverState,
-};
+use firmware_core::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
 use firmware_core::friction::{StaticFriction, Stribeck};
 use proptest::prelude::*;
 

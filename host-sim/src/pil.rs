@@ -4,7 +4,7 @@
 //! on. Protocol: [`servo_link`].
 //!
 //! [`QemuDrive`] is the host end: it starts QEMU, sends the setup, and implements
-//! [`RemoteDrive`] (measurement out, command back, with a per-try timeout and
+//! [`Drive`] (measurement out, command back, with a per-try timeout and
 //! retransmission). [`compare`] runs a scenario twice in lockstep, once with the stack built in
 //! this process and once in QEMU, and reports the largest differences.
 
@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use servo_link::frame::{Decoder, Kind, MAX_FRAME, decode, encode};
 use servo_link::message::{CommandFrame, MeasurementFrame, Setup, SetupReply};
 
-use crate::runner::{Metrics, RemoteDrive, Runner, TraceRow};
+use crate::runner::{Drive, Metrics, Runner, TraceRow};
 use crate::scenario::Scenario;
 
 /// How long one try waits for the drive's answer before sending the measurement again.
@@ -225,8 +225,8 @@ fn rand_suffix() -> u64 {
     RandomState::new().hash_one(0u8)
 }
 
-impl RemoteDrive for QemuDrive {
-    fn exchange(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String> {
+impl Drive for QemuDrive {
+    fn tick(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String> {
         for _ in 0..TRIES {
             self.send(Kind::Measurement, m)?;
             let deadline = Instant::now() + RETRY_AFTER;
@@ -302,7 +302,7 @@ pub fn compare(
     let start = Instant::now();
     for k in 1..=total {
         let expected = host.step();
-        let row = pil.step_remote(&mut drive)?;
+        let row = pil.step_with(&mut drive)?;
         let (a, b) = (host.plant(), pil.plant());
         let (ha, pa) = (host.last_duty(), pil.last_duty());
         if ha != pa {

@@ -9,7 +9,7 @@ use std::time::Duration;
 use firmware_core::cascade::Mode;
 use firmware_core::fault::Fault;
 use host_sim::pil::{self, QemuDrive};
-use host_sim::runner::{RemoteDrive, Runner};
+use host_sim::runner::{Drive, Runner};
 use host_sim::scenario::Scenario;
 use servo_link::frame::{Kind, MAX_FRAME, SYNC, encode};
 use servo_link::message::MeasurementFrame;
@@ -70,7 +70,7 @@ fn bad_frames_are_counted_and_refused_without_disturbing_the_run() {
     let mut frame = [0u8; MAX_FRAME];
     for k in 1..=2000u32 {
         host.step();
-        pil.step_remote(&mut drive).unwrap();
+        pil.step_with(&mut drive).unwrap();
         if k == 500 {
             // noise with sync bytes in it
             drive
@@ -152,12 +152,12 @@ fn silence_trips_the_watchdog_to_the_safe_state() {
     };
     for k in 1..=100 {
         m.seq = k;
-        let c = drive.exchange(&m).unwrap();
+        let c = drive.tick(&m).unwrap();
         assert_eq!(c.fault, [0, 0], "tick {k}");
     }
     std::thread::sleep(Duration::from_millis(1200));
     m.seq = 101;
-    let c = drive.exchange(&m).unwrap();
+    let c = drive.tick(&m).unwrap();
     for j in firmware_core::joint::Joint::ALL {
         assert_eq!(c.fault(j), Some(Fault::Watchdog));
         assert_eq!(c.mode(j), Some(Mode::Disabled));

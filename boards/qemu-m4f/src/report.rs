@@ -3,21 +3,11 @@
 
 use firmware_core::fault::Fault;
 
-/// A fault's name for the report lines.
+/// A fault's name for the report lines ([`Fault::name`]).
 pub fn fault_name(f: Option<Fault>) -> &'static str {
     match f {
         None => "none",
-        Some(Fault::NonFiniteMeasurement) => "non-finite-measurement",
-        Some(Fault::NonFiniteSetpoint) => "non-finite-setpoint",
-        Some(Fault::OverCurrent) => "over-current",
-        Some(Fault::SustainedOverCurrent) => "sustained-over-current",
-        Some(Fault::FollowingError) => "following-error",
-        Some(Fault::OverSpeed) => "over-speed",
-        Some(Fault::UnderVoltage) => "under-voltage",
-        Some(Fault::OverVoltage) => "over-voltage",
-        Some(Fault::PositionLimit) => "position-limit",
-        Some(Fault::Numeric) => "numeric",
-        Some(Fault::Watchdog) => "watchdog",
+        Some(f) => f.name(),
     }
 }
 

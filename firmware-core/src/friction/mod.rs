@@ -11,8 +11,10 @@
 //! | this one | [`Stribeck`] curve `g(v)` and [`StaticFriction`] compensation models |
 //! | [`lugre`] | the LuGre model with its exact zero-order-hold (or backward Euler) state update |
 //! | [`observer`] | the 1995 bristle-state observer and the compensation force `F̂` |
+//! | [`adaptation`] | the on-line friction-level adaptation `dθ̂/dt = -γ (ė + λ e) F̂` (1997) |
 //! | [`compensation`] | the selectable compensator a servo loop adds to its torque feedforward |
 
+pub mod adaptation;
 pub mod compensation;
 pub mod lugre;
 pub mod observer;

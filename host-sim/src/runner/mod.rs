@@ -2,14 +2,20 @@
 //! control tick, the arm-level trajectory and computed-torque work at the position rate, the
 //! [`ArmPlant`] and the [`Sensors`] between them, with the one-tick computation delay of a real
 //! drive (the duty computed from tick k's samples drives tick k+1).
+//!
+//! [`setup`] translates the scenario (firmware-core's design, the plant, the truth), [`metrics`]
+//! accumulates the figures, and the drive side is the [`Drive`] trait: the in-process stack,
+//! the PIL link or a controller of your own.
 
 #![allow(clippy::needless_range_loop)] // per-joint arrays side by side read best by index
 
+pub mod metrics;
 pub mod setup;
 
 use firmware_core::cascade::{CascadeConfig, Mode, Setpoint};
 use firmware_core::design::ArmDesign;
-use firmware_core::fault::Fault;
+use std::convert::Infallible;
+
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::joint::Joint;
 use firmware_core::servo::{ArmServo, ServoInputs};
@@ -21,6 +27,7 @@ use servo_link::message::{CommandFrame, MeasurementFrame};
 use crate::plant::arm_plant::ArmPlant;
 use crate::scenario::{FaultInjection, LoopKind, Scenario, Structure};
 use crate::sensors::Sensors;
+pub use metrics::{FaultEvent, Metrics, MetricsAccumulator};
 pub use setup::{Setup, friction_params};
 
 /// One recorded row of the trace.
@@ -78,43 +85,71 @@ pub struct StepExperiment {
     pub at: f64,
 }
 
-/// A fault as observed by a drive.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FaultEvent {
-    /// Joint index.
-    pub joint: usize,
-    /// The fault.
-    pub fault: Fault,
-    /// Time the drive latched it, s.
-    pub t: f64,
-    /// Duty that drive applied in the tick that latched it.
-    pub duty: f64,
+/// The drive side of a simulation: each control tick, the raw samples a drive measures
+/// (encoder counters, ADC currents, bus voltage) in, the commands out (duties; a mode code
+/// other than [`Mode::Disabled`]'s keeps a bridge switching; faults and decoded angles for the
+/// record). firmware-core's stack ([`ArmServo`]), the PIL link
+/// ([`QemuDrive`](crate::pil::QemuDrive)) and a controller of your own implement it; `Err` ends
+/// the run (e.g. a link that failed).
+///
+/// A hand-written joint PD (voltage mode) holding the arm where the default scenario starts,
+/// against the simulated arm with its gravity, friction and sensors:
+///
+/// ```
+/// use firmware_core::cascade::Mode;
+/// use firmware_core::estimate::{Encoder, EncoderConfig};
+/// use host_sim::runner::{Drive, Runner};
+/// use host_sim::scenario::Scenario;
+/// use servo_link::message::{CommandFrame, MeasurementFrame};
+///
+/// struct Pd { encoders: [Encoder; 2], hold: [f32; 2] }
+///
+/// impl Drive for Pd {
+///     fn tick(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String> {
+///         let mut c = CommandFrame { seq: m.seq, mode: [Mode::Current.code(); 2], ..CommandFrame::default() };
+///         for j in 0..2 {
+///             let e = self.encoders[j].update(m.encoder[j].into());
+///             let q = self.hold[j] + e.position; // the encoders read 0 at the start
+///             let volts = 2000.0 * (self.hold[j] - q) - 40.0 * e.velocity;
+///             c.duty[j] = (volts / m.bus_voltage).clamp(-0.95, 0.95);
+///             (c.position[j], c.velocity[j]) = (q, e.velocity);
+///         }
+///         Ok(c)
+///     }
+/// }
+///
+/// let mut sc = Scenario::default_scenario();
+/// sc.simulation.duration = 0.5;
+/// let mut runner = Runner::new(&sc)?;
+/// let cfg = EncoderConfig { counts_per_rev: 16384, counter_bits: 16, ratio: 100.0, bandwidth: 1000.0, sample_time: 50e-6 };
+/// let encoder = Encoder::new(&cfg).unwrap();
+/// let mut pd = Pd { encoders: [encoder; 2], hold: runner.design().origin };
+/// let (rows, metrics) = runner.run_with(&mut pd, |_| {})?;
+/// let last = rows.last().unwrap();
+/// // gravity (about 60 N m at the shoulder) held with a few mrad of droop
+/// for j in 0..2 {
+///     assert!((last.q[j] - f64::from(pd.hold[j])).abs() < 5e-3, "{:?}", last.q);
+/// }
+/// assert!(metrics.faults.is_empty());
+/// # Ok::<(), String>(())
+/// ```
+pub trait Drive {
+    /// Answer tick `m.seq`'s measurement.
+    fn tick(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String>;
 }
 
-/// Run metrics.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct Metrics {
-    /// RMS end-effector error, mm.
-    pub rms_task_error_mm: f64,
-    /// Max end-effector error, mm.
-    pub max_task_error_mm: f64,
-    /// Per joint RMS angle error, rad.
-    pub rms_joint_error_rad: [f64; 2],
-    /// Per joint peak |current|, A.
-    pub peak_current_a: [f64; 2],
-    /// Faults, in order.
-    pub faults: Vec<FaultEvent>,
-    /// Simulated time, s.
-    pub sim_seconds: f64,
-    /// Ticks simulated.
-    pub ticks: u64,
-}
-
-/// A drive reached over a link (processor in the loop): it answers each tick's measurement
-/// frame with its command frame.
-pub trait RemoteDrive {
-    /// Exchange one tick's frames.
-    fn exchange(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String>;
+/// firmware-core's stack in this process (no link: its link counters stay at zero).
+impl Drive for ArmServo {
+    fn tick(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String> {
+        let out = ArmServo::tick(self, &ServoInputs::from(m));
+        Ok(CommandFrame::from_outputs(
+            m.seq,
+            &out,
+            Stats::default(),
+            0,
+            0,
+        ))
+    }
 }
 
 /// Everything one simulation needs.
@@ -127,7 +162,6 @@ pub struct Runner {
     servo: ArmServo,
     design: ArmDesign,
     truth: Reference<f64>,
-    samples: u64,
     duty: [f32; 2],
     bus: f64,
     tick: u64,
@@ -136,10 +170,7 @@ pub struct Runner {
     setpoints: [Setpoint; 2],
     friction_estimate: [f32; 2],
     pending: Vec<FaultInjection>,
-    metrics: Metrics,
-    err_sq: f64,
-    joint_err_sq: [f64; 2],
-    latched: [bool; 2],
+    metrics: MetricsAccumulator,
     /// Whether each H-bridge is switching (false: all gates off, the motor coasts).
     bridge_on: [bool; 2],
     experiment: Option<Excitation>,
@@ -224,7 +255,6 @@ impl Runner {
             servo,
             design: setup.design,
             truth: setup.reference,
-            samples: 0,
             duty: [0.0; 2],
             bus: sc.motor.bus_voltage,
             tick: 0,
@@ -232,10 +262,7 @@ impl Runner {
             setpoints: [Setpoint::default(); 2],
             friction_estimate: [0.0; 2],
             pending,
-            metrics: Metrics::default(),
-            err_sq: 0.0,
-            joint_err_sq: [0.0; 2],
-            latched: [false; 2],
+            metrics: MetricsAccumulator::default(),
             bridge_on: [true; 2],
             experiment,
             last_measured: [[0.0; 3]; 2],
@@ -341,14 +368,14 @@ impl Runner {
         self.apply(t, &frame, &cmd)
     }
 
-    /// One control tick with the firmware in `drive` (processor in the loop) instead of in
-    /// this process; `Err` when the link failed. Not for experiments.
-    pub fn step_remote(&mut self, drive: &mut dyn RemoteDrive) -> Result<Option<TraceRow>, String> {
+    /// One control tick with `drive` instead of the in-process stack; `Err` when the drive
+    /// fails. Not for experiments.
+    pub fn step_with(&mut self, drive: &mut dyn Drive) -> Result<Option<TraceRow>, String> {
         if self.experiment.is_some() {
-            return Err("a remote drive runs scenarios, not experiments".into());
+            return Err("another drive runs scenarios, not experiments".into());
         }
         let (t, frame) = self.sample();
-        let cmd = drive.exchange(&frame)?;
+        let cmd = drive.tick(&frame)?;
         Ok(self.apply(t, &frame, &cmd))
     }
 
@@ -363,8 +390,8 @@ impl Runner {
     }
 
     /// Metrics so far.
-    pub fn metrics(&self) -> &Metrics {
-        &self.metrics
+    pub const fn metrics(&self) -> &Metrics {
+        self.metrics.metrics()
     }
 
     /// The plant over `[t - h, t]` under the duty of the previous tick, the faults due by `t`,
@@ -403,18 +430,10 @@ impl Runner {
                 f64::from(frame.current[j]),
             ]
         });
+        self.duty = cmd.duty;
         for j in Joint::ALL {
-            let k = j.index();
-            self.duty[k] = cmd.duty[k];
-            if let (Some(f), false) = (cmd.fault(j), self.latched[k]) {
-                self.latched[k] = true;
-                self.metrics.faults.push(FaultEvent {
-                    joint: k,
-                    fault: f,
-                    t,
-                    duty: f64::from(cmd.duty[k]),
-                });
-            }
+            let duty = f64::from(*j.of(&cmd.duty));
+            self.metrics.fault(j, cmd.fault(j), t, duty);
         }
         // a disabled axis turns its bridge off (the motor coasts)
         self.bridge_on = Joint::ALL.map(|j| cmd.mode(j) != Some(Mode::Disabled));
@@ -426,12 +445,8 @@ impl Runner {
     /// reference evaluated in f64 at the same instant: the true continuous reference, not the
     /// firmware's sampled one.
     fn account(&mut self, t: f64, cmd: &CommandFrame) -> Option<TraceRow> {
-        let m = &mut self.metrics;
-        m.ticks = self.tick;
-        m.sim_seconds = t;
-        for j in 0..2 {
-            m.peak_current_a[j] = m.peak_current_a[j].max(self.plant.current(j).abs());
-        }
+        let current = [0, 1].map(|j| self.plant.current(j));
+        self.metrics.tick(self.tick, t, current);
         if !self
             .tick
             .is_multiple_of(u64::from(self.scenario.simulation.trace_decimation))
@@ -444,17 +459,8 @@ impl Runner {
         let r = self.truth.joint(t);
         let p = arm.forward_kinematics(&q);
         let p_d = arm.forward_kinematics(&r.q);
-        let e = (p - p_d).norm() * 1e3;
-        self.samples += 1;
-        self.err_sq += e * e;
-        m.max_task_error_mm = m.max_task_error_mm.max(e);
-        for j in 0..2 {
-            let ej = st[j].q - r.q[j];
-            self.joint_err_sq[j] += ej * ej;
-        }
-        let n = self.samples as f64;
-        m.rms_task_error_mm = (self.err_sq / n).sqrt();
-        m.rms_joint_error_rad = self.joint_err_sq.map(|s| (s / n).sqrt());
+        self.metrics
+            .record((p - p_d).norm() * 1e3, [0, 1].map(|j| st[j].q - r.q[j]));
         Some(TraceRow {
             t,
             q_d: [r.q.x, r.q.y],
@@ -472,20 +478,40 @@ impl Runner {
     }
 
     /// Run to the end; `progress` is called with the fraction done every 1 % or so.
-    pub fn run(&mut self, mut progress: impl FnMut(f64)) -> (Vec<TraceRow>, Metrics) {
+    pub fn run(&mut self, progress: impl FnMut(f64)) -> (Vec<TraceRow>, Metrics) {
+        match self.run_ticks(progress, |r| Ok::<_, Infallible>(r.step())) {
+            Ok(done) => done,
+            Err(never) => match never {},
+        }
+    }
+
+    /// Run to the end with `drive` instead of the in-process stack ([`Runner::step_with`]).
+    pub fn run_with(
+        &mut self,
+        drive: &mut dyn Drive,
+        progress: impl FnMut(f64),
+    ) -> Result<(Vec<TraceRow>, Metrics), String> {
+        self.run_ticks(progress, |r| r.step_with(drive))
+    }
+
+    fn run_ticks<E>(
+        &mut self,
+        mut progress: impl FnMut(f64),
+        mut step: impl FnMut(&mut Self) -> Result<Option<TraceRow>, E>,
+    ) -> Result<(Vec<TraceRow>, Metrics), E> {
         let total = self.total_ticks();
         let mut rows = Vec::with_capacity(
             (total / u64::from(self.scenario.simulation.trace_decimation)) as usize + 1,
         );
         let chunk = (total / 100).max(1);
         while self.tick < total {
-            if let Some(r) = self.step() {
+            if let Some(r) = step(self)? {
                 rows.push(r);
             }
             if self.tick.is_multiple_of(chunk) {
                 progress(self.tick as f64 / total as f64);
             }
         }
-        (rows, self.metrics.clone())
+        Ok((rows, self.metrics().clone()))
     }
 }

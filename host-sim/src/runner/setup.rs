@@ -9,8 +9,8 @@ use firmware_core::design::{
     LoopGains, Part,
 };
 use firmware_core::error::ErrorKind;
+use firmware_core::friction::adaptation::LevelAdaptationConfig;
 use firmware_core::friction::lugre::LugreParams;
-use firmware_core::friction::observer::LevelAdaptationConfig;
 use firmware_core::joint::Joint;
 use firmware_core::servo::{ArmServoConfig, Structure};
 use firmware_core::trajectory::{CircleParams, Reference, ReferenceConfig, Step};

@@ -1,0 +1,122 @@
+//! What a run measures: the errors against the true reference on the recorded ticks, the
+//! peak currents on every tick, and each drive's first fault.
+
+use firmware_core::fault::Fault;
+use firmware_core::joint::Joint;
+
+/// A fault as observed by a drive.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultEvent {
+    /// Joint index.
+    pub joint: usize,
+    /// The fault.
+    pub fault: Fault,
+    /// Time the drive latched it, s.
+    pub t: f64,
+    /// Duty that drive applied in the tick that latched it.
+    pub duty: f64,
+}
+
+/// Run metrics.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Metrics {
+    /// RMS end-effector error, mm.
+    pub rms_task_error_mm: f64,
+    /// Max end-effector error, mm.
+    pub max_task_error_mm: f64,
+    /// Per joint RMS angle error, rad.
+    pub rms_joint_error_rad: [f64; 2],
+    /// Per joint peak |current|, A.
+    pub peak_current_a: [f64; 2],
+    /// Faults, in order.
+    pub faults: Vec<FaultEvent>,
+    /// Simulated time, s.
+    pub sim_seconds: f64,
+    /// Ticks simulated.
+    pub ticks: u64,
+}
+
+/// Accumulates [`Metrics`] over a run (sums of squares for the RMS figures).
+#[derive(Debug, Clone, Default)]
+pub struct MetricsAccumulator {
+    metrics: Metrics,
+    samples: u64,
+    err_sq: f64,
+    joint_err_sq: [f64; 2],
+    latched: [bool; 2],
+}
+
+impl MetricsAccumulator {
+    /// The figures so far.
+    pub const fn metrics(&self) -> &Metrics {
+        &self.metrics
+    }
+
+    /// Every tick: the tick count, the time `t` (s) and the true currents (A).
+    pub fn tick(&mut self, tick: u64, t: f64, current: [f64; 2]) {
+        let m = &mut self.metrics;
+        m.ticks = tick;
+        m.sim_seconds = t;
+        for (peak, i) in m.peak_current_a.iter_mut().zip(current) {
+            *peak = peak.max(i.abs());
+        }
+    }
+
+    /// Joint `j`'s drive reports `fault` at `t` with duty `duty`: kept if it is that drive's
+    /// first.
+    pub fn fault(&mut self, j: Joint, fault: Option<Fault>, t: f64, duty: f64) {
+        let latched = j.of_mut(&mut self.latched);
+        if let (Some(fault), false) = (fault, *latched) {
+            *latched = true;
+            self.metrics.faults.push(FaultEvent {
+                joint: j.index(),
+                fault,
+                t,
+                duty,
+            });
+        }
+    }
+
+    /// A recorded tick: the end-effector error `task_mm` (mm) and the joint errors (rad).
+    pub fn record(&mut self, task_mm: f64, joint: [f64; 2]) {
+        let m = &mut self.metrics;
+        self.samples += 1;
+        self.err_sq += task_mm * task_mm;
+        m.max_task_error_mm = m.max_task_error_mm.max(task_mm);
+        for (sq, e) in self.joint_err_sq.iter_mut().zip(joint) {
+            *sq += e * e;
+        }
+        let n = self.samples as f64;
+        m.rms_task_error_mm = (self.err_sq / n).sqrt();
+        m.rms_joint_error_rad = self.joint_err_sq.map(|s| (s / n).sqrt());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rms_max_and_first_fault_per_joint() {
+        let mut a = MetricsAccumulator::default();
+        a.record(3.0, [0.1, -0.2]);
+        a.record(4.0, [0.1, 0.2]);
+        a.tick(2, 1e-4, [-5.0, 1.0]);
+        a.tick(3, 1.5e-4, [4.0, -2.0]);
+        a.fault(Joint::Elbow, Some(Fault::OverSpeed), 0.5, 0.25);
+        a.fault(Joint::Elbow, Some(Fault::OverCurrent), 0.6, 0.0);
+        a.fault(Joint::Shoulder, None, 0.6, 0.0);
+        let m = a.metrics();
+        // rms of (3, 4) = sqrt(12.5) = 3.5355; of (0.2, 0.2) = 0.2
+        assert!((m.rms_task_error_mm - 12.5f64.sqrt()).abs() < 1e-12);
+        assert_eq!(m.max_task_error_mm, 4.0);
+        assert!((m.rms_joint_error_rad[1] - 0.2).abs() < 1e-12);
+        assert_eq!(m.peak_current_a, [5.0, 2.0]);
+        assert_eq!((m.ticks, m.sim_seconds), (3, 1.5e-4));
+        assert_eq!(m.faults.len(), 1);
+        assert_eq!(
+            (m.faults[0].joint, m.faults[0].fault),
+            (1, Fault::OverSpeed)
+        );
+    }
+}
