@@ -1,0 +1,220 @@
+//! Tests of the arm plant: RK4's order of convergence, the call-free stage against the general
+//! one, the stiff friction set's substeps, and the thermal and cogging effects.
+
+use firmware_core::friction::lugre::LugreParams;
+use firmware_core::motor::MotorParams;
+use nalgebra::Vector2;
+
+use super::*;
+
+fn plant(friction: Option<LugreParams>, h: f64, substeps: u32) -> ArmPlant {
+    let motor = MotorParams::SPEC_DEFAULT;
+    let j = JointPlant {
+        motor,
+        friction,
+        cogging: None,
+        thermal: None,
+        hard_stop: None,
+    };
+    let mut p = ArmPlant::new(&Arm::paper(), &[j, j], h, substeps).unwrap();
+    p.set_state([0.5, 0.3], [0.4, -0.3]);
+    p
+}
+
+fn run(p: &mut ArmPlant, ticks: usize) -> [f64; 6] {
+    for _ in 0..ticks {
+        p.step([Some(12.0), Some(-6.0)], 48.0);
+    }
+    let x = p.state();
+    [x[0], x[1], x[2], x[3], x[4], x[5]]
+}
+
+fn err(a: &[f64; 6], b: &[f64; 6]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Step halving against a 256-substep reference over 0.2 s of open-loop motion (12 V and
+/// -6 V on the armatures, paper friction): RK4's global error falls 16x per halving
+/// (accepted: 12..20). A 2 ms tick (h/τe = 0.86 at one substep) so that truncation, not
+/// rounding, dominates; at the real 50 µs tick the error is already ~1e-13.
+#[test]
+fn rk4_converges_at_fourth_order() {
+    let (h, ticks) = (2e-3, 100);
+    let reference = run(&mut plant(Some(LugreParams::PAPER_JOINT), h, 256), ticks);
+    let e: Vec<f64> = [1, 2, 4, 8]
+        .iter()
+        .map(|&n| {
+            err(
+                &run(&mut plant(Some(LugreParams::PAPER_JOINT), h, n), ticks),
+                &reference,
+            )
+        })
+        .collect();
+    for w in e.windows(2) {
+        let ratio = w[0] / w[1];
+        assert!((12.0..20.0).contains(&ratio), "errors {e:?}");
+    }
+}
+
+/// The call-free stage computes exactly what the general stage does when its assumptions
+/// hold (bit for bit, at 0.4 rad/s), reports when they do not (at 2 mrad/s a joint is in
+/// the Stribeck region), and the tick then falls back to the general stage: the plant's
+/// tick equals the general integration in both cases.
+#[test]
+fn call_free_stage_is_the_general_stage() {
+    for (w, held) in [([0.4, -0.3], true), ([0.002, -0.3], false)] {
+        let mut p = plant(Some(LugreParams::stiff_joint(10.0)), 50e-6, 4);
+        p.set_state([0.5, 0.3], w);
+        let u = Pair::from([12.0, -6.0]);
+        let base = Base::of(p.x.q);
+        let (mut fast, mut general) = (Seen::default(), Seen::default());
+        let a = p.integrate::<true>(p.x, u, &base, 4, 12.5e-6, &mut fast);
+        let b = p.integrate::<false>(p.x, u, &base, 4, 12.5e-6, &mut general);
+        assert_eq!(fast.held(p.lanes.frictionless), held);
+        if held {
+            assert_eq!(a, b);
+        }
+        p.step([Some(12.0), Some(-6.0)], 48.0);
+        let mut z = b;
+        z.z *= p.lanes.friction;
+        assert_eq!(p.x, z, "w = {w:?}");
+    }
+}
+
+/// The stiff set: the substep count rises with the bristle rate (a dt <= 0.5), and the
+/// default 4 substeps agree with a 64-substep reference to 1e-9.
+#[test]
+fn stiff_friction_is_stable_and_accurate() {
+    let stiff = Some(LugreParams::stiff_joint(10.0));
+    let (h, ticks) = (50e-6, 4000);
+    let reference = run(&mut plant(stiff, h, 64), ticks);
+    let mut p = plant(stiff, h, 4);
+    let x = run(&mut p, ticks);
+    assert!(err(&x, &reference) < 1e-9, "{:e}", err(&x, &reference));
+    assert!(x.iter().all(|v| v.is_finite()));
+    // at 0.4 rad/s: a = 1e4 · 0.4 / 0.285 = 1.4e4 /s, 2 a h = 1.4: 4 substeps suffice;
+    // at 10 rad/s the plant takes ceil(2 a h) = 36
+    let mut fast = plant(stiff, h, 4);
+    fast.set_state([0.5, 0.3], [10.0, 0.0]);
+    fast.step([Some(0.0), Some(0.0)], 48.0);
+    assert_eq!(fast.last_substeps(), 36);
+}
+
+mod thermal_and_cogging {
+    use super::*;
+
+    /// Joint 1 stalled against a hard stop at q = 0 with 6 V on its armature: the current
+    /// settles to u / R(T) and the winding to the fixed point
+    /// `T - T_a = R_th u^2 / (R0 (1 + alpha (T - T_a)))`, solved here by Newton's method.
+    #[test]
+    fn winding_heats_to_the_analytic_steady_state() {
+        let motor = MotorParams::SPEC_DEFAULT;
+        let th = Thermal {
+            resistance: 2.0,
+            capacitance: 0.5,
+            ambient: 25.0,
+            alpha: 0.00393,
+        };
+        let stop = HardStop {
+            position: 0.0,
+            direction: 1.0,
+            stiffness: 1e5,
+            damping: 1e3,
+        };
+        let j1 = JointPlant {
+            motor,
+            friction: None,
+            cogging: None,
+            thermal: Some(th),
+            hard_stop: Some(stop),
+        };
+        let j2 = JointPlant {
+            thermal: None,
+            hard_stop: None,
+            ..j1
+        };
+        let mut p = ArmPlant::new(&Arm::paper(), &[j1, j2], 1e-3, 4).unwrap();
+        for _ in 0..8000 {
+            p.step([Some(6.0), Some(0.0)], 48.0);
+        }
+        let (u, r0) = (6.0f64, f64::from(motor.resistance));
+        let mut d = 0.0f64; // T - T_a
+        for _ in 0..50 {
+            let f = d - th.resistance * u * u / (r0 * (1.0 + th.alpha * d));
+            let df = 1.0 + th.resistance * u * u * th.alpha / (r0 * (1.0 + th.alpha * d).powi(2));
+            d -= f / df;
+        }
+        let s = p.joint(0);
+        // 8 s = 8 thermal time constants: within e^-8 = 3e-4 of the steady state
+        assert!(
+            (s.temperature - 25.0 - d).abs() < 1e-3 * d,
+            "T = {}, expected {}",
+            s.temperature,
+            25.0 + d
+        );
+        assert!(
+            (s.i - u / (r0 * (1.0 + th.alpha * d))).abs() < 1e-3,
+            "i = {}",
+            s.i
+        );
+        assert!(s.q.abs() < 1e-2, "the stop holds: q = {}", s.q);
+    }
+
+    /// Cogging on the motor shaft, `A sin(P theta_m + phase)` with `theta_m = N q`, reaches the
+    /// joint as `N A sin(...)`: the plant's acceleration differs from the cogging-free plant's by
+    /// exactly `D^-1` of that torque on both joints.
+    #[test]
+    fn cogging_torque_appears_at_the_joint() {
+        let motor = MotorParams::SPEC_DEFAULT;
+        let cog = Cogging {
+            amplitude: 0.01,
+            poles: 6.0,
+            phase: 0.3,
+        };
+        let j = JointPlant {
+            motor,
+            friction: None,
+            cogging: Some(cog),
+            thermal: None,
+            hard_stop: None,
+        };
+        let p = ArmPlant::new(&Arm::paper(), &[j, j], 1e-3, 4).unwrap();
+        let none = ArmPlant::new(
+            &Arm::paper(),
+            &[JointPlant { cogging: None, ..j }; 2],
+            1e-3,
+            4,
+        )
+        .unwrap();
+        let x = State {
+            q: Pair::from([0.01, 0.0]),
+            w: Pair::ZERO,
+            i: Pair::ZERO,
+            z: Pair::ZERO,
+            t: Pair::splat(25.0),
+        };
+        let q0 = Vector2::new(0.01, 0.0);
+        let base = Base::of(x.q);
+        let seen = &mut Seen::default();
+        let a = p
+            .derivative::<false>(&x, Pair::ZERO, &base, seen)
+            .w
+            .to_array();
+        let b = none
+            .derivative::<false>(&x, Pair::ZERO, &base, seen)
+            .w
+            .to_array();
+        // the difference in joint acceleration is D^-1 [-N A sin(P N q), 0]
+        let tau = Vector2::new(
+            -100.0 * 0.01 * (6.0 * 100.0 * 0.01f64 + 0.3).sin(),
+            -100.0 * 0.01 * 0.3f64.sin(),
+        );
+        let qdd = p.arm().forward_dynamics(&q0, &Vector2::zeros(), &tau)
+            - p.arm()
+                .forward_dynamics(&q0, &Vector2::zeros(), &Vector2::zeros());
+        assert!((a[0] - b[0] - qdd.x).abs() < 1e-12 && (a[1] - b[1] - qdd.y).abs() < 1e-12);
+    }
+}
