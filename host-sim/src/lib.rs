@@ -3,6 +3,7 @@
 //!
 //! | module | what it is |
 //! |---|---|
+//! | [`cli`] | the `servo-sim` command line: one module per subcommand, callable in process |
 //! | [`plant`] | simulated plants: the DC motor armature and rotor per joint |
 //! | [`friction_lab`] | the classic LuGre experiments of the 1995 paper on a unit mass |
 //! | [`friction_params`] | named friction sets and TOML parameter files for the CLI |
@@ -12,6 +13,7 @@
 //! | [`scenario`] | TOML scenarios, validated with the field and value named |
 //! | [`pil`] | processor in the loop: the stack in QEMU over the emulated UART |
 
+pub mod cli;
 pub mod friction_lab;
 pub mod friction_params;
 pub mod identify;

@@ -1,0 +1,161 @@
+//! `servo-sim identify`: identify a joint's LuGre friction (Stribeck curve, sigma0, sigma1)
+//! through the drive, print it against the plant's truth and write DIR/identified.toml,
+//! DIR/identify.json and DIR/stribeck.png.
+
+use std::path::PathBuf;
+
+use plotters::style::{BLUE, RED};
+
+use super::common::{load_scenario, print_written, set_name, write_file, write_json};
+use crate::report::{self, Staging};
+use crate::runner::Runner;
+
+/// Arguments of `servo-sim identify`.
+#[derive(clap::Args, Clone)]
+pub struct IdentifyArgs {
+    /// Scenario file (TOML); the embedded default if omitted.
+    scenario: Option<PathBuf>,
+    /// Joint index (0: shoulder, 1: elbow).
+    #[arg(long)]
+    joint: usize,
+    /// Output directory (identified.toml, identify.json, stribeck.png).
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+}
+
+/// Run `servo-sim identify`: the friction identified, identified.toml, identify.json and
+/// stribeck.png written into `--out`.
+pub fn identify(a: &IdentifyArgs) -> Result<(), String> {
+    use crate::identify;
+    let sc = load_scenario(&a.scenario)?;
+    if a.joint > 1 {
+        return Err(format!("--joint {}: must be 0 or 1", a.joint));
+    }
+    let truth = Runner::new(&sc)?.true_friction(a.joint);
+    let mut staging = Staging::new(&a.out)?;
+    println!(
+        "servo-sim identify: {} joint {} (plant friction {})",
+        sc.name,
+        a.joint,
+        set_name(sc.friction.plant)
+    );
+    let id = identify::identify(&sc, a.joint, |k, n| eprint!("\r  experiment {}/{n}", k + 1))?;
+    eprintln!();
+    let p = id.params;
+    let rows = [
+        (
+            "Fc [N m]",
+            f64::from(p.curve.coulomb),
+            truth.map(|t| f64::from(t.curve.coulomb)),
+        ),
+        (
+            "Fs [N m]",
+            f64::from(p.curve.stiction),
+            truth.map(|t| f64::from(t.curve.stiction)),
+        ),
+        (
+            "vs [rad/s]",
+            f64::from(p.curve.stribeck_velocity),
+            truth.map(|t| f64::from(t.curve.stribeck_velocity)),
+        ),
+        (
+            "sigma2 [N m s/rad]",
+            f64::from(p.sigma2),
+            truth.map(|t| f64::from(t.sigma2)),
+        ),
+        (
+            "sigma0 [N m/rad]",
+            f64::from(p.sigma0),
+            truth.map(|t| f64::from(t.sigma0)),
+        ),
+        (
+            "sigma1 [N m s/rad]",
+            f64::from(p.sigma1),
+            truth.map(|t| f64::from(t.sigma1)),
+        ),
+    ];
+    println!(
+        "  {:<20} {:>12} {:>12} {:>9}",
+        "parameter", "identified", "true", "error"
+    );
+    for (name, v, t) in rows {
+        match t {
+            Some(t) => println!(
+                "  {name:<20} {v:>12.5e} {t:>12.5e} {:>8.2} %",
+                100.0 * (v / t - 1.0)
+            ),
+            None => println!("  {name:<20} {v:>12.5e} {:>12} {:>9}", "-", "-"),
+        }
+    }
+    println!(
+        "  Stribeck fit: {} points, RMS residual {:.2e} N m",
+        id.points.len(),
+        id.fit_rms
+    );
+    write_file(
+        &mut staging,
+        "identified.toml",
+        identify::toml_block(a.joint, &p),
+    )?;
+    let json = serde_json::json!({"joint": a.joint, "points": id.points, "fit_rms": id.fit_rms,
+        "identified": {"sigma0": p.sigma0, "sigma1": p.sigma1, "sigma2": p.sigma2, "coulomb": p.curve.coulomb,
+            "stiction": p.curve.stiction, "stribeck_velocity": p.curve.stribeck_velocity}});
+    write_json(&mut staging, "identify.json", &json)?;
+    // measured points against the fitted curve, log speed axis as ln(v)
+    let pts: Vec<(f64, f64)> = id
+        .points
+        .iter()
+        .map(|c| (c.v.log10(), c.friction))
+        .collect();
+    let curve: Vec<(f64, f64)> = (0..200)
+        .map(|k| {
+            let lv = -3.5 + 3.5 * f64::from(k) / 199.0;
+            (
+                lv,
+                f64::from(p.curve.steady_state(10f64.powf(lv) as f32, p.sigma2)),
+            )
+        })
+        .collect();
+    report::figure(
+        &staging.path("stribeck.png"),
+        (900, 600),
+        &[(
+            "Stribeck curve: measured (through the drive) vs fitted",
+            "log10 v [rad/s]",
+            "friction [N m]",
+            vec![("fitted", BLUE, curve), ("measured", RED, pts)],
+            false,
+        )],
+    )?;
+    print_written(&staging.commit()?);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::Command;
+    use super::super::common::testing::{STEP_SCENARIO, is_png, parse_out, read_json, tmpdir};
+    use super::*;
+
+    /// Joint 0 of the step scenario (stiff friction): the Stribeck curve's Coulomb level and
+    /// viscous term close to the truth (0.285 N m and 0.3 N m s/rad; the binary finds them
+    /// within 0.01 % and 1.3 %), the gain block and the plot written.
+    #[test]
+    fn identify_finds_the_coulomb_level() {
+        let d = tmpdir("identify");
+        let (Command::Identify(a), out) =
+            parse_out(&d, &["identify", STEP_SCENARIO, "--joint", "0"])
+        else {
+            panic!("not identify");
+        };
+        identify(&a).unwrap();
+        let v = read_json(&out.join("identify.json"));
+        let p = &v["identified"];
+        let fc = p["coulomb"].as_f64().unwrap();
+        assert!((fc / 0.285 - 1.0).abs() < 0.01, "Fc {fc}");
+        let s2 = p["sigma2"].as_f64().unwrap();
+        assert!((s2 / 0.3 - 1.0).abs() < 0.05, "sigma2 {s2}");
+        assert!(v["points"].as_array().unwrap().len() > 10);
+        assert!(out.join("identified.toml").exists() && is_png(&out.join("stribeck.png")));
+    }
+}

@@ -1,0 +1,93 @@
+//! The `servo-sim` command line as a library: the clap types ([`Cli`], [`Command`]) and one
+//! module per subcommand, each with a `pub fn` that takes its parsed arguments and returns a
+//! `Result`, so that the subcommands run (and are tested) in process. The binary is
+//! [`main_with`] on the process arguments.
+//!
+//! | module | subcommand |
+//! |---|---|
+//! | [`run`] | simulate a scenario: trace, summary, plots; optionally processor in the loop |
+//! | [`compare`] | the compensations side by side on the friction plant |
+//! | [`tune`] | tune one loop's gains by gradient descent |
+//! | [`identify`] | identify a joint's LuGre friction through the drive |
+//! | [`step`] | step response of one joint |
+//! | [`friction`] | the classic LuGre experiments on a unit mass |
+
+use std::ffi::OsString;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod common;
+pub mod compare;
+pub mod friction;
+pub mod identify;
+pub mod run;
+pub mod step;
+pub mod tune;
+
+pub use compare::CompareArgs;
+pub use friction::FrictionArgs;
+pub use identify::IdentifyArgs;
+pub use run::RunArgs;
+pub use step::StepArgs;
+pub use tune::TuneArgs;
+
+/// The parsed command line.
+#[derive(Parser)]
+#[command(
+    name = "servo-sim",
+    version,
+    about = "Closed-loop servo simulator for firmware-core"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    /// The subcommand; `compare` if none.
+    pub command: Option<Command>,
+}
+
+/// A subcommand.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Simulate a scenario: summary, DIR/trace.csv, DIR/summary.json and PNG plots.
+    Run(RunArgs),
+    /// Compensation none, static and lugre on the friction plant plus a friction-free reference.
+    Compare(CompareArgs),
+    /// Tune one loop's (kp, Ti, Td) by gradient descent on a step-response cost (second seed).
+    Tune(TuneArgs),
+    /// Identify a joint's LuGre friction (Stribeck curve, sigma0, sigma1) through the drive.
+    Identify(IdentifyArgs),
+    /// Step response of one joint (SPEC motor, default cascade tuning).
+    Step(StepArgs),
+    /// The classic LuGre experiments (1995 paper) on a unit mass with firmware-core's discrete
+    /// friction model.
+    Friction(FrictionArgs),
+}
+
+/// Parse `args` (the program name first) and run the subcommand: exit code 0 on success, 2
+/// with `servo-sim: <message>` on stderr on failure (and clap's own codes for bad usage).
+pub fn main_with<I, T>(args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    match dispatch(Cli::parse_from(args)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(msg) => {
+            eprintln!("servo-sim: {msg}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Run the subcommand of `cli`; with none, `compare` on the embedded default into `./out`.
+pub fn dispatch(cli: Cli) -> Result<(), String> {
+    match cli.command {
+        Some(Command::Run(a)) => run::run(&a),
+        Some(Command::Compare(a)) => compare::compare(&a),
+        Some(Command::Tune(a)) => tune::tune(&a),
+        Some(Command::Identify(a)) => identify::identify(&a),
+        Some(Command::Step(a)) => step::step(&a).map(drop),
+        Some(Command::Friction(a)) => friction::friction(&a).map(drop),
+        None => compare::compare(&CompareArgs::default()),
+    }
+}

@@ -1,0 +1,184 @@
+//! `servo-sim tune`: tune one loop's `(kp, Ti, Td)` by gradient descent on a step-response
+//! cost, printing the iterations and writing DIR/tuned.toml, DIR/tune.json and DIR/tune.png.
+
+use std::path::PathBuf;
+
+use clap::ValueEnum;
+use plotters::style::{BLACK, BLUE, RED};
+
+use super::common::{load_scenario, print_written, write_file, write_json};
+use crate::report::{self, Staging};
+use crate::scenario::LoopKind;
+
+/// Arguments of `servo-sim tune`.
+#[derive(clap::Args, Clone)]
+pub struct TuneArgs {
+    /// Scenario file (TOML); the embedded default if omitted.
+    scenario: Option<PathBuf>,
+    /// The loop to tune.
+    #[arg(long = "loop", value_enum)]
+    loop_kind: LoopArg,
+    /// Joint index (0: shoulder, 1: elbow).
+    #[arg(long)]
+    joint: usize,
+    /// Output directory (tuned.toml, tune.png, tune.json).
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Start from the scenario's gains scaled by this factor on kp (and its inverse on Ti);
+    /// the default 0.3 is a deliberately poor start.
+    #[arg(long, default_value_t = 0.3)]
+    start_scale: f64,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum LoopArg {
+    Current,
+    Velocity,
+    Position,
+}
+
+/// Run `servo-sim tune`: the loop tuned, tuned.toml, tune.json and tune.png written into `--out`.
+pub fn tune(a: &TuneArgs) -> Result<(), String> {
+    use crate::tuning::{self, LoopGains};
+    let sc = load_scenario(&a.scenario)?;
+    if a.joint > 1 {
+        return Err(format!("--joint {}: must be 0 or 1", a.joint));
+    }
+    if !(a.start_scale.is_finite() && a.start_scale > 0.0) {
+        return Err(format!("--start-scale {}: must be > 0", a.start_scale));
+    }
+    let lk = match a.loop_kind {
+        LoopArg::Current => LoopKind::Current,
+        LoopArg::Velocity => LoopKind::Velocity,
+        LoopArg::Position => LoopKind::Position,
+    };
+    let design = tuning::scenario_gains(&sc, a.joint, lk)?;
+    // a P-only loop gets an integral time to tune too: 10 time constants of its bandwidth
+    let ti = if design.ti.is_finite() {
+        design.ti
+    } else {
+        10.0 / design.kp
+    };
+    let start = LoopGains {
+        kp: a.start_scale * design.kp,
+        ti: ti / a.start_scale,
+        td: 1e-4 * ti,
+    };
+    let mut staging = Staging::new(&a.out)?;
+    println!(
+        "servo-sim tune: {} joint {} {:?} loop, from kp {:.4e} Ti {:.4e} Td {:.4e}",
+        sc.name, a.joint, lk, start.kp, start.ti, start.td
+    );
+    println!(
+        "  {:>4} {:>12} {:>12} {:>12} {:>10} {:>8}",
+        "iter", "kp", "Ti [s]", "Td [s]", "cost", "step"
+    );
+    let t = tuning::tune(&sc, a.joint, lk, start, |it| {
+        println!(
+            "  {:>4} {:>12.5e} {:>12.5e} {:>12.5e} {:>10.5} {:>8.4}",
+            it.k, it.gains.kp, it.gains.ti, it.gains.td, it.cost, it.step
+        );
+    })?;
+    let show = |name: &str, g: &LoopGains, i: &tuning::Indicators| {
+        println!(
+            "  {name:<8} overshoot {:>6.2} %  rise {:>8.4} s  settling {:>8.4} s  e_ss {:>9.2e}  ITAE {:>9.3e}  sat {:>5.3}  cost {:.4}  (kp {:.4e}, Ti {:.4e}, Td {:.4e})",
+            i.overshoot_pct,
+            i.rise_time,
+            i.settling_time,
+            i.steady_state_error,
+            i.itae,
+            i.saturation,
+            i.cost,
+            g.kp,
+            g.ti,
+            g.td
+        );
+    };
+    show("initial", &t.initial.0, &t.initial.1);
+    show("tuned", &t.tuned.0, &t.tuned.1);
+    println!(
+        "  cost {:.4} -> {:.4} ({:.1} % lower) in {} simulations",
+        t.initial.1.cost,
+        t.tuned.1.cost,
+        100.0 * (1.0 - t.tuned.1.cost / t.initial.1.cost),
+        t.simulations
+    );
+    write_file(
+        &mut staging,
+        "tuned.toml",
+        tuning::toml_block(a.joint, lk, &t.tuned.0),
+    )?;
+    let summary = serde_json::json!({"joint": a.joint, "loop": format!("{lk:?}").to_lowercase(),
+        "iterations": t.iterations, "initial": {"gains": t.initial.0, "indicators": t.initial.1},
+        "tuned": {"gains": t.tuned.0, "indicators": t.tuned.1}, "simulations": t.simulations});
+    write_json(&mut staging, "tune.json", &summary)?;
+    let (e, _) = tuning::experiment(a.joint, lk);
+    let reference: Vec<(f64, f64)> = t
+        .tuned
+        .2
+        .iter()
+        .map(|p| (p.0, if p.0 >= e.at { e.size } else { 0.0 }))
+        .collect();
+    report::figure(
+        &staging.path("tune.png"),
+        (1000, 500),
+        &[(
+            "Step response: initial vs tuned",
+            "t [s]",
+            "measured",
+            vec![
+                ("reference", BLACK, reference),
+                ("initial", RED, t.initial.2.clone()),
+                ("tuned", BLUE, t.tuned.2.clone()),
+            ],
+            false,
+        )],
+    )?;
+    print_written(&staging.commit()?);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::Command;
+    use super::super::common::testing::{STEP_SCENARIO, is_png, parse_out, read_json, tmpdir};
+    use super::*;
+    use crate::scenario::Scenario;
+
+    /// Joint 1's current loop from the deliberately poor start (cost 1.036, as the binary
+    /// reports): a lower cost, a gain block the scenario accepts, and the plot.
+    #[test]
+    fn tune_lowers_the_cost_and_writes_a_block() {
+        let d = tmpdir("tune");
+        let args = ["tune", STEP_SCENARIO, "--loop", "current", "--joint", "1"];
+        let (Command::Tune(a), out) = parse_out(&d, &args) else {
+            panic!("not tune");
+        };
+        tune(&a).unwrap();
+        let v = read_json(&out.join("tune.json"));
+        assert_eq!(v["loop"], "current");
+        let cost = |k: &str| v[k]["indicators"]["cost"].as_f64().unwrap();
+        assert!(
+            (cost("initial") - 1.036).abs() < 0.01,
+            "{}",
+            cost("initial")
+        );
+        assert!(cost("tuned") < cost("initial"));
+        let block = std::fs::read_to_string(out.join("tuned.toml")).unwrap();
+        let text = std::fs::read_to_string(STEP_SCENARIO).unwrap() + "\n" + &block;
+        Scenario::from_toml(&text).unwrap();
+        assert!(is_png(&out.join("tune.png")));
+    }
+
+    /// A joint that does not exist is refused before anything is written.
+    #[test]
+    fn bad_joint_writes_nothing() {
+        let d = tmpdir("tune-bad");
+        let args = ["tune", "--loop", "velocity", "--joint", "2"];
+        let (Command::Tune(a), out) = parse_out(&d, &args) else {
+            panic!("not tune");
+        };
+        assert_eq!(tune(&a), Err("--joint 2: must be 0 or 1".to_string()));
+        assert!(!out.exists());
+    }
+}
