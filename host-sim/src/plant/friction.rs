@@ -7,9 +7,9 @@
 //! F     = sigma0 z + sigma1(v) dz/dt + sigma2 v,             sigma1(v) = sigma1 e^-(v/vd)^2
 //! ```
 //!
-//! [`LugreModel`] holds one joint's constants and evaluates `a(v)` and `sigma1(v)` in `f64`.
-//! The rest is plain arithmetic, written once over [`Lane`] ([`LugreTerms`], [`far_rate`],
-//! [`stribeck_square`]): the plant evaluates it for both joints in one `wide::f64x2` with the
+//! `LugreModel` holds one joint's constants and evaluates `a(v)` and `sigma1(v)` in `f64`.
+//! The rest is plain arithmetic, written once over `Lane` (`LugreTerms`, `far_rate`,
+//! `stribeck_square`): the plant evaluates it for both joints in one `wide::f64x2` with the
 //! very operations the scalar model performs, so the two agree bit for bit.
 //!
 //! [`LugreOde::advance`] integrates `z` over an interval with `v` held (the single-joint loop
