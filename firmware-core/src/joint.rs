@@ -9,6 +9,7 @@
 /// assert_eq!(Joint::from_index(0), Some(Joint::Shoulder));
 /// assert_eq!(Joint::from_index(2), None);
 /// assert_eq!(Joint::Shoulder.of(&[10, 20]), &10);
+/// assert_eq!(Joint::Elbow.other(), Joint::Shoulder);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -36,6 +37,14 @@ impl Joint {
             0 => Some(Joint::Shoulder),
             1 => Some(Joint::Elbow),
             _ => None,
+        }
+    }
+
+    /// The other joint.
+    pub const fn other(self) -> Joint {
+        match self {
+            Joint::Shoulder => Joint::Elbow,
+            Joint::Elbow => Joint::Shoulder,
         }
     }
 

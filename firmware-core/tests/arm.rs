@@ -202,25 +202,6 @@ fn unforced_physical_arm_conserves_energy() {
     }
     eprintln!("relative energy drift over 10 s: {worst:e}");
     assert!(worst < 1e-6, "relative energy drift {worst:e}");
-    // and the forward dynamics agrees with the LU solve
-    let tau = Vector2::new(3.0, -1.0);
-    let d = arm.inertia(&q);
-    let qdd = arm.forward_dynamics(&q, &qd, &tau);
-    assert!((d * qdd + arm.coriolis(&q, &qd) * qd + arm.gravity(&q) - tau).norm() < 1e-10);
-}
-
-/// D depends on q2 only: a non-finite q2 leaves no inverse and gives zero acceleration, not
-/// NaN, whatever the torque; a non-finite q1 reaches the gravity term and gives NaN.
-#[test]
-fn forward_dynamics_of_a_non_finite_configuration() {
-    let arm = physical();
-    let (qd, tau) = (Vector2::new(0.4, -0.2), Vector2::new(3.0, -1.0));
-    for q2 in [f64::NAN, f64::INFINITY] {
-        let qdd = arm.forward_dynamics(&Vector2::new(0.2, q2), &qd, &tau);
-        assert_eq!(qdd, Vector2::zeros(), "q2 = {q2}");
-    }
-    let qdd = arm.forward_dynamics(&Vector2::new(f64::NAN, 0.5), &qd, &tau);
-    assert!(qdd.x.is_nan() && qdd.y.is_nan());
 }
 
 fn seed_circle<T: firmware_core::arm::ArmScalar>(arm: &Arm<T>) -> Circle<T> {

@@ -9,6 +9,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use firmware_core::cascade::{Cascade, CascadeConfig, Measurement, Mode, Setpoint};
+use firmware_core::joint::Joint;
 use firmware_core::servo::ServoInputs;
 use host_sim::runner::Runner;
 use host_sim::scenario::Scenario;
@@ -72,8 +73,8 @@ fn parts(c: &mut Criterion, sc: &Scenario, runner: &mut Runner) {
         runner.step();
         let p = runner.plant();
         inputs.push(ServoInputs {
-            encoder: [0, 1].map(|j| sensors.encoder(j, p.motor_angle(j))),
-            current: [0, 1].map(|j| sensors.current(j, p.joint(j).i)),
+            encoder: Joint::ALL.map(|j| sensors.encoder(j, p.motor_angle(j))),
+            current: Joint::ALL.map(|j| sensors.current(j, p.joint(j).i)),
             bus_voltage: bus as f32,
         });
     }
@@ -85,7 +86,7 @@ fn parts(c: &mut Criterion, sc: &Scenario, runner: &mut Runner) {
             }
             plant.step(volts[k], bus);
             k += 1;
-            black_box(plant.motor_angle(0))
+            black_box(plant.motor_angle(Joint::Shoulder))
         });
     });
     let (mut servo, mut k) = (servo0.clone(), 0);

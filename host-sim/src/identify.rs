@@ -41,15 +41,9 @@ pub struct Identified {
     pub fit_rms: f64,
 }
 
-/// Joint `joint`'s `N Kt`, N m/A.
-fn joint_torque_constant(sc: &Scenario, joint: usize) -> Result<f64, String> {
-    let j = Joint::from_index(joint).ok_or_else(|| format!("joint {joint}: must be 0 or 1"))?;
-    Ok(sc.motor.joint_torque_constant(j))
-}
-
 fn run(
     sc: &Scenario,
-    joint: usize,
+    joint: Joint,
     loop_kind: LoopKind,
     duration: f64,
     signal: Box<dyn Fn(f64) -> f64>,
@@ -69,7 +63,7 @@ fn run(
     let (rows, m) = r.run(|_| {});
     if let Some(f) = m.faults.first() {
         return Err(format!(
-            "identification run faulted: joint {} {:?} at {:.3} s",
+            "identification run faulted: {} {:?} at {:.3} s",
             f.joint, f.fault, f.t
         ));
     }
@@ -77,7 +71,7 @@ fn run(
 }
 
 /// Measured friction at speed `v` (> 0): out at +v, back at -v, each for `t_run`.
-fn curve_point(sc: &Scenario, joint: usize, v: f64) -> Result<CurvePoint, String> {
+fn curve_point(sc: &Scenario, joint: Joint, v: f64) -> Result<CurvePoint, String> {
     // at least 40 bristle time constants g/(sigma0 v) at the slowest speeds, at most 0.2 rad out
     let t_run = (0.2 / v).clamp(0.6, 6.0);
     let (rows, runner) = run(
@@ -88,14 +82,15 @@ fn curve_point(sc: &Scenario, joint: usize, v: f64) -> Result<CurvePoint, String
         Box::new(move |t| if t < t_run { v } else { -v }),
     )?;
     let arm = runner.plant().arm();
-    let kt = joint_torque_constant(sc, joint)?;
+    let kt = sc.motor.joint_torque_constant(joint);
+    let j = joint.index();
     let mean = |lo: f64, hi: f64| {
         let sel: Vec<f64> = rows
             .iter()
             .filter(|r| r.t >= lo && r.t < hi)
             .map(|r| {
                 let q = Vector2::new(r.measured[0][0], r.measured[1][0]);
-                kt * r.measured[joint][2] - arm.gravity(&q)[joint]
+                kt * r.measured[j][2] - arm.gravity(&q)[j]
             })
             .collect();
         sel.iter().sum::<f64>() / sel.len().max(1) as f64
@@ -174,14 +169,15 @@ fn fit(points: &[CurvePoint]) -> (Vector4<f64>, f64) {
 /// sigma0 and the presliding damping sigma1 + sigma2: current mode holding the start angle
 /// against gravity (the model's g at the start configuration) plus a sinusoid of amplitude
 /// Fs/2 at 2 Hz, lock-in demodulated over 16 periods.
-fn presliding(sc: &Scenario, joint: usize, fs: f64) -> Result<(f64, f64), String> {
+fn presliding(sc: &Scenario, joint: Joint, fs: f64) -> Result<(f64, f64), String> {
     let w = std::f64::consts::TAU * 2.0;
-    let kt = joint_torque_constant(sc, joint)?;
+    let kt = sc.motor.joint_torque_constant(joint);
+    let j = joint.index();
     let probe = Runner::new(sc)?;
     let plant = probe.plant();
-    let q = Vector2::new(plant.joint(0).q, plant.joint(1).q);
+    let q = Vector2::new(plant.joint(Joint::Shoulder).q, plant.joint(Joint::Elbow).q);
     let arm = *plant.arm();
-    let i_hold = arm.gravity(&q)[joint] / kt;
+    let i_hold = arm.gravity(&q)[j] / kt;
     let i0 = 0.5 * fs / kt;
     let duration = 9.0;
     let (rows, _) = run(
@@ -195,12 +191,12 @@ fn presliding(sc: &Scenario, joint: usize, fs: f64) -> Result<(f64, f64), String
     let q_start = rows
         .iter()
         .find(|r| r.t >= t0)
-        .map_or(0.0, |r| r.measured[joint][0]);
+        .map_or(0.0, |r| r.measured[j][0]);
     let (mut x_re, mut x_im, mut f_re, mut f_im) = (0.0, 0.0, 0.0, 0.0);
     for r in rows.iter().filter(|r| r.t >= t0) {
         let (s, c) = (w * r.t).sin_cos();
-        let x = r.measured[joint][0] - q_start;
-        let f = kt * r.measured[joint][2];
+        let x = r.measured[j][0] - q_start;
+        let f = kt * r.measured[j][2];
         x_re += x * c;
         x_im -= x * s;
         f_re += f * c;
@@ -212,18 +208,18 @@ fn presliding(sc: &Scenario, joint: usize, fs: f64) -> Result<(f64, f64), String
         (f_re * x_re + f_im * x_im) / den,
         (f_im * x_re - f_re * x_im) / den,
     );
-    let j_inertia = arm.inertia(&q)[(joint, joint)];
+    let j_inertia = arm.inertia(&q)[(j, j)];
     let h = 1e-6;
     let mut qh = q;
-    qh[joint] += h;
-    let k_g = (arm.gravity(&qh)[joint] - arm.gravity(&q)[joint]) / h;
+    qh[j] += h;
+    let k_g = (arm.gravity(&qh)[j] - arm.gravity(&q)[j]) / h;
     Ok((k_re + j_inertia * w * w - k_g, k_im / w))
 }
 
 /// Run both experiments on `joint` and fit.
 pub fn identify(
     sc: &Scenario,
-    joint: usize,
+    joint: Joint,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Identified, String> {
     // 6e-4 .. 1 rad/s, dense through the Stribeck region: below ~6e-4 rad/s the friction's
@@ -264,7 +260,7 @@ pub fn identify(
 }
 
 /// The identified set as a scenario block (`[[friction.identified]]`, per joint).
-pub fn toml_block(joint: usize, p: &LugreParams) -> String {
+pub fn toml_block(joint: Joint, p: &LugreParams) -> String {
     let entry = crate::scenario::IdentifiedFriction::from_params(joint, p);
     format!(
         "[[friction.identified]]\n{}",

@@ -17,6 +17,8 @@ use std::time::{Duration, Instant};
 use servo_link::frame::{Decoder, Kind, MAX_FRAME, decode, encode};
 use servo_link::message::{CommandFrame, MeasurementFrame, Setup, SetupReply};
 
+use firmware_core::joint::Joint;
+
 use crate::runner::{Drive, Metrics, Runner, TraceRow};
 use crate::scenario::Scenario;
 
@@ -308,9 +310,11 @@ pub fn compare(
         if ha != pa {
             differing += 1;
         }
-        for (j, (q, d)) in dq.iter_mut().zip(dd.iter_mut()).enumerate() {
+        for j in Joint::ALL {
+            let q = j.of_mut(&mut dq);
             *q = q.max((a.joint(j).q - b.joint(j).q).abs());
-            *d = d.max(f64::from((ha[j] - pa[j]).abs()));
+            let d = j.of_mut(&mut dd);
+            *d = d.max(f64::from((j.of(&ha) - j.of(&pa)).abs()));
         }
         debug_assert_eq!(expected.is_some(), row.is_some());
         if let Some(r) = row {

@@ -134,7 +134,7 @@ pub fn case_json(
         "max_task_error_mm": m.max_task_error_mm,
         "rms_joint_error_rad": m.rms_joint_error_rad,
         "peak_current_a": m.peak_current_a,
-        "faults": m.faults.iter().map(|f| json!({"joint": f.joint, "fault": format!("{:?}", f.fault), "t": f.t, "duty": f.duty})).collect::<Vec<_>>(),
+        "faults": m.faults.iter().map(|f| json!({"joint": f.joint.index(), "fault": format!("{:?}", f.fault), "t": f.t, "duty": f.duty})).collect::<Vec<_>>(),
         "sim_seconds": m.sim_seconds,
         "wall_seconds": wall_seconds,
         "ns_per_tick": if m.ticks > 0 { wall_seconds * 1e9 / m.ticks as f64 } else { 0.0 },

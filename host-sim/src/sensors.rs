@@ -4,6 +4,7 @@
 //!
 //! Deterministic: one ChaCha8 stream per run, seeded from the scenario.
 
+use firmware_core::joint::Joint;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -100,19 +101,20 @@ impl Sensors {
     }
 
     /// Raw 16-bit counter value for a motor angle (rad).
-    pub fn encoder(&mut self, j: usize, motor_angle: f64) -> u32 {
+    pub fn encoder(&mut self, j: Joint, motor_angle: f64) -> u32 {
         let counts =
             (motor_angle / std::f64::consts::TAU * f64::from(self.cfg.encoder_counts)).floor();
         let raw = (counts as i64 as u32) & 0xffff;
-        match self.frozen[j] {
+        match *j.of(&self.frozen) {
             Some(held) => held,
             None => raw,
         }
     }
 
     /// ADC reading of a current (A): offset, noise, quantisation.
-    pub fn current(&mut self, j: usize, i: f64) -> f32 {
-        let noisy = i + self.cfg.adc_offset + self.extra_offset[j] + self.adc.sample(&mut self.rng);
+    pub fn current(&mut self, j: Joint, i: f64) -> f32 {
+        let noisy =
+            i + self.cfg.adc_offset + j.of(&self.extra_offset) + self.adc.sample(&mut self.rng);
         let q = self.cfg.adc_resolution;
         (if q > 0.0 {
             (noisy / q).round() * q
@@ -133,13 +135,13 @@ impl Sensors {
     }
 
     /// Freeze joint `j`'s encoder at its present reading.
-    pub fn freeze_encoder(&mut self, j: usize, motor_angle: f64) {
+    pub fn freeze_encoder(&mut self, j: Joint, motor_angle: f64) {
         let held = self.encoder(j, motor_angle);
-        self.frozen[j] = Some(held);
+        *j.of_mut(&mut self.frozen) = Some(held);
     }
 
     /// Add an offset (A) to joint `j`'s current reading.
-    pub fn add_current_offset(&mut self, j: usize, offset: f64) {
-        self.extra_offset[j] += offset;
+    pub fn add_current_offset(&mut self, j: Joint, offset: f64) {
+        *j.of_mut(&mut self.extra_offset) += offset;
     }
 }

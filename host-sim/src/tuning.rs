@@ -19,6 +19,8 @@
 //! cost improves by less than 0.1 % twice in a row. Every simulation
 //! uses the scenario's seed, so the whole search is deterministic.
 
+use firmware_core::joint::Joint;
+
 use crate::metrics::step_figures;
 use crate::runner::{Runner, StepExperiment};
 use crate::scenario::{GainOverride, LoopKind, Scenario};
@@ -58,7 +60,7 @@ pub struct LoopGains {
 }
 
 /// The experiment for a loop: step size, step time and window.
-pub fn experiment(joint: usize, loop_kind: LoopKind) -> (StepExperiment, f64) {
+pub fn experiment(joint: Joint, loop_kind: LoopKind) -> (StepExperiment, f64) {
     let (size, at, window) = match loop_kind {
         LoopKind::Current => (5.0, 1e-3, 10e-3),
         LoopKind::Velocity => (0.2, 10e-3, 0.15),
@@ -103,7 +105,10 @@ pub fn evaluate(
         LoopKind::Velocity => 1,
         LoopKind::Current => 2,
     };
-    let resp: Vec<(f64, f64)> = rows.iter().map(|r| (r.t, r.measured[e.joint][k])).collect();
+    let resp: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| (r.t, r.measured[e.joint.index()][k]))
+        .collect();
     let f = step_figures(&resp, e.at, 0.0, e.size, 0.02);
     let after: Vec<&(f64, f64)> = resp.iter().filter(|p| p.0 >= e.at).collect();
     let dt = sc.simulation.tick;
@@ -115,11 +120,12 @@ pub fn evaluate(
     let ss =
         (tail.iter().map(|(_, y)| e.size - y).sum::<f64>() / tail.len().max(1) as f64 / e.size)
             .abs();
-    let limit = sc.motor.current_limit.values()[e.joint];
+    let j = e.joint.index();
+    let limit = sc.motor.current_limit.get(e.joint);
     let sat = rows
         .iter()
         .filter(|r| r.t >= e.at)
-        .filter(|r| r.duty[e.joint].abs() >= 0.949 || r.i[e.joint].abs() >= 0.98 * limit)
+        .filter(|r| r.duty[j].abs() >= 0.949 || r.i[j].abs() >= 0.98 * limit)
         .count() as f64
         / after.len().max(1) as f64;
     let finite = resp.iter().all(|p| p.1.is_finite());
@@ -132,7 +138,7 @@ pub fn evaluate(
         itae,
         saturation: sat,
         faulted,
-        peak_current: m.peak_current_a[e.joint],
+        peak_current: m.peak_current_a[j],
         cost: 0.0,
     };
     ind.cost = if finite {
@@ -185,7 +191,7 @@ fn gains_of(theta: [f64; 3]) -> LoopGains {
 /// Gradient descent from `start` on the experiment of `loop_kind` at `joint`.
 pub fn tune(
     sc: &Scenario,
-    joint: usize,
+    joint: Joint,
     loop_kind: LoopKind,
     start: LoopGains,
     mut log: impl FnMut(&Iteration),
@@ -281,13 +287,11 @@ pub fn tune(
 /// ideal form (`Ti = kp/ki`, infinite without integral action; `Td = kd/kp`).
 pub fn scenario_gains(
     sc: &Scenario,
-    joint: usize,
+    joint: Joint,
     loop_kind: LoopKind,
 ) -> Result<LoopGains, String> {
-    let j = firmware_core::joint::Joint::from_index(joint)
-        .ok_or_else(|| format!("joint {joint}: must be 0 or 1"))?;
     let r = Runner::new(sc)?;
-    let c = r.cascade_config(j);
+    let c = r.cascade_config(joint);
     let pid = match loop_kind {
         LoopKind::Current => &c.current_loop,
         LoopKind::Velocity => &c.velocity_loop,
@@ -303,7 +307,7 @@ pub fn scenario_gains(
 }
 
 /// The TOML block a scenario accepts as is (append it to the scenario file).
-pub fn toml_block(joint: usize, loop_kind: LoopKind, g: &LoopGains) -> String {
+pub fn toml_block(joint: Joint, loop_kind: LoopKind, g: &LoopGains) -> String {
     let entry = GainOverride {
         joint,
         loop_kind,

@@ -118,8 +118,9 @@ fn bad_frames_are_counted_and_refused_without_disturbing_the_run() {
             .unwrap();
             drive.send_raw(&frame[..n]).unwrap();
         }
-        assert_eq!(host.plant().joint(0).q, pil.plant().joint(0).q, "tick {k}");
-        assert_eq!(host.plant().joint(1).q, pil.plant().joint(1).q, "tick {k}");
+        for j in firmware_core::joint::Joint::ALL {
+            assert_eq!(host.plant().joint(j).q, pil.plant().joint(j).q, "tick {k}");
+        }
     }
     let c = drive.last.unwrap();
     println!(

@@ -193,7 +193,7 @@ fn injected_faults_are_detected_and_stop_the_drive() {
         );
         assert_eq!(first.duty, 0.0, "{file}");
         for r in rows.iter().filter(|r| r.t > first.t) {
-            assert_eq!(r.duty[first.joint], 0.0, "{file} at {}", r.t);
+            assert_eq!(r.duty[first.joint.index()], 0.0, "{file} at {}", r.t);
         }
         // the supervisor also stops the other axis from the next tick on
         for r in rows
@@ -201,7 +201,7 @@ fn injected_faults_are_detected_and_stop_the_drive() {
             .filter(|r| r.t > first.t + 2.0 * sc.simulation.tick)
         {
             assert_eq!(
-                r.duty[1 - first.joint],
+                r.duty[first.joint.other().index()],
                 0.0,
                 "{file}: other axis at {}",
                 r.t

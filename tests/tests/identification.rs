@@ -25,7 +25,7 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
     for joint in firmware_core::joint::Joint::ALL {
         let j = joint.index();
         let truth: LugreParams = runner.true_friction(joint).unwrap();
-        let id = identify(&sc, j, |_, _| {}).unwrap().params;
+        let id = identify(&sc, joint, |_, _| {}).unwrap().params;
         let (c, t) = (id.curve, truth.curve);
         assert!(
             rel(c.coulomb, t.coulomb) < 0.05,
@@ -59,7 +59,7 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
         );
         with.friction
             .identified
-            .push(IdentifiedFriction::from_params(j, &id));
+            .push(IdentifiedFriction::from_params(joint, &id));
     }
     let (_, true_model) = Runner::new(&sc).unwrap().run(|_| {});
     let (_, identified) = Runner::new(&with).unwrap().run(|_| {});

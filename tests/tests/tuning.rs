@@ -1,6 +1,7 @@
 //! PID tuning by gradient descent (second seed) on the step scenario, through the drive's own
 //! measurements.
 
+use firmware_core::joint::Joint;
 use host_sim::scenario::{LoopKind, Scenario};
 use host_sim::tuning::{LoopGains, scenario_gains, toml_block, tune};
 
@@ -18,7 +19,7 @@ fn step_scenario() -> Scenario {
 #[test]
 fn tuning_the_position_loop_from_a_poor_start() {
     let sc = step_scenario();
-    let design = scenario_gains(&sc, 0, LoopKind::Position).unwrap();
+    let design = scenario_gains(&sc, Joint::Shoulder, LoopKind::Position).unwrap();
     assert!((design.kp - std::f64::consts::TAU * 3.0).abs() < 1e-4);
     let ti = 10.0 / design.kp;
     let start = LoopGains {
@@ -26,7 +27,7 @@ fn tuning_the_position_loop_from_a_poor_start() {
         ti: ti / 0.3,
         td: 1e-4 * ti,
     };
-    let t = tune(&sc, 0, LoopKind::Position, start, |_| {}).unwrap();
+    let t = tune(&sc, Joint::Shoulder, LoopKind::Position, start, |_| {}).unwrap();
     let (c0, c1) = (t.initial.1.cost, t.tuned.1.cost);
     assert!(c1 < 0.7 * c0, "cost {c0} -> {c1}");
     assert!(
@@ -53,14 +54,14 @@ fn tuning_the_position_loop_from_a_poor_start() {
 #[test]
 fn tuning_the_current_loop_is_deterministic_and_its_block_loads() {
     let sc = step_scenario();
-    let design = scenario_gains(&sc, 1, LoopKind::Current).unwrap();
+    let design = scenario_gains(&sc, Joint::Elbow, LoopKind::Current).unwrap();
     let start = LoopGains {
         kp: 0.3 * design.kp,
         ti: design.ti / 0.3,
         td: 1e-4 * design.ti,
     };
-    let a = tune(&sc, 1, LoopKind::Current, start, |_| {}).unwrap();
-    let b = tune(&sc, 1, LoopKind::Current, start, |_| {}).unwrap();
+    let a = tune(&sc, Joint::Elbow, LoopKind::Current, start, |_| {}).unwrap();
+    let b = tune(&sc, Joint::Elbow, LoopKind::Current, start, |_| {}).unwrap();
     assert_eq!(a.tuned.0, b.tuned.0);
     assert_eq!(a.iterations.len(), b.iterations.len());
     assert!(
@@ -77,10 +78,10 @@ fn tuning_the_current_loop_is_deterministic_and_its_block_loads() {
     .unwrap();
     let with = Scenario::from_toml(&format!(
         "{text}\n{}",
-        toml_block(1, LoopKind::Current, &a.tuned.0)
+        toml_block(Joint::Elbow, LoopKind::Current, &a.tuned.0)
     ))
     .unwrap();
-    let g = scenario_gains(&with, 1, LoopKind::Current).unwrap();
+    let g = scenario_gains(&with, Joint::Elbow, LoopKind::Current).unwrap();
     assert!(
         (g.kp / a.tuned.0.kp - 1.0).abs() < 1e-6 && (g.ti / a.tuned.0.ti - 1.0).abs() < 1e-6,
         "{g:?}"

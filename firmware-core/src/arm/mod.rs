@@ -53,6 +53,9 @@ impl ArmScalar for f32 {
     }
 }
 
+/// The host's scalar: simulators and planners evaluate the same arm in f64 (the firmware never
+/// instantiates it, so it costs the MCU nothing). Here, not in a host crate, because only the
+/// trait's crate may implement it for `f64`.
 impl ArmScalar for f64 {
     #[inline]
     fn sin_cos_fast(self) -> (f64, f64) {
@@ -360,64 +363,6 @@ impl<T: ArmScalar> Arm<T> {
     ) -> Vector2<T> {
         self.inertia_at(t) * qdd + self.coriolis_torque_at(t, qd) + self.gravity_at(t)
     }
-
-    /// Forward dynamics: `qdd = D(q)^-1 (tau - C(q, qd) qd - g(q))`. D is positive definite by
-    /// construction, so the 2x2 solve is defined for every finite `q`. D depends on `q2` only:
-    /// a non-finite `q2` gives zero (no inverse); a non-finite `q1` reaches g and gives NaN.
-    #[inline]
-    pub fn forward_dynamics(
-        &self,
-        q: &Vector2<T>,
-        qd: &Vector2<T>,
-        tau: &Vector2<T>,
-    ) -> Vector2<T> {
-        self.forward_dynamics_at(&Trig::of(q), qd, tau)
-    }
-
-    /// Forward dynamics at a configuration given by its [`Trig`]:
-    /// `qdd = D^-1 (tau - C qd - g)` with [`Arm::inertia_inverse_at`].
-    #[inline]
-    pub fn forward_dynamics_at(
-        &self,
-        t: &Trig<T>,
-        qd: &Vector2<T>,
-        tau: &Vector2<T>,
-    ) -> Vector2<T> {
-        self.inertia_inverse_at(t).map_or(Vector2::zeros(), |inv| {
-            inv * (tau - (self.coriolis_torque_at(t, qd) + self.gravity_at(t)))
-        })
-    }
-
-    /// `D^-1` at a configuration given by its [`Trig`], kg^-1 m^-2:
-    /// `[d22 -d12; -d21 d11] / det D`. D is positive definite by construction, so this is
-    /// defined for every finite configuration; a non-finite one gives `None`. It
-    /// depends on the configuration only, which lets a caller form it off the critical path
-    /// of an integration stage (the torque depends on the speeds the previous stage made).
-    ///
-    /// ```
-    /// use firmware_core::arm::{Arm, Trig};
-    /// use nalgebra::{Matrix2, Vector2};
-    /// let arm = Arm::<f64>::paper();
-    /// let t = Trig::of(&Vector2::new(0.3, 1.1));
-    /// let i = arm.inertia_inverse_at(&t).unwrap() * arm.inertia_at(&t);
-    /// assert!((i - Matrix2::identity()).amax() < 1e-12);
-    /// assert!(arm.inertia_inverse_at(&Trig::of(&Vector2::new(0.3, f64::NAN))).is_none());
-    /// ```
-    #[inline]
-    pub fn inertia_inverse_at(&self, t: &Trig<T>) -> Option<Matrix2<T>> {
-        let d = self.inertia_at(t);
-        let det = d.m11 * d.m22 - d.m12 * d.m21;
-        if det <= T::zero() || !det.is_finite() {
-            return None;
-        }
-        let inv = T::one() / det;
-        Some(Matrix2::new(
-            d.m22 * inv,
-            -d.m12 * inv,
-            -d.m21 * inv,
-            d.m11 * inv,
-        ))
-    }
 }
 
 /// Sines and cosines of a configuration: `sin`/`cos` of `q1`, `q2` and `q1 + q2`, computed once
@@ -460,43 +405,5 @@ impl<T: ArmScalar> Trig<T> {
             s12: s1 * c2 + c1 * s2,
             c12: c1 * c2 - s1 * s2,
         }
-    }
-
-    /// The configuration moved by `d` (rad), by the addition formulas with `sin d` and `cos d`
-    /// from their Taylor series to degree 5 and 6: the truncation is below `|d|^7 / 5040`, under
-    /// 2e-18 for `|d| <= 1e-2`, which is the range callers must keep to (else use [`Trig::of`]).
-    ///
-    /// ```
-    /// use firmware_core::arm::Trig;
-    /// use nalgebra::Vector2;
-    /// let q = Vector2::new(0.7f64, -1.9);
-    /// let d = Vector2::new(3e-3, -8e-3);
-    /// let a = Trig::of(&q).advanced(&d);
-    /// let b = Trig::of(&(q + d));
-    /// assert!((a.s12 - b.s12).abs() < 1e-15 && (a.c2 - b.c2).abs() < 1e-15);
-    /// ```
-    #[inline]
-    pub fn advanced(&self, d: &Vector2<T>) -> Self {
-        // multiplications by reciprocal constants: no division (14 cycles each on an M4)
-        let (k6, k20, k12, k30) = (
-            lit::<T>(1.0 / 6.0),
-            lit::<T>(1.0 / 20.0),
-            lit::<T>(1.0 / 12.0),
-            lit::<T>(1.0 / 30.0),
-        );
-        let half = lit::<T>(0.5);
-        let sc = |x: T| {
-            let x2 = x * x;
-            let s = x * (T::one() - x2 * k6 * (T::one() - x2 * k20));
-            let c = T::one() - x2 * half * (T::one() - x2 * k12 * (T::one() - x2 * k30));
-            (s, c)
-        };
-        let (sd1, cd1) = sc(d.x);
-        let (sd2, cd2) = sc(d.y);
-        let s1 = self.s1 * cd1 + self.c1 * sd1;
-        let c1 = self.c1 * cd1 - self.s1 * sd1;
-        let s2 = self.s2 * cd2 + self.c2 * sd2;
-        let c2 = self.c2 * cd2 - self.s2 * sd2;
-        Self::from_joints(s1, c1, s2, c2)
     }
 }

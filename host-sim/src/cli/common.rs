@@ -70,7 +70,7 @@ pub(super) fn print_case(name: &str, m: &Metrics, wall: f64) {
     let faults: Vec<String> = m
         .faults
         .iter()
-        .map(|f| format!("j{} {:?} @{:.3}s", f.joint + 1, f.fault, f.t))
+        .map(|f| format!("j{} {:?} @{:.3}s", f.joint.index() + 1, f.fault, f.t))
         .collect();
     println!(
         "  {name:<24} {:>10.4} {:>10.4} {:>11.2e} {:>11.2e} {:>7.2} {:>7.2} {:>8.0}  {}",

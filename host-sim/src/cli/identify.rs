@@ -39,7 +39,7 @@ pub fn identify(a: &IdentifyArgs) -> Result<(), String> {
         a.joint,
         set_name(sc.friction.plant)
     );
-    let id = identify::identify(&sc, a.joint, |k, n| eprint!("\r  experiment {}/{n}", k + 1))?;
+    let id = identify::identify(&sc, joint, |k, n| eprint!("\r  experiment {}/{n}", k + 1))?;
     eprintln!();
     let p = id.params;
     let rows = [
@@ -95,7 +95,7 @@ pub fn identify(a: &IdentifyArgs) -> Result<(), String> {
     write_file(
         &mut staging,
         "identified.toml",
-        identify::toml_block(a.joint, &p),
+        identify::toml_block(joint, &p),
     )?;
     let json = serde_json::json!({"joint": a.joint, "points": id.points, "fit_rms": id.fit_rms,
         "identified": {"sigma0": p.sigma0, "sigma1": p.sigma1, "sigma2": p.sigma2, "coulomb": p.curve.coulomb,

@@ -41,9 +41,9 @@ enum LoopArg {
 pub fn tune(a: &TuneArgs) -> Result<(), String> {
     use crate::tuning::{self, LoopGains};
     let sc = load_scenario(&a.scenario)?;
-    if a.joint > 1 {
+    let Some(joint) = firmware_core::joint::Joint::from_index(a.joint) else {
         return Err(format!("--joint {}: must be 0 or 1", a.joint));
-    }
+    };
     if !(a.start_scale.is_finite() && a.start_scale > 0.0) {
         return Err(format!("--start-scale {}: must be > 0", a.start_scale));
     }
@@ -52,7 +52,7 @@ pub fn tune(a: &TuneArgs) -> Result<(), String> {
         LoopArg::Velocity => LoopKind::Velocity,
         LoopArg::Position => LoopKind::Position,
     };
-    let design = tuning::scenario_gains(&sc, a.joint, lk)?;
+    let design = tuning::scenario_gains(&sc, joint, lk)?;
     // a P-only loop gets an integral time to tune too: 10 time constants of its bandwidth
     let ti = if design.ti.is_finite() {
         design.ti
@@ -73,7 +73,7 @@ pub fn tune(a: &TuneArgs) -> Result<(), String> {
         "  {:>4} {:>12} {:>12} {:>12} {:>10} {:>8}",
         "iter", "kp", "Ti [s]", "Td [s]", "cost", "step"
     );
-    let t = tuning::tune(&sc, a.joint, lk, start, |it| {
+    let t = tuning::tune(&sc, joint, lk, start, |it| {
         println!(
             "  {:>4} {:>12.5e} {:>12.5e} {:>12.5e} {:>10.5} {:>8.4}",
             it.k, it.gains.kp, it.gains.ti, it.gains.td, it.cost, it.step
@@ -106,13 +106,13 @@ pub fn tune(a: &TuneArgs) -> Result<(), String> {
     write_file(
         &mut staging,
         "tuned.toml",
-        tuning::toml_block(a.joint, lk, &t.tuned.0),
+        tuning::toml_block(joint, lk, &t.tuned.0),
     )?;
     let summary = serde_json::json!({"joint": a.joint, "loop": format!("{lk:?}").to_lowercase(),
         "iterations": t.iterations, "initial": {"gains": t.initial.0, "indicators": t.initial.1},
         "tuned": {"gains": t.tuned.0, "indicators": t.tuned.1}, "simulations": t.simulations});
     write_json(&mut staging, "tune.json", &summary)?;
-    let (e, _) = tuning::experiment(a.joint, lk);
+    let (e, _) = tuning::experiment(joint, lk);
     let reference: Vec<(f64, f64)> = t
         .tuned
         .2

@@ -33,11 +33,13 @@
 //! the per-joint effects and the LuGre equations live in the sibling modules `lanes`, `base`,
 //! `joint` and [`super::friction`].
 
+use super::dynamics;
 use firmware_core::arm::Arm;
+use firmware_core::joint::Joint;
 
 use super::base::{Base, vector};
 use super::friction::{LugreModel, LugreTerms, NEGLIGIBLE_EXPONENT, far_rate, stribeck_square};
-use super::joint::Joint;
+use super::joint::JointModel;
 use super::lanes::{Lanes, Pair, Seen, State};
 
 pub use super::joint::{Cogging, HardStop, JointPlant, Thermal};
@@ -71,7 +73,7 @@ pub struct JointState {
 #[derive(Debug, Clone)]
 pub struct ArmPlant {
     arm: Arm<f64>,
-    joints: [Joint; 2],
+    joints: [JointModel; 2],
     lanes: Lanes,
     x: State,
     base: Base,
@@ -93,7 +95,7 @@ impl ArmPlant {
         let arm = arm
             .with_reflected_inertia(reflected)
             .map_err(|e| e.to_string())?;
-        let j = joints.map(|p| Joint::new(&p));
+        let j = joints.map(|p| JointModel::new(&p));
         let x = State {
             q: Pair::ZERO,
             w: Pair::ZERO,
@@ -143,8 +145,8 @@ impl ArmPlant {
     }
 
     /// Joint `j`'s state.
-    pub fn joint(&self, j: usize) -> JointState {
-        self.joints()[j.min(1)]
+    pub fn joint(&self, j: Joint) -> JointState {
+        *j.of(&self.joints())
     }
 
     /// Both joints' states (one friction evaluation for the two).
@@ -167,20 +169,20 @@ impl ArmPlant {
     }
 
     /// Joint `j`'s armature current, A.
-    pub fn current(&self, j: usize) -> f64 {
-        self.x.i.as_array()[j.min(1)]
+    pub fn current(&self, j: Joint) -> f64 {
+        *j.of(self.x.i.as_array())
     }
 
     /// Put a hard stop at joint `j` (fault injection: a stall).
-    pub fn set_hard_stop(&mut self, j: usize, stop: HardStop) {
-        self.joints[j].stop = Some(stop);
+    pub fn set_hard_stop(&mut self, j: Joint, stop: HardStop) {
+        j.of_mut(&mut self.joints).stop = Some(stop);
         self.lanes.stop = true;
         self.lanes = self.lanes.classified();
     }
 
     /// Motor shaft angle of joint `j`, rad.
-    pub fn motor_angle(&self, j: usize) -> f64 {
-        self.joints[j].n * self.x.q.as_array()[j]
+    pub fn motor_angle(&self, j: Joint) -> f64 {
+        j.of(&self.joints).n * j.of(self.x.q.as_array())
     }
 
     /// Bristle rates `a = sigma0 |w| / g(w)` (1/s) of both joints; 0 without friction. Outside
@@ -301,9 +303,7 @@ impl ArmPlant {
         } else {
             base.at(x.q)
         };
-        let qdd = self
-            .arm
-            .forward_dynamics_at(&trig, &vector(x.w), &vector(tau));
+        let qdd = dynamics::forward_dynamics_at(&self.arm, &trig, &vector(x.w), &vector(tau));
         State {
             q: x.w,
             w: Pair::from([qdd.x, qdd.y]),

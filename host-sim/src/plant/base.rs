@@ -1,9 +1,10 @@
 //! The arm's trigonometry over a tick: [`Base`] holds the sines and cosines of the tick's
 //! starting configuration and advances them to each RK4 stage's angles by the addition
-//! formulas (a two-term series for the small moves of a stage, [`Trig::advanced`] for larger
+//! formulas (a two-term series for the small moves of a stage, [`advanced`] for larger
 //! ones), so that a stage computes no `sin_cos` of its own. From tick to tick the base is
 //! advanced too, and computed afresh every [`Base::MAX_AGE`] ticks or after a large move.
 
+use super::dynamics::advanced;
 use firmware_core::arm::Trig;
 use nalgebra::Vector2;
 
@@ -29,7 +30,7 @@ impl Base {
     /// Moves up to this (rad) take the two-term series of [`Base::near`].
     pub(super) const NEAR: f64 = 1e-4;
 
-    /// Moves up to this (rad) are within [`Trig::advanced`]'s range; beyond, `sin_cos`.
+    /// Moves up to this (rad) are within [`advanced`]'s range; beyond, `sin_cos`.
     const ADVANCED: f64 = 1e-2;
 
     pub(super) fn of(q: Pair) -> Self {
@@ -67,7 +68,7 @@ impl Base {
         (d, d1.max(d2))
     }
 
-    /// The trigonometry at `q`: [`Base::near`], [`Trig::advanced`] (within
+    /// The trigonometry at `q`: [`Base::near`], [`advanced`] (within
     /// [`Base::ADVANCED`]) or afresh.
     #[inline(always)]
     pub(super) fn at(&self, q: Pair) -> Trig<f64> {
@@ -75,7 +76,7 @@ impl Base {
         if far <= Self::NEAR {
             self.near(d)
         } else if far <= Self::ADVANCED {
-            self.trig.advanced(&vector(d))
+            advanced(&self.trig, &vector(d))
         } else {
             trig_of(&vector(q))
         }

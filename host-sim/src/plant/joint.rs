@@ -84,7 +84,7 @@ pub struct JointPlant {
 
 /// Scalar parameters of one joint, in f64.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Joint {
+pub(super) struct JointModel {
     /// Gear ratio N.
     pub(super) n: f64,
     /// Nominal winding resistance, ohm.
@@ -99,7 +99,7 @@ pub(super) struct Joint {
     pub(super) stop: Option<HardStop>,
 }
 
-impl Joint {
+impl JointModel {
     /// The scalar parameters of `p`.
     pub(super) fn new(p: &JointPlant) -> Self {
         Self {

@@ -8,7 +8,7 @@ use wide::f64x2;
 
 use super::base::Base;
 use super::friction::{LugreModel, NEGLIGIBLE_EXPONENT};
-use super::joint::{Joint, JointPlant};
+use super::joint::{JointModel, JointPlant};
 
 /// One quantity for both joints, `[joint 1, joint 2]`, in one SIMD register: the two joints'
 /// armature, bristle and winding equations are evaluated side by side.
@@ -58,7 +58,7 @@ pub(super) struct Lanes {
 
 impl Lanes {
     /// The lanes of the joints `p`, whose scalar parameters are `j`.
-    pub(super) fn new(p: &[JointPlant; 2], j: &[Joint; 2]) -> Self {
+    pub(super) fn new(p: &[JointPlant; 2], j: &[JointModel; 2]) -> Self {
         // per joint k: a motor constant, or a bristle constant (0 without friction)
         let pair = |f: &dyn Fn(usize) -> f64| Pair::from([f(0), f(1)]);
         let m = |k: usize| &p[k].motor;

@@ -7,8 +7,8 @@ use firmware_core::joint::Joint;
 /// A fault as observed by a drive.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FaultEvent {
-    /// Joint index.
-    pub joint: usize,
+    /// The joint.
+    pub joint: Joint,
     /// The fault.
     pub fault: Fault,
     /// Time the drive latched it, s.
@@ -69,7 +69,7 @@ impl MetricsAccumulator {
         if let (Some(fault), false) = (fault, *latched) {
             *latched = true;
             self.metrics.faults.push(FaultEvent {
-                joint: j.index(),
+                joint: j,
                 fault,
                 t,
                 duty,
@@ -116,7 +116,7 @@ mod tests {
         assert_eq!(m.faults.len(), 1);
         assert_eq!(
             (m.faults[0].joint, m.faults[0].fault),
-            (1, Fault::OverSpeed)
+            (Joint::Elbow, Fault::OverSpeed)
         );
     }
 }

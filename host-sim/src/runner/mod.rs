@@ -9,6 +9,7 @@
 
 #![allow(clippy::needless_range_loop)] // per-joint arrays side by side read best by index
 
+pub mod experiment;
 pub mod metrics;
 pub mod setup;
 
@@ -25,8 +26,9 @@ use servo_link::frame::Stats;
 use servo_link::message::{CommandFrame, MeasurementFrame};
 
 use crate::plant::arm_plant::ArmPlant;
-use crate::scenario::{FaultInjection, LoopKind, Scenario, Structure};
+use crate::scenario::{FaultInjection, LoopKind, Scenario};
 use crate::sensors::Sensors;
+pub use experiment::{Excitation, StepExperiment};
 pub use metrics::{FaultEvent, Metrics, MetricsAccumulator};
 pub use setup::{Setup, friction_params};
 
@@ -58,31 +60,6 @@ pub struct TraceRow {
     /// Per joint, what the drive measured: encoder angle (rad), PLL speed (rad/s), ADC
     /// current (A). Not part of trace.csv.
     pub measured: [[f64; 3]; 2],
-}
-
-/// A reference signal on one loop of one joint (A, rad/s, or rad from the start position), the
-/// other joint holding its position: the experiments of `servo-sim tune` and `identify`.
-pub struct Excitation {
-    /// Joint index.
-    pub joint: usize,
-    /// The loop the signal drives.
-    pub loop_kind: LoopKind,
-    /// The reference at time t (s).
-    pub signal: Box<dyn Fn(f64) -> f64>,
-}
-
-/// A step on one loop of one joint, the other joint holding its position: the experiment
-/// `servo-sim tune` optimises.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StepExperiment {
-    /// Joint index.
-    pub joint: usize,
-    /// The loop whose reference steps.
-    pub loop_kind: LoopKind,
-    /// Step size: A, rad/s or rad.
-    pub size: f64,
-    /// Time of the step, s.
-    pub at: f64,
 }
 
 /// The drive side of a simulation: each control tick, the raw samples a drive measures
@@ -185,42 +162,6 @@ impl Runner {
         Self::build(scenario, None)
     }
 
-    /// As [`Runner::new`], but instead of the scenario's trajectory run a step on one loop of
-    /// one joint (cascade structure) while the other joint holds its starting position.
-    pub fn with_step(scenario: &Scenario, step: StepExperiment) -> Result<Self, String> {
-        if !step.size.is_finite() || !step.at.is_finite() {
-            return Err(format!(
-                "step experiment: size {} at {}",
-                step.size, step.at
-            ));
-        }
-        let StepExperiment {
-            joint,
-            loop_kind,
-            size,
-            at,
-        } = step;
-        Self::with_excitation(
-            scenario,
-            Excitation {
-                joint,
-                loop_kind,
-                signal: Box::new(move |t| if t >= at { size } else { 0.0 }),
-            },
-        )
-    }
-
-    /// As [`Runner::new`], but drive one loop of one joint with `e.signal(t)` (cascade
-    /// structure; evaluated at the position rate) while the other joint holds its position.
-    pub fn with_excitation(scenario: &Scenario, e: Excitation) -> Result<Self, String> {
-        if e.joint > 1 {
-            return Err(format!("excitation: joint {} must be 0 or 1", e.joint));
-        }
-        let mut sc = scenario.clone();
-        sc.control.structure = Structure::Cascade;
-        Self::build(&sc, Some(e))
-    }
-
     fn build(scenario: &Scenario, experiment: Option<Excitation>) -> Result<Self, String> {
         scenario.validate_simulator()?;
         let sc = scenario;
@@ -234,7 +175,7 @@ impl Runner {
         plant.set_state([r0.q.x, r0.q.y], [0.0; 2]);
         if let Some(e) = &experiment {
             for j in Joint::ALL {
-                let mode = if e.joint == j.index() {
+                let mode = if e.joint == j {
                     match e.loop_kind {
                         LoopKind::Current => Mode::Current,
                         LoopKind::Velocity => Mode::Velocity,
@@ -330,30 +271,6 @@ impl Runner {
         }
     }
 
-    /// The experiment's setpoints at `t` (position rate).
-    fn experiment_setpoints(&mut self, t: f64) {
-        let Some(e) = &self.experiment else { return };
-        let on = (e.signal)(t) as f32;
-        let hold = |q: f32| Setpoint {
-            position: q,
-            ..Setpoint::default()
-        };
-        let origin = self.design.origin;
-        let mut sp = [hold(origin[0]), hold(origin[1])];
-        sp[e.joint] = match e.loop_kind {
-            LoopKind::Current => Setpoint {
-                current: on,
-                ..Setpoint::default()
-            },
-            LoopKind::Velocity => Setpoint {
-                velocity: on,
-                ..Setpoint::default()
-            },
-            LoopKind::Position => hold(origin[e.joint] + on),
-        };
-        self.setpoints = sp;
-    }
-
     /// One control tick; returns the row when the tick is recorded.
     pub fn step(&mut self) -> Option<TraceRow> {
         let (t, frame) = self.sample();
@@ -409,9 +326,10 @@ impl Runner {
             bus_voltage: bus,
             ..MeasurementFrame::default()
         };
-        for j in 0..2 {
-            frame.encoder[j] = self.sensors.encoder(j, self.plant.motor_angle(j)) as u16;
-            frame.current[j] = self.sensors.current(j, self.plant.current(j));
+        for j in Joint::ALL {
+            let encoder = self.sensors.encoder(j, self.plant.motor_angle(j));
+            *j.of_mut(&mut frame.encoder) = encoder as u16;
+            *j.of_mut(&mut frame.current) = self.sensors.current(j, self.plant.current(j));
         }
         let np = u64::from(self.scenario.simulation.position_divider);
         if self.experiment.is_some() && (self.tick - 1).is_multiple_of(np) {
@@ -445,7 +363,7 @@ impl Runner {
     /// reference evaluated in f64 at the same instant: the true continuous reference, not the
     /// firmware's sampled one.
     fn account(&mut self, t: f64, cmd: &CommandFrame) -> Option<TraceRow> {
-        let current = [0, 1].map(|j| self.plant.current(j));
+        let current = Joint::ALL.map(|j| self.plant.current(j));
         self.metrics.tick(self.tick, t, current);
         if !self
             .tick

@@ -115,7 +115,7 @@ impl Setup {
         });
         for j in Joint::ALL {
             j.of_mut(&mut design.joints).friction =
-                match sc.friction.identified.iter().find(|f| f.joint == j.index()) {
+                match sc.friction.identified.iter().find(|f| f.joint == j) {
                     Some(f) => Some(f.params()),
                     None => friction_params(model_set, *j.of(&inertia)),
                 };
@@ -230,7 +230,7 @@ pub const fn design_loop(k: LoopKind) -> Loop {
 /// identified friction sets take the first entry per joint).
 fn gains(sc: &Scenario, j: Joint) -> LoopGains {
     let mut g = LoopGains::default();
-    for o in sc.gains.iter().filter(|o| o.joint == j.index()) {
+    for o in sc.gains.iter().filter(|o| o.joint == j) {
         *g.get_mut(design_loop(o.loop_kind)) = Some(IdealGains {
             kp: o.kp as f32,
             ti: o.ti.map(|t| t as f32),
@@ -292,8 +292,9 @@ fn describe(e: &DesignError, sc: &Scenario) -> String {
             (format!("control.{name}_bandwidth_hz"), Some(v.to_string()))
         }
         Part::Gains(l) => {
-            let j = e.joint.map_or(usize::MAX, Joint::index);
-            let is = |k: usize| sc.gains[k].joint == j && design_loop(sc.gains[k].loop_kind) == l;
+            let is = |k: usize| {
+                Some(sc.gains[k].joint) == e.joint && design_loop(sc.gains[k].loop_kind) == l
+            };
             match (0..sc.gains.len()).rev().find(|&k| is(k)) {
                 Some(k) => (format!("gains[{k}].{field}"), value_of(&sc.gains[k], field)),
                 None => ("gains".into(), None),
@@ -304,9 +305,8 @@ fn describe(e: &DesignError, sc: &Scenario) -> String {
             Some(sc.sensors.encoder_counts.to_string()),
         ),
         Part::Friction => {
-            let j = e.joint.map_or(usize::MAX, Joint::index);
             let ids = &sc.friction.identified;
-            match first(&|k| ids[k].joint == j, ids.len()) {
+            match first(&|k| Some(ids[k].joint) == e.joint, ids.len()) {
                 Some(k) => (
                     format!("friction.identified[{k}].{field}"),
                     value_of(&ids[k], field),

@@ -7,15 +7,21 @@
 //! simulator's own fields here, the drive's by firmware-core's design
 //! ([`crate::runner::setup`]).
 
+mod faults;
+mod friction;
+mod motor;
 mod per_joint;
+mod trajectory;
 
 use firmware_core::joint::Joint;
-use firmware_core::motor::MotorParams;
 use serde::{Deserialize, Serialize};
 
-pub use per_joint::PerJoint;
+pub use faults::FaultInjection;
+pub use friction::{Adaptation, CompensationKind, Friction, FrictionSet, IdentifiedFriction};
+pub use motor::Motor;
+pub use per_joint::{PerJoint, joint_index};
+pub use trajectory::{ElbowArg, Trajectory};
 
-use crate::plant::arm_plant::{Cogging, HardStop, Thermal};
 use crate::sensors::SensorConfig;
 
 /// The embedded default scenario's text.
@@ -70,8 +76,9 @@ pub enum LoopKind {
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct GainOverride {
-    /// Joint index, 0 or 1.
-    pub joint: usize,
+    /// The joint, by index (0 shoulder, 1 elbow).
+    #[serde(with = "joint_index")]
+    pub joint: Joint,
     /// Which loop.
     #[serde(rename = "loop")]
     pub loop_kind: LoopKind,
@@ -154,205 +161,6 @@ fn gravity() -> f64 {
     9.8
 }
 
-/// Motor and gearbox parameters (SPEC defaults; any field may be omitted). Each drive
-/// parameter is one number for both joints or an array `[shoulder, elbow]`.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Motor {
-    /// Ohm.
-    pub resistance: PerJoint,
-    /// H.
-    pub inductance: PerJoint,
-    /// N m/A.
-    pub torque_constant: PerJoint,
-    /// V s/rad.
-    pub back_emf_constant: PerJoint,
-    /// kg m^2.
-    pub rotor_inertia: PerJoint,
-    /// N m s/rad (motor side).
-    pub viscous_friction: PerJoint,
-    /// Gear ratio.
-    pub gear_ratio: PerJoint,
-    /// Bus voltage, V (one bus feeds both bridges).
-    pub bus_voltage: f64,
-    /// Current limit, A.
-    pub current_limit: PerJoint,
-    /// Cogging, if any (both motors).
-    pub cogging: Option<Cogging>,
-    /// Winding thermal model, if any (both motors).
-    pub thermal: Option<Thermal>,
-}
-
-impl Motor {
-    /// Joint `j`'s motor and gearbox as firmware-core's parameters (f32).
-    pub fn params(&self, j: Joint) -> MotorParams {
-        let f = |p: &PerJoint| p.get(j) as f32;
-        MotorParams {
-            resistance: f(&self.resistance),
-            inductance: f(&self.inductance),
-            torque_constant: f(&self.torque_constant),
-            back_emf_constant: f(&self.back_emf_constant),
-            rotor_inertia: f(&self.rotor_inertia),
-            viscous_friction: f(&self.viscous_friction),
-            gear_ratio: f(&self.gear_ratio),
-        }
-    }
-
-    /// Joint `j`'s joint torque per ampere `N Kt`, N m/A.
-    pub fn joint_torque_constant(&self, j: Joint) -> f64 {
-        self.gear_ratio.get(j) * self.torque_constant.get(j)
-    }
-}
-
-impl Default for Motor {
-    /// firmware-core's [`MotorParams::SPEC_DEFAULT`], 48 V, 20 A.
-    fn default() -> Self {
-        let m = MotorParams::SPEC_DEFAULT;
-        let both = |x: f32| PerJoint::Both(x.into());
-        Self {
-            resistance: both(m.resistance),
-            inductance: both(m.inductance),
-            torque_constant: both(m.torque_constant),
-            back_emf_constant: both(m.back_emf_constant),
-            rotor_inertia: both(m.rotor_inertia),
-            viscous_friction: both(m.viscous_friction),
-            gear_ratio: both(m.gear_ratio),
-            bus_voltage: 48.0,
-            current_limit: PerJoint::Both(20.0),
-            cogging: None,
-            thermal: None,
-        }
-    }
-}
-
-/// A named friction set.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum FrictionSet {
-    /// No friction.
-    None,
-    /// The first seed's joint set (soft bristles).
-    Paper,
-    /// The paper's levels with sigma0 = 1e4 N m/rad.
-    Stiff,
-}
-
-/// Friction compensation in the firmware.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum CompensationKind {
-    /// None.
-    None,
-    /// Static Stribeck model on the reference velocity.
-    Static,
-    /// LuGre observer.
-    Lugre,
-}
-
-/// Friction section.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct Friction {
-    /// The plant's joint friction.
-    pub plant: FrictionSet,
-    /// The friction set the firmware's compensation assumes (default: the plant's, or `stiff`
-    /// for a friction-free plant).
-    pub model: Option<FrictionSet>,
-    /// Compensation.
-    pub compensation: CompensationKind,
-    /// LuGre observer gain k, 1/s.
-    #[serde(default = "gain")]
-    pub observer_gain: f64,
-    /// Per-joint parameter sets (e.g. from `servo-sim identify`) that replace `model` for the
-    /// compensation of that joint.
-    #[serde(default)]
-    pub identified: Vec<IdentifiedFriction>,
-    /// On-line adaptation of the friction level of the LuGre compensation (computed-torque
-    /// structure); none if absent.
-    #[serde(default)]
-    pub adaptation: Option<Adaptation>,
-}
-
-/// Friction-level adaptation: `dθ/dt = -gain (ė + lambda e) F̂`, `θ ∈ [0, max]` from `initial`.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct Adaptation {
-    /// γ, 1/(N m rad).
-    pub gain: f64,
-    /// λ, 1/s.
-    pub lambda: f64,
-    /// θ_max.
-    #[serde(default = "two")]
-    pub max: f64,
-    /// θ(0).
-    #[serde(default = "unit")]
-    pub initial: f64,
-}
-
-fn two() -> f64 {
-    2.0
-}
-
-fn unit() -> f64 {
-    1.0
-}
-
-/// A joint's LuGre parameters, as `servo-sim identify` writes them.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct IdentifiedFriction {
-    /// Joint index.
-    pub joint: usize,
-    /// sigma0.
-    pub sigma0: f64,
-    /// sigma1.
-    pub sigma1: f64,
-    /// sigma2.
-    pub sigma2: f64,
-    /// Fc.
-    pub coulomb: f64,
-    /// Fs.
-    pub stiction: f64,
-    /// vs.
-    pub stribeck_velocity: f64,
-}
-
-impl IdentifiedFriction {
-    /// Joint `joint`'s entry for `p` (alpha 2 and constant damping, as `identify` fits them).
-    pub fn from_params(joint: usize, p: &firmware_core::friction::lugre::LugreParams) -> Self {
-        let c = &p.curve;
-        Self {
-            joint,
-            sigma0: p.sigma0.into(),
-            sigma1: p.sigma1.into(),
-            sigma2: p.sigma2.into(),
-            coulomb: c.coulomb.into(),
-            stiction: c.stiction.into(),
-            stribeck_velocity: c.stribeck_velocity.into(),
-        }
-    }
-
-    /// As firmware-core parameters.
-    pub fn params(&self) -> firmware_core::friction::lugre::LugreParams {
-        firmware_core::friction::lugre::LugreParams {
-            sigma0: self.sigma0 as f32,
-            sigma1: self.sigma1 as f32,
-            sigma2: self.sigma2 as f32,
-            curve: firmware_core::friction::Stribeck {
-                coulomb: self.coulomb as f32,
-                stiction: self.stiction as f32,
-                stribeck_velocity: self.stribeck_velocity as f32,
-                alpha: 2.0,
-            },
-            damping_velocity: None,
-        }
-    }
-}
-
-fn gain() -> f64 {
-    10.0
-}
-
 /// Control structure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -392,115 +200,6 @@ impl Default for Control {
             position_bandwidth_hz: 10.0,
             computed_torque_bandwidth_hz: 5.0,
             pll_bandwidth: 1000.0,
-        }
-    }
-}
-
-/// Elbow branch.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
-#[serde(rename_all = "kebab-case")]
-pub enum ElbowArg {
-    /// sin q2 >= 0.
-    #[default]
-    Positive,
-    /// sin q2 <= 0.
-    Negative,
-}
-
-/// Reference trajectory.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, tag = "type", rename_all = "kebab-case")]
-pub enum Trajectory {
-    /// Task-space circle.
-    Circle {
-        /// Centre, m.
-        centre: [f64; 2],
-        /// Radius, m.
-        radius: f64,
-        /// Period, s.
-        period: f64,
-        /// Start phase, rad.
-        #[serde(default)]
-        start_phase: f64,
-        /// Ramp-in time, s.
-        #[serde(default = "ramp")]
-        ramp_time: f64,
-        /// Elbow branch.
-        #[serde(default)]
-        elbow: ElbowArg,
-    },
-    /// Joint-space step.
-    Step {
-        /// Start (and hold before `at`), rad.
-        from: [f64; 2],
-        /// Target, rad.
-        to: [f64; 2],
-        /// Time of the step, s.
-        at: f64,
-    },
-    /// Joint-space minimum-jerk move.
-    MinJerk {
-        /// Start, rad.
-        from: [f64; 2],
-        /// Target, rad.
-        to: [f64; 2],
-        /// Start time, s.
-        start: f64,
-        /// Duration, s.
-        duration: f64,
-    },
-}
-
-fn ramp() -> f64 {
-    1.0
-}
-
-/// A fault injected at a time.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields, tag = "kind", rename_all = "kebab-case")]
-pub enum FaultInjection {
-    /// Joint's encoder stops counting.
-    EncoderFreeze {
-        /// Joint index, 0 or 1.
-        joint: usize,
-        /// Time, s.
-        at: f64,
-    },
-    /// A step offset on the joint's current sensor.
-    CurrentOffset {
-        /// Joint index.
-        joint: usize,
-        /// Time, s.
-        at: f64,
-        /// Offset, A.
-        offset: f64,
-    },
-    /// A hard stop appears in the joint's path (stall).
-    HardStop {
-        /// Joint index.
-        joint: usize,
-        /// Time, s.
-        at: f64,
-        /// The stop, relative to the joint angle at `at` (rad) and its direction.
-        stop: HardStop,
-    },
-    /// The bus voltage drops.
-    BusUndervoltage {
-        /// Time, s.
-        at: f64,
-        /// New bus voltage, V.
-        voltage: f64,
-    },
-}
-
-impl FaultInjection {
-    /// Injection time, s.
-    pub fn at(&self) -> f64 {
-        match *self {
-            Self::EncoderFreeze { at, .. }
-            | Self::CurrentOffset { at, .. }
-            | Self::HardStop { at, .. }
-            | Self::BusUndervoltage { at, .. } => at,
         }
     }
 }
@@ -598,43 +297,15 @@ impl Scenario {
             finite(t.ambient, "motor.thermal.ambient")?;
             finite(t.alpha, "motor.thermal.alpha")?;
         }
-        for (k, f) in self.friction.identified.iter().enumerate() {
-            check(
-                f.joint < 2,
-                &format!("friction.identified[{k}].joint"),
-                f.joint,
-                "must be 0 or 1",
-            )?;
-        }
-        for (k, g) in self.gains.iter().enumerate() {
-            check(
-                g.joint < 2,
-                &format!("gains[{k}].joint"),
-                g.joint,
-                "must be 0 or 1",
-            )?;
-        }
         for (k, f) in self.faults.iter().enumerate() {
             finite(f.at(), &format!("faults[{k}].at"))?;
-            match *f {
-                FaultInjection::EncoderFreeze { joint, .. }
-                | FaultInjection::CurrentOffset { joint, .. }
-                | FaultInjection::HardStop { joint, .. } => {
-                    check(
-                        joint < 2,
-                        &format!("faults[{k}].joint"),
-                        joint,
-                        "must be 0 or 1",
-                    )?;
-                }
-                FaultInjection::BusUndervoltage { voltage, .. } => {
-                    check(
-                        voltage.is_finite() && voltage >= 0.0,
-                        &format!("faults[{k}].voltage"),
-                        voltage,
-                        "must be >= 0",
-                    )?;
-                }
+            if let FaultInjection::BusUndervoltage { voltage, .. } = *f {
+                check(
+                    voltage.is_finite() && voltage >= 0.0,
+                    &format!("faults[{k}].voltage"),
+                    voltage,
+                    "must be >= 0",
+                )?;
             }
             if let FaultInjection::CurrentOffset { offset, .. } = *f {
                 finite(offset, &format!("faults[{k}].offset"))?;

@@ -107,3 +107,29 @@ impl<'de> Deserialize<'de> for PerJoint {
         d.deserialize_any(V)
     }
 }
+
+/// A joint in a scenario file, by its index: `joint = 0` (shoulder) or `joint = 1` (elbow);
+/// any other value is refused as the file is read. For `#[serde(with = "joint_index")]`.
+pub mod joint_index {
+    use firmware_core::joint::Joint;
+    use serde::{Deserialize, Deserializer, Serializer, de};
+
+    /// Write `j` as its index.
+    pub fn serialize<S: Serializer>(j: &Joint, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_u64(j.index() as u64)
+    }
+
+    /// Read an index, 0 or 1.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Joint, D::Error> {
+        let i = i64::deserialize(d)?;
+        usize::try_from(i)
+            .ok()
+            .and_then(Joint::from_index)
+            .ok_or_else(|| {
+                de::Error::invalid_value(
+                    de::Unexpected::Signed(i),
+                    &"a joint index: 0 (shoulder) or 1 (elbow)",
+                )
+            })
+    }
+}

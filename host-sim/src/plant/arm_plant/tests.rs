@@ -147,7 +147,7 @@ mod thermal_and_cogging {
             let df = 1.0 + th.resistance * u * u * th.alpha / (r0 * (1.0 + th.alpha * d).powi(2));
             d -= f / df;
         }
-        let s = p.joint(0);
+        let s = p.joint(firmware_core::joint::Joint::Shoulder);
         // 8 s = 8 thermal time constants: within e^-8 = 3e-4 of the steady state
         assert!(
             (s.temperature - 25.0 - d).abs() < 1e-3 * d,
@@ -212,9 +212,9 @@ mod thermal_and_cogging {
             -100.0 * 0.01 * (6.0 * 100.0 * 0.01f64 + 0.3).sin(),
             -100.0 * 0.01 * 0.3f64.sin(),
         );
-        let qdd = p.arm().forward_dynamics(&q0, &Vector2::zeros(), &tau)
-            - p.arm()
-                .forward_dynamics(&q0, &Vector2::zeros(), &Vector2::zeros());
+        let fd =
+            |tau| crate::plant::dynamics::forward_dynamics(p.arm(), &q0, &Vector2::zeros(), &tau);
+        let qdd = fd(tau) - fd(Vector2::zeros());
         assert!((a[0] - b[0] - qdd.x).abs() < 1e-12 && (a[1] - b[1] - qdd.y).abs() < 1e-12);
     }
 }

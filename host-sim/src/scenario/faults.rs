@@ -1,0 +1,60 @@
+//! The `[[faults]]` entries: faults injected into the plant and sensors at given times.
+
+use firmware_core::joint::Joint;
+use serde::{Deserialize, Serialize};
+
+use super::joint_index;
+use crate::plant::arm_plant::HardStop;
+
+/// A fault injected at a time.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "kebab-case")]
+pub enum FaultInjection {
+    /// Joint's encoder stops counting.
+    EncoderFreeze {
+        /// The joint, by index (0 shoulder, 1 elbow).
+        #[serde(with = "joint_index")]
+        joint: Joint,
+        /// Time, s.
+        at: f64,
+    },
+    /// A step offset on the joint's current sensor.
+    CurrentOffset {
+        /// The joint, by index (0 shoulder, 1 elbow).
+        #[serde(with = "joint_index")]
+        joint: Joint,
+        /// Time, s.
+        at: f64,
+        /// Offset, A.
+        offset: f64,
+    },
+    /// A hard stop appears in the joint's path (stall).
+    HardStop {
+        /// The joint, by index (0 shoulder, 1 elbow).
+        #[serde(with = "joint_index")]
+        joint: Joint,
+        /// Time, s.
+        at: f64,
+        /// The stop, relative to the joint angle at `at` (rad) and its direction.
+        stop: HardStop,
+    },
+    /// The bus voltage drops.
+    BusUndervoltage {
+        /// Time, s.
+        at: f64,
+        /// New bus voltage, V.
+        voltage: f64,
+    },
+}
+
+impl FaultInjection {
+    /// Injection time, s.
+    pub fn at(&self) -> f64 {
+        match *self {
+            Self::EncoderFreeze { at, .. }
+            | Self::CurrentOffset { at, .. }
+            | Self::HardStop { at, .. }
+            | Self::BusUndervoltage { at, .. } => at,
+        }
+    }
+}
