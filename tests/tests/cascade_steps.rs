@@ -16,6 +16,7 @@
 //!   `ln 50 / ωp = 62 ms`.
 
 use firmware_core::cascade::{CascadeConfig, Mode, Setpoint};
+use firmware_core::pid::{AntiWindup, Gains, PidConfig};
 use host_sim::joint::{Feedback, JointLoop, Sample};
 use servo_tests::{StepFigures, step_figures};
 use std::f64::consts::TAU;
@@ -168,27 +169,20 @@ fn velocity_from_the_position_pll_tracks_the_reference() {
     assert!((mean - 1.0).abs() < 1e-3, "mean {mean}");
 }
 
-#[test]
-fn mode_switches_are_bumpless() {
-    // current -> velocity -> position while moving: the current reference must not jump at a
-    // switch by more than the normal tick-to-tick change of a smooth response
-    let mut j = JointLoop::new(&CascadeConfig::spec_default(), 0.0, 48.0, Feedback::Exact).unwrap();
+/// The cascade up to velocity mode, moving: 400 ticks of 3 A in current mode (the joint
+/// reaches about 0.9 rad/s), a switch to velocity mode at the speed reached, then `velocity_ticks`
+/// in velocity mode. Returns the loop and the last sample.
+fn moving_in_velocity_mode(cfg: &CascadeConfig, velocity_ticks: usize) -> (JointLoop, Sample) {
+    let mut j = JointLoop::new(cfg, 0.0, 48.0, Feedback::Exact).unwrap();
     j.cascade.set_mode(Mode::Current).unwrap();
-    j.run(
-        400,
-        &Setpoint {
-            current: 3.0,
-            ..Setpoint::default()
-        },
-        0.0,
-    );
-    let before = j.step(
-        &Setpoint {
-            current: 3.0,
-            ..Setpoint::default()
-        },
-        0.0,
-    );
+    let sp_i = Setpoint {
+        current: 3.0,
+        ..Setpoint::default()
+    };
+    j.run(400, &sp_i, 0.0);
+    let before = j.step(&sp_i, 0.0);
+    // current -> velocity: the velocity PI is preloaded with the 3 A being held; without the
+    // preload its first output would be kp (w_ref - w) + 0 ≈ 0 A, a 3 A bump
     j.cascade.set_mode(Mode::Velocity).unwrap();
     let sp_v = Setpoint {
         velocity: before.w as f32,
@@ -200,16 +194,96 @@ fn mode_switches_are_bumpless() {
         "{before:?} -> {after:?}"
     );
     assert!((after.command.duty - before.command.duty).abs() < 0.01);
-    let s = j.run(400, &sp_v, 0.0);
-    let before = *s.last().unwrap();
+    let s = j.run(velocity_ticks, &sp_v, 0.0);
+    (j, *s.last().unwrap())
+}
+
+/// The switch into position mode happens with a position error of 0.05 rad and no velocity
+/// feedforward while the joint turns at about 0.9 rad/s, the speed the velocity mode holds.
+/// The tick counts put the switch on a tick where both outer loops run (the loops run on ticks
+/// 1, 21, 41, ... and 1, 5, 9, ... counted from the start of current mode; the switch is tick
+/// 801).
+const SWITCH_ERROR: f32 = 0.05;
+
+fn position_switch(cfg: &CascadeConfig) -> (Sample, Vec<Sample>) {
+    let (mut j, before) = moving_in_velocity_mode(cfg, 398);
+    assert!(
+        (before.t / H - 800.0).abs() < 1e-3,
+        "switch tick {}",
+        before.t / H
+    );
+    assert!(before.w > 0.5, "speed at the switch {}", before.w);
     j.cascade.set_mode(Mode::Position).unwrap();
     let sp_p = Setpoint {
-        position: before.q as f32,
-        velocity: before.w as f32,
+        position: before.q as f32 + SWITCH_ERROR,
         ..Setpoint::default()
     };
-    let after = j.step(&sp_p, 0.0);
-    assert!((after.command.velocity_ref - before.command.velocity_ref).abs() < 1e-3);
-    assert!((after.command.current_ref - before.command.current_ref).abs() < 0.05);
-    assert!((after.command.duty - before.command.duty).abs() < 0.01);
+    (before, j.run(21, &sp_p, 0.0))
+}
+
+#[test]
+fn mode_switches_are_bumpless() {
+    // A position loop with integral action (Ti = 10/ωp), which a preload can set: its first
+    // output must be the velocity reference being held, w_v ≈ 0.9 rad/s. A switch without the
+    // preload (integrator at 0) outputs kp e + w_ff = ωp · 0.05 = 3.14 rad/s: a velocity-reference
+    // jump of about 2.2 rad/s, and through the velocity PI (kp_v = J ωv / (N Kt) = 41 A per
+    // rad/s) a current-reference jump to the 20 A limit.
+    let mut cfg = CascadeConfig::spec_default();
+    let kp = WP as f32;
+    cfg.position_loop = PidConfig {
+        anti_windup: AntiWindup::BackCalculation {
+            tracking_time: 10.0 / kp,
+        },
+        ..PidConfig::new(
+            Gains::Ideal {
+                kp,
+                ti: 10.0 / kp,
+                td: 0.0,
+            },
+            (-6.0, 6.0),
+        )
+    };
+    let (before, after) = position_switch(&cfg);
+    let held = before.command.velocity_ref;
+    let first = after[0];
+    // the switch tick: the position loop ran and gave exactly the held reference (f32
+    // rounding of terms of a few rad/s: 1e-5), so the velocity PI saw no change and the current
+    // reference moved only by its own tick-to-tick change (measured 0.0013 A; bound 0.05 A
+    // against the 20 A jump)
+    assert!(
+        (first.command.velocity_ref - held).abs() < 1e-5,
+        "{before:?} -> {first:?}"
+    );
+    assert!((first.command.current_ref - before.command.current_ref).abs() < 0.05);
+    assert!((first.command.duty - before.command.duty).abs() < 0.01);
+    // the next position update, 20 ticks (1 ms) on: the reference moves by what the loop
+    // itself does, -kp w Np h + ki Np h e = -62.8 · 0.91 · 1e-3 + 395 · 1e-3 · 0.05 = -0.038
+    // rad/s (measured 0.0377), 0.077 at most whatever the signs; bound 0.1 (a non-preloaded
+    // switch: 2.2 rad/s)
+    let worst = after
+        .iter()
+        .map(|s| (s.command.velocity_ref - held).abs())
+        .fold(0.0f32, f32::max);
+    println!(
+        "held {held} rad/s, current reference {} -> {} A, velocity reference moved by up to {worst}",
+        before.command.current_ref, first.command.current_ref
+    );
+    assert!(worst < 0.1, "velocity reference moved by {worst} rad/s");
+    assert!(after.iter().all(|s| s.command.fault.is_none()));
+
+    // The default position loop is a P (ki = 0): there is no state to preload, so the same
+    // switch does give the non-preloaded output kp e = ωp (0.05 - w h) = 3.139 rad/s, measured
+    // against the held speed. Kept as a check that the switch above is the one that would show
+    // a bump (and as a record of the limitation of a P position loop).
+    let (before, after) = position_switch(&CascadeConfig::spec_default());
+    let bump = after[0].command.velocity_ref;
+    // e at the switch tick: the joint has moved on by w h = 4.6e-5 rad since `before`
+    let e = (before.q as f32 + SWITCH_ERROR) - after[0].q as f32;
+    let expected = WP as f32 * e;
+    assert!(
+        (bump - expected).abs() < 1e-4 * expected,
+        "{bump} vs kp e = {expected} (held {})",
+        before.command.velocity_ref
+    );
+    assert!((bump - before.command.velocity_ref).abs() > 2.0);
 }
