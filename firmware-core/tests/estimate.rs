@@ -26,7 +26,8 @@ fn pll_step_response_is_critically_damped_at_its_bandwidth() {
         worst = worst.max((f64::from(v) - v_exact).abs());
     }
     let peak = f64::from(a * w) / std::f64::consts::E; // 368 /s
-    assert!(worst < 0.1 * peak, "worst {worst} of peak {peak}");
+    // O(ω h) = 5 % of the peak; measured 2.4 % (8.9 of 368 /s): bound 3 %
+    assert!(worst < 0.03 * peak, "worst {worst} of peak {peak}");
 }
 
 #[test]

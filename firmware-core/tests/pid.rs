@@ -117,10 +117,11 @@ fn windup_recovery_with_and_without_anti_windup() {
     let (os_cl, t_cl) = run(AntiWindup::Clamping);
     // The unsaturated loop is s^2 + 2 s + 2 with a zero at -1 (21 % overshoot). Saturated at
     // 0.5 the rise takes ~2 s, over which the unprotected integrator gathers ~1 extra unit:
-    // measured 57 % overshoot and 7.0 s to settle, against 14 % / 4.5 s (back-calculation)
-    // and 5 % / 4.3 s (clamping).
-    assert!(os_none > 0.4, "no anti-windup overshoot {os_none}");
-    assert!(os_bc < 0.2 && os_cl < 0.2, "bc {os_bc} cl {os_cl}");
+    // measured 57.4 % overshoot and 6.99 s to settle, against 13.9 % / 4.53 s
+    // (back-calculation) and 5.2 % / 4.28 s (clamping).
+    // Bounds about 20 % from the measured 57.4 %, 13.9 % and 5.2 %.
+    assert!(os_none > 0.5, "no anti-windup overshoot {os_none}");
+    assert!(os_bc < 0.17 && os_cl < 0.065, "bc {os_bc} cl {os_cl}");
     assert!(
         t_bc < 0.7 * t_none && t_cl < 0.7 * t_none,
         "settle none {t_none} bc {t_bc} cl {t_cl}"
