@@ -43,15 +43,17 @@ fn lugre_compensation_cuts_the_task_error_on_the_default_scenario() {
         FrictionSet::Stiff,
         CompensationKind::Lugre,
     ));
+    // measured 0.382 / 0.0357 mm = 10.7x: a bound of 8x fails once the compensated error grows
+    // by a third
     assert!(
-        none.rms_task_error_mm > 3.0 * lugre.rms_task_error_mm,
+        none.rms_task_error_mm > 8.0 * lugre.rms_task_error_mm,
         "none {} lugre {}",
         none.rms_task_error_mm,
         lugre.rms_task_error_mm
     );
-    // absolute bound: 0.1 mm RMS, 0.15 mm peak on a 0.25 m circle
+    // absolute bounds 20 % above the measured 0.0357 mm RMS and 0.0858 mm peak (0.25 m circle)
     assert!(
-        lugre.rms_task_error_mm < 0.1 && lugre.max_task_error_mm < 0.15,
+        lugre.rms_task_error_mm < 0.043 && lugre.max_task_error_mm < 0.103,
         "{lugre:?}"
     );
     for m in [&none, &lugre] {
@@ -117,14 +119,15 @@ fn compensation_on_a_friction_free_plant() {
 }
 
 /// The adapted friction level finds the plant: about 1 with the stiff friction the model
-/// assumes (mean over the last 5 s within 0.7..1.3; measured 0.98 / 1.02), near 0 on a
-/// friction-free plant (mean below 0.25; measured 0.14 / 0.02, joint 0 making brief
-/// excursions to about 0.4 at its velocity reversals), always within [0, 2].
+/// assumes (mean over the last 5 s within 0.9..1.1; measured 0.986 / 1.017), near 0 on a
+/// friction-free plant (mean below 0.2; measured 0.143 / 0.024, joint 0 making brief
+/// excursions to about 0.4 at its velocity reversals). That the level stays in [0, 2] is the
+/// projection's doing, tested in firmware-core's friction tests.
 #[test]
 fn the_adapted_friction_level_follows_the_plant() {
     for (plant, lo, hi) in [
-        (FrictionSet::Stiff, 0.7, 1.3),
-        (FrictionSet::None, 0.0, 0.25),
+        (FrictionSet::Stiff, 0.9, 1.1),
+        (FrictionSet::None, 0.0, 0.2),
     ] {
         let sc = with(Scenario::default_scenario(), plant, CompensationKind::Lugre);
         let mut r = Runner::new(&sc).unwrap();
@@ -133,7 +136,6 @@ fn the_adapted_friction_level_follows_the_plant() {
         for k in 1..=n {
             r.step();
             let level = r.servo().friction_level();
-            assert!(level.iter().all(|l| (0.0..=2.0).contains(l)), "{level:?}");
             if k > n / 2 && k % 20 == 0 {
                 for j in 0..2 {
                     sum[j] += f64::from(level[j]);

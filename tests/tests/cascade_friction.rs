@@ -66,13 +66,14 @@ fn compensation_cuts_the_friction_error() {
     let (rms_lugre, max_lugre, f_err) = track(CompensationConfig::lugre(p, 10.0), true);
     let (rms_free, _, _) = track(CompensationConfig::None, false);
     // measured: none 2.84e-4 rad RMS, static 8.4e-5, LuGre 8.02e-5, friction-free plant
-    // 8.23e-5 (the lag of a 2 Hz position loop on this reference)
+    // 8.23e-5 (the lag of a 2 Hz position loop on this reference): ratios 3.54 (LuGre) and 3.36
+    // (static), bounds 3.0 each; peak 8.37e-4 against 1.15e-4 / 1.16e-4 (7.2x), bound 6x
     assert!(
         rms_none > 3.0 * rms_lugre,
         "none {rms_none:e}, lugre {rms_lugre:e}"
     );
     assert!(
-        rms_none > 2.5 * rms_static,
+        rms_none > 3.0 * rms_static,
         "none {rms_none:e}, static {rms_static:e}"
     );
     assert!(
@@ -80,7 +81,7 @@ fn compensation_cuts_the_friction_error() {
         "lugre {rms_lugre:e}, static {rms_static:e}"
     );
     assert!(
-        max_none > 5.0 * max_lugre.max(max_static),
+        max_none > 6.0 * max_lugre.max(max_static),
         "{max_none:e} {max_lugre:e} {max_static:e}"
     );
     assert!(

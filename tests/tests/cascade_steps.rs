@@ -148,9 +148,9 @@ fn position_hold_rejects_a_load_torque() {
     assert!(last.q.abs() < 1e-5, "q = {}", last.q);
     assert!((last.i - 50.0 / 5.6).abs() < 0.01, "i = {}", last.i);
     // peak deflection: the load is a torque step into the velocity loop; bounded by
-    // the loop stiffness; measured 0.89 mrad, bound 2 mrad
+    // the loop stiffness; measured 0.890 mrad, bound 1.07 mrad (+20 %)
     let peak = s.iter().map(|s| s.q.abs()).fold(0.0, f64::max);
-    assert!(peak < 2e-3, "peak {peak}");
+    assert!(peak < 1.07e-3, "peak {peak}");
 }
 
 #[test]

@@ -68,10 +68,11 @@ fn breakaway_force_decreases_with_force_rate() {
 fn hunting_without_compensation_and_convergence_with_the_observer() {
     let none = lab::hunting(&CLASSIC, Compensation::None).unwrap();
     let amp = none.figures["max_error_after_30s"].as_f64().unwrap();
-    assert!(amp > 0.03, "uncompensated error after 30 s: {amp}");
+    // measured 0.074 and 7.1e-5: bounds 0.06 and 1e-4
+    assert!(amp > 0.06, "uncompensated error after 30 s: {amp}");
     let lugre = lab::hunting(&CLASSIC, Compensation::Lugre).unwrap();
     let err = lugre.figures["max_error_after_10s"].as_f64().unwrap();
-    assert!(err < 1e-3, "compensated error after 10 s: {err}");
+    assert!(err < 1e-4, "compensated error after 10 s: {err}");
 }
 
 /// Presliding: below Fs the mass moves by micrometres (the bristle scale Fs/sigma0 = 15 µm);
@@ -80,8 +81,14 @@ fn hunting_without_compensation_and_convergence_with_the_observer() {
 fn presliding_displacement_is_on_the_bristle_scale() {
     let out = lab::presliding(&CLASSIC).unwrap();
     let f = |k: &str| out.figures[k].as_f64().unwrap();
-    assert!(f("x_max") < 1e-4 && f("x_max") > 1e-5, "{}", out.figures);
-    assert!(f("x_at_40s") < 0.0 && f("x_at_40s") > -1e-4);
+    // measured x_max = 45.3 µm (3 bristle scales) and x(40 s) = -10.0 µm: bounds 20 % either
+    // side
+    assert!(f("x_max") < 54e-6 && f("x_max") > 36e-6, "{}", out.figures);
+    assert!(
+        f("x_at_40s") < -8e-6 && f("x_at_40s") > -12e-6,
+        "{}",
+        out.figures
+    );
     assert!(f("x_final") > f("x_at_40s"));
 }
 
@@ -95,8 +102,9 @@ fn frictional_lag_widens_with_frequency() {
     let w25 = lab::lag(&CLASSIC, 25.0).unwrap().figures["loop_width"]
         .as_f64()
         .unwrap();
+    // measured 9.2e-4 and 0.0298 N (32x): bound 25x
     assert!(
-        w25 > 0.0 && w25 > 10.0 * w1.abs(),
+        w25 > 0.0 && w25 > 25.0 * w1.abs(),
         "width at 1 rad/s {w1}, at 25 rad/s {w25}"
     );
 }

@@ -11,11 +11,11 @@ fn rel(a: f32, b: f32) -> f64 {
     (f64::from(a) / f64::from(b) - 1.0).abs()
 }
 
-/// Measured (both joints): Fc +0.06 / +0.08 %, Fs -1.3 / -1.2 %, sigma2 +0.5 / +0.6 %,
-/// vs +3.2 / +3.8 %, sigma0 -23 / -18 % (presliding at Fs/2 is softer than the bristle
+/// Measured (both joints): Fc +0.05 / +0.06 %, Fs -1.3 / -1.1 %, sigma2 +0.1 / -0.5 %,
+/// vs +3.7 / +2.9 %, sigma0 -22 / -18 % (presliding at Fs/2 is softer than the bristle
 /// stiffness; the linear fit reads the secant). sigma1 is poorly observable (+15 / +77 %) and
 /// not asserted. With the identified sets the LuGre compensation of the default scenario keeps
-/// the task error within 20 % of the true sets' (measured +0.8 %: 0.0360 against 0.0357 mm with
+/// the task error within 5 % of the true sets' (measured +1.7 %: 0.0363 against 0.0357 mm with
 /// the default friction-level adaptation; +10 %, 0.0534 against 0.0484 mm, without it).
 #[test]
 fn identification_recovers_the_stiff_set_and_compensates_as_well() {
@@ -27,32 +27,42 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
         let truth: LugreParams = runner.true_friction(joint).unwrap();
         let id = identify(&sc, joint, |_, _| {}).unwrap().params;
         let (c, t) = (id.curve, truth.curve);
+        println!(
+            "joint {j}: Fc {:+.4} Fs {:+.4} sigma2 {:+.4} vs {:+.4} sigma0 {:+.4}",
+            c.coulomb / t.coulomb - 1.0,
+            c.stiction / t.stiction - 1.0,
+            id.sigma2 / truth.sigma2 - 1.0,
+            c.stribeck_velocity / t.stribeck_velocity - 1.0,
+            id.sigma0 / truth.sigma0 - 1.0
+        );
+        // bounds: Fc 0.2 %, Fs 2 %, sigma2 1 %, vs 5 %, sigma0 28 %: 1.2x to 2.5x the larger
+        // of the two joints' measured errors (doc comment), so that a 3x regression fails
         assert!(
-            rel(c.coulomb, t.coulomb) < 0.05,
+            rel(c.coulomb, t.coulomb) < 0.002,
             "joint {j} Fc {} vs {}",
             c.coulomb,
             t.coulomb
         );
         assert!(
-            rel(c.stiction, t.stiction) < 0.05,
+            rel(c.stiction, t.stiction) < 0.02,
             "joint {j} Fs {} vs {}",
             c.stiction,
             t.stiction
         );
         assert!(
-            rel(id.sigma2, truth.sigma2) < 0.05,
+            rel(id.sigma2, truth.sigma2) < 0.01,
             "joint {j} sigma2 {} vs {}",
             id.sigma2,
             truth.sigma2
         );
         assert!(
-            rel(c.stribeck_velocity, t.stribeck_velocity) < 0.20,
+            rel(c.stribeck_velocity, t.stribeck_velocity) < 0.05,
             "joint {j} vs {} vs {}",
             c.stribeck_velocity,
             t.stribeck_velocity
         );
         assert!(
-            rel(id.sigma0, truth.sigma0) < 0.30,
+            rel(id.sigma0, truth.sigma0) < 0.28,
             "joint {j} sigma0 {} vs {}",
             id.sigma0,
             truth.sigma0
@@ -68,7 +78,7 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
         identified.rms_task_error_mm, true_model.rms_task_error_mm
     );
     assert!(
-        identified.rms_task_error_mm <= 1.2 * true_model.rms_task_error_mm,
+        identified.rms_task_error_mm <= 1.05 * true_model.rms_task_error_mm,
         "identified {} vs true {}",
         identified.rms_task_error_mm,
         true_model.rms_task_error_mm

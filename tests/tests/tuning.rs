@@ -13,9 +13,9 @@ fn step_scenario() -> Scenario {
 }
 
 /// A deliberately poor start (kp x0.3, Ti x3.3 of the bandwidth design), position loop of the
-/// shoulder: the cost falls by at least 30 % (measured 79.7 %: 2.001 -> 0.406), the tuned
-/// loop neither faults nor exceeds the current limit, and the tuned kp lands near the 3 Hz
-/// design's ωp = 18.85 /s (measured 19.3).
+/// shoulder: the cost falls to under 25 % of the start (measured 20.3 %: 2.001 -> 0.406), the
+/// tuned loop neither faults nor exceeds the current limit, and the tuned kp lands within 10 %
+/// of the 3 Hz design's ωp = 18.85 /s (measured 19.5, +3.6 %).
 #[test]
 fn tuning_the_position_loop_from_a_poor_start() {
     let sc = step_scenario();
@@ -29,7 +29,7 @@ fn tuning_the_position_loop_from_a_poor_start() {
     };
     let t = tune(&sc, Joint::Shoulder, LoopKind::Position, start, |_| {}).unwrap();
     let (c0, c1) = (t.initial.1.cost, t.tuned.1.cost);
-    assert!(c1 < 0.7 * c0, "cost {c0} -> {c1}");
+    assert!(c1 < 0.25 * c0, "cost {c0} -> {c1}");
     assert!(
         !t.tuned.1.faulted && t.tuned.1.peak_current <= sc.motor.current_limit.max() * 1.01,
         "{:?}",
@@ -41,7 +41,7 @@ fn tuning_the_position_loop_from_a_poor_start() {
         t.tuned.1
     );
     assert!(
-        (t.tuned.0.kp / design.kp - 1.0).abs() < 0.25,
+        (t.tuned.0.kp / design.kp - 1.0).abs() < 0.1,
         "{:?}",
         t.tuned.0
     );
@@ -49,7 +49,8 @@ fn tuning_the_position_loop_from_a_poor_start() {
     assert!(t.iterations.windows(2).all(|w| w[1].cost < w[0].cost));
 }
 
-/// The current loop from kp x0.3 / Ti x3.3: cost down at least 30 % (measured 90.8 %), and the
+/// The current loop from kp x0.3 / Ti x3.3: cost down to under 11 % of the start (measured
+/// 8.5 %: 1.036 -> 0.0884), and the
 /// search is deterministic: the same scenario and seed give the same gains to the bit.
 #[test]
 fn tuning_the_current_loop_is_deterministic_and_its_block_loads() {
@@ -65,7 +66,7 @@ fn tuning_the_current_loop_is_deterministic_and_its_block_loads() {
     assert_eq!(a.tuned.0, b.tuned.0);
     assert_eq!(a.iterations.len(), b.iterations.len());
     assert!(
-        a.tuned.1.cost < 0.7 * a.initial.1.cost,
+        a.tuned.1.cost < 0.11 * a.initial.1.cost,
         "{} -> {}",
         a.initial.1.cost,
         a.tuned.1.cost
