@@ -381,9 +381,23 @@ fn static_models_approach_the_steady_state_curve_outside_the_band() {
         viscous: 0.4,
         band: 1e-5,
     };
-    let m = Lugre::new(&CLASSIC, 1e-3, Scheme::Zoh).unwrap();
+    // against the f64 curve (not the model's own steady_state, which shares g with the static
+    // model): outside the band tanh(v/band) >= tanh(10) = 1 - 4e-9, so the difference is f32
+    // rounding of a force below 2 N (2e-7); bound 1e-5. micromath's exp (about 1e-3 relative)
+    // enters through Fs - Fc = 0.5 N: bound 1e-3 there
+    let tol = if cfg!(feature = "micromath") {
+        1e-3
+    } else {
+        1e-5
+    };
     for v in velocities() {
-        assert!((s.force(v) - m.steady_state_force(v)).abs() < 1e-5, "v={v}");
+        let v64 = f64::from(v);
+        let expected = g64(&CLASSIC, v64) * v64.signum() + 0.4 * v64;
+        assert!(
+            (f64::from(s.force(v)) - expected).abs() < tol,
+            "v={v}: {} vs {expected}",
+            s.force(v)
+        );
     }
     // smooth through zero: no jump bigger than Fs over one band
     assert!(s.force(1e-6).abs() < 0.2 && s.force(0.0) == 0.0);
