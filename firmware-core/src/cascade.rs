@@ -155,7 +155,14 @@ impl CascadeConfig {
     pub fn tuned(motor: &MotorParams, t: &Tuning, tick_period: f32, faults: FaultConfig) -> Self {
         let pi = |kp: f32, ti: f32, lim: f32| PidConfig {
             anti_windup: AntiWindup::BackCalculation { tracking_time: ti },
-            ..PidConfig::new(Gains::Ideal { kp, ti, td: 0.0 }, (-lim, lim))
+            ..PidConfig::new(
+                Gains::Ideal {
+                    kp,
+                    ti: Some(ti),
+                    td: 0.0,
+                },
+                (-lim, lim),
+            )
         };
         let kp_i = motor.inductance * t.current_bandwidth;
         let current_loop = PidConfig {

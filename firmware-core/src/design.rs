@@ -33,7 +33,7 @@
 use crate::arm::Arm;
 use crate::cascade::{Cascade, CascadeConfig, Tuning};
 use crate::error::{ConfigError, check};
-use crate::estimate::{Encoder, EncoderConfig};
+use crate::estimate::{Encoder, EncoderConfig, PllConfig, TrackingPll};
 use crate::fault::FaultConfig;
 use crate::friction::StaticFriction;
 use crate::friction::adaptation::{LevelAdaptation, LevelAdaptationConfig};
@@ -100,7 +100,7 @@ impl IdealGains {
         PidConfig {
             gains: Gains::Ideal {
                 kp: self.kp,
-                ti: self.ti.unwrap_or(f32::INFINITY),
+                ti: self.ti,
                 td: self.td,
             },
             anti_windup: match self.ti {
@@ -322,7 +322,9 @@ pub struct ArmDesign {
     pub reference: ReferenceConfig<f32>,
 }
 
-/// The part of an [`ArmDesign`] a [`DesignError`] is about: one variant per field.
+/// The part of an [`ArmDesign`] a [`DesignError`] is about: one variant per field. A refused
+/// setup reports it over the link by its position (pinned by servo-link's tests): new variants
+/// go at the end.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -493,7 +495,18 @@ impl ArmDesign {
         Reference::new(&self.reference, &arm).map_err(top(Part::Reference))?;
 
         let mut drives = [CascadeConfig::spec_default(); 2];
-        let mut encoders = [self.encoder(&self.joints[0])?; 2];
+        TrackingPll::new(&PllConfig {
+            bandwidth: self.pll_bandwidth,
+            sample_time: h,
+        })
+        .map_err(top(Part::PllBandwidth))?;
+        let mut encoders = [EncoderConfig {
+            counts_per_rev: 1,
+            counter_bits: COUNTER_BITS,
+            ratio: 1.0,
+            bandwidth: self.pll_bandwidth,
+            sample_time: h,
+        }; 2];
         let mut friction = [ArmFriction::None; 2];
         for j in Joint::ALL {
             let d = j.of(&self.joints);
@@ -507,7 +520,7 @@ impl ArmDesign {
             let cfg = self.drive(d, *j.of(&inertia), h, nv, np);
             Cascade::new(&cfg).map_err(at(Part::Drive))?;
             *j.of_mut(&mut drives) = cfg;
-            *j.of_mut(&mut encoders) = self.encoder(d)?;
+            *j.of_mut(&mut encoders) = self.encoder(d).map_err(at(Part::EncoderCounts))?;
             *j.of_mut(&mut friction) = self.arm_friction(d);
         }
         Ok(ArmServoConfig {
@@ -596,8 +609,9 @@ impl ArmDesign {
         }
     }
 
-    /// Joint `d`'s encoder on the motor shaft, validated.
-    fn encoder(&self, d: &JointDesign) -> Result<EncoderConfig, DesignError> {
+    /// Joint `d`'s encoder on the motor shaft, validated (the PLL is checked before, so what
+    /// remains is the joint's resolution: counts times gear ratio).
+    fn encoder(&self, d: &JointDesign) -> Result<EncoderConfig, ConfigError> {
         let cfg = EncoderConfig {
             counts_per_rev: d.encoder_counts,
             counter_bits: COUNTER_BITS,
@@ -605,11 +619,7 @@ impl ArmDesign {
             bandwidth: self.pll_bandwidth,
             sample_time: self.tick_period,
         };
-        Encoder::new(&cfg).map_err(|error| DesignError {
-            joint: None,
-            part: Part::PllBandwidth,
-            error,
-        })?;
+        Encoder::new(&cfg)?;
         Ok(cfg)
     }
 }

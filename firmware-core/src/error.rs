@@ -41,7 +41,7 @@ impl ErrorKind {
 ///
 /// `field` is the field's name as written in its configuration struct; `scope` is the
 /// sub-configuration it sits in inside a larger one (`"velocity"` for the velocity loop's PID of
-/// a cascade), empty at the top level. [`Display`](core::fmt::Display) writes `scope.field`.
+/// a cascade), `None` at the top level. [`Display`](core::fmt::Display) writes `scope.field`.
 ///
 /// ```
 /// use firmware_core::pid::{Gains, PidConfig, PidCoefficients};
@@ -57,8 +57,8 @@ impl ErrorKind {
 pub struct ConfigError {
     /// What is wrong.
     pub kind: ErrorKind,
-    /// Enclosing sub-configuration, `""` at the top level.
-    pub scope: &'static str,
+    /// Enclosing sub-configuration, `None` at the top level.
+    pub scope: Option<&'static str>,
     /// The field's name.
     pub field: &'static str,
 }
@@ -68,15 +68,18 @@ impl ConfigError {
     pub const fn new(kind: ErrorKind, field: &'static str) -> Self {
         Self {
             kind,
-            scope: "",
+            scope: None,
             field,
         }
     }
 
     /// The same error, reported inside the sub-configuration `scope` (kept if already set).
     pub const fn within(self, scope: &'static str) -> Self {
-        if self.scope.is_empty() {
-            Self { scope, ..self }
+        if self.scope.is_none() {
+            Self {
+                scope: Some(scope),
+                ..self
+            }
         } else {
             self
         }
@@ -85,8 +88,8 @@ impl ConfigError {
 
 impl core::fmt::Display for ConfigError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        if !self.scope.is_empty() {
-            write!(f, "{}.", self.scope)?;
+        if let Some(scope) = self.scope {
+            write!(f, "{scope}.")?;
         }
         write!(f, "{} {}", self.field, self.kind.requirement())
     }

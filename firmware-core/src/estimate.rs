@@ -44,6 +44,15 @@ pub struct TrackingPll {
 }
 
 impl TrackingPll {
+    /// The largest bandwidth the PLL takes at sample time `h` (s): `ω h <= 0.5`, rad/s.
+    ///
+    /// ```
+    /// assert_eq!(firmware_core::estimate::TrackingPll::max_bandwidth(50e-6), 10_000.0);
+    /// ```
+    pub fn max_bandwidth(h: f32) -> f32 {
+        0.5 / h
+    }
+
     /// Validate `cfg` and build a PLL whose first update snaps to the measurement.
     pub fn new(cfg: &PllConfig) -> Result<Self, ConfigError> {
         let h = check::positive(cfg.sample_time, "sample_time")?;

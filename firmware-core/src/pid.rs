@@ -22,7 +22,7 @@
 //! in every mode. [`PidCoefficients`] is the immutable validated configuration, [`PidState`] the
 //! mutable state; one set of coefficients may drive several states.
 
-use crate::error::{ConfigError, ErrorKind, check};
+use crate::error::{ConfigError, check};
 use crate::math::clamp;
 
 /// Controller gains, in either of the two common forms. Units: output per unit of error.
@@ -30,13 +30,13 @@ use crate::math::clamp;
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Gains {
-    /// Ideal form `kp (1 + 1/(Ti s) + Td s)`: `ti` in s (`f32::INFINITY` for no integral action),
+    /// Ideal form `kp (1 + 1/(Ti s) + Td s)`: `ti` in s (`None` for no integral action),
     /// `td` in s (0 for no derivative action).
     Ideal {
         /// Proportional gain, `>= 0`.
         kp: f32,
-        /// Integral time Ti in s, `> 0`; `f32::INFINITY` disables the integral.
-        ti: f32,
+        /// Integral time Ti in s, finite and `> 0`; `None` for no integral action.
+        ti: Option<f32>,
         /// Derivative time Td in s, `>= 0`.
         td: f32,
     },
@@ -55,7 +55,7 @@ impl Gains {
     /// `(kp, ki, kd)`, parallel form, unvalidated.
     pub fn parallel(&self) -> (f32, f32, f32) {
         match *self {
-            Self::Ideal { kp, ti, td } => (kp, kp / ti, kp * td),
+            Self::Ideal { kp, ti, td } => (kp, ti.map_or(0.0, |ti| kp / ti), kp * td),
             Self::Parallel { kp, ki, kd } => (kp, ki, kd),
         }
     }
@@ -182,18 +182,12 @@ impl PidCoefficients {
         let (kp, ki, kd) = match cfg.gains {
             Gains::Ideal { kp, ti, td } => {
                 let kp = check::non_negative(kp, "kp")?;
-                if ti.is_nan() || ti <= 0.0 {
-                    return Err(ConfigError::new(
-                        if ti.is_nan() {
-                            ErrorKind::NonFinite
-                        } else {
-                            ErrorKind::NonPositive
-                        },
-                        "ti",
-                    ));
-                }
+                let ki = match ti {
+                    Some(ti) => kp / check::positive(ti, "ti")?,
+                    None => 0.0,
+                };
                 let td = check::non_negative(td, "td")?;
-                (kp, kp / ti, kp * td)
+                (kp, ki, kp * td)
             }
             Gains::Parallel { kp, ki, kd } => (
                 check::non_negative(kp, "kp")?,
@@ -323,7 +317,7 @@ impl PidCoefficients {
     /// ```
     /// use firmware_core::pid::{Gains, PidConfig, PidCoefficients, PidState};
     /// let pid = PidCoefficients::new(
-    ///     &PidConfig::new(Gains::Ideal { kp: 4.0, ti: 0.05, td: 0.01 }, (-10.0, 10.0)), 1e-3).unwrap();
+    ///     &PidConfig::new(Gains::Ideal { kp: 4.0, ti: Some(0.05), td: 0.01 }, (-10.0, 10.0)), 1e-3).unwrap();
     /// let mut s = PidState::new();
     /// pid.preload(&mut s, 0.3, 0.1, 0.0, 2.5);
     /// assert!((pid.update(&mut s, 0.3, 0.1, 0.0) - 2.5).abs() < 1e-6);

@@ -200,7 +200,12 @@ fn every_cascade_field_is_validated() {
     assert!(Cascade::new(&ok).is_ok());
     let check = |cfg: CascadeConfig, kind: ErrorKind, scope: &str, field: &str| {
         let e = Cascade::new(&cfg).unwrap_err();
-        assert_eq!((e.kind, e.scope, e.field), (kind, scope, field), "{e}");
+        // "" for a top-level field
+        assert_eq!(
+            (e.kind, e.scope.unwrap_or(""), e.field),
+            (kind, scope, field),
+            "{e}"
+        );
     };
     check(
         CascadeConfig {
@@ -462,13 +467,13 @@ fn friction_compensation_is_validated_in_its_scope() {
     let e = Cascade::new(&c).unwrap_err();
     assert_eq!(
         (e.kind, e.scope, e.field),
-        (ErrorKind::OutOfRange, "friction", "stiction")
+        (ErrorKind::OutOfRange, Some("friction"), "stiction")
     );
     c.friction = CompensationConfig::lugre(LugreParams::PAPER_JOINT, -1.0);
     let e = Cascade::new(&c).unwrap_err();
     assert_eq!(
         (e.kind, e.scope, e.field),
-        (ErrorKind::Negative, "friction", "gain")
+        (ErrorKind::Negative, Some("friction"), "gain")
     );
 }
 

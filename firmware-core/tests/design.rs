@@ -34,14 +34,14 @@ fn spec_design_gives_the_hand_derived_limits_and_gains() {
     let Gains::Ideal { kp, ti, .. } = d.current_loop.gains else {
         panic!("ideal form")
     };
-    assert!(rel(kp, 8.796_459) < 1e-6 && rel(ti, 1.4e-3 / 0.6) < 1e-6);
+    assert!(rel(kp, 8.796_459) < 1e-6 && rel(ti.unwrap(), 1.4e-3 / 0.6) < 1e-6);
     // velocity PI on J = p1 + 2 p2 + N² Jm = 8.77 + 1.02 + 0.366 = 10.156 kg m²:
     // kp = J ωv / (N Kt) = 10.156 * 2π 50 / 5.6 = 569.87 A/(rad/s); the elbow's J = 0.62 + 0.366
     let Gains::Ideal { kp, ti, .. } = d.velocity_loop.gains else {
         panic!("ideal form")
     };
     assert!(rel(kp, 10.156 * 314.159_27 / 5.6) < 1e-5, "{kp}");
-    assert!(rel(ti, 4.0 / 314.159_27) < 1e-6);
+    assert!(rel(ti.unwrap(), 4.0 / 314.159_27) < 1e-6);
     let Gains::Ideal { kp, .. } = cfg.drives[1].velocity_loop.gains else {
         panic!("ideal form")
     };
@@ -183,7 +183,14 @@ fn overrides_replace_one_loop_with_the_stated_anti_windup() {
     );
     let p = &cfg.drives[1].position_loop;
     assert_eq!(p.anti_windup, AntiWindup::Clamping);
-    assert!(matches!(p.gains, Gains::Ideal { kp: 30.0, ti, .. } if ti.is_infinite()));
+    assert!(matches!(
+        p.gains,
+        Gains::Ideal {
+            kp: 30.0,
+            ti: None,
+            ..
+        }
+    ));
     // the shoulder keeps its bandwidth design
     assert_eq!(
         cfg.drives[0].current_loop,
@@ -214,7 +221,8 @@ fn compensation_goes_where_the_structure_applies_it() {
     assert_eq!(ct.friction[1], ArmFriction::None);
 }
 
-fn joint_design() -> impl Strategy<Value = JointDesign> {
+/// A joint design and whether it carries a value the design must refuse.
+fn joint_design() -> impl Strategy<Value = (JointDesign, bool)> {
     (
         (0.05f32..5.0, 1e-4f32..1e-2, 0.01f32..0.5, 1e-6f32..1e-3),
         (10.0f32..300.0, 12.0f32..100.0, 1.0f32..40.0),
@@ -237,10 +245,11 @@ fn joint_design() -> impl Strategy<Value = JointDesign> {
                 j.bandwidth.position = wp;
                 j.encoder_counts = counts;
                 // sometimes a refused value: the design must say so, not build
-                if kind < 0.0 {
+                let refused = kind < 0.0;
+                if refused {
                     j.motor.inductance = -l;
                 }
-                j
+                (j, refused)
             },
         )
 }
@@ -251,18 +260,23 @@ proptest! {
     /// accepts; that stack then runs any inputs with its duties inside ±duty_max.
     #[test]
     fn an_accepted_design_builds_a_stack_that_stays_in_its_limits(
-        joints in [joint_design(), joint_design()],
+        [(j0, bad0), (j1, bad1)] in [joint_design(), joint_design()],
         ct in any::<bool>(),
         raw in prop::array::uniform2(any::<u32>()),
         current in prop::array::uniform2(-50.0f32..50.0),
         bus in prop_oneof![Just(f32::NAN), 0.0f32..100.0],
     ) {
         let d = ArmDesign {
-            joints,
+            joints: [j0, j1],
             structure: if ct { Structure::ComputedTorque } else { Structure::Cascade },
             ..ArmDesign::spec_default()
         };
-        if let Ok(cfg) = d.config() {
+        let accepted = d.config();
+        if bad0 || bad1 {
+            let e = accepted.unwrap_err();
+            prop_assert_eq!((e.part, e.error.field), (Part::Motor, "inductance"));
+            prop_assert_eq!(e.joint, Some(if bad0 { Joint::Shoulder } else { Joint::Elbow }));
+        } else if let Ok(cfg) = accepted {
             let mut s = ArmServo::new(&cfg).expect("config() promises an accepted stack");
             for _ in 0..25 {
                 let o = s.tick(&ServoInputs { encoder: raw, current, bus_voltage: bus });
@@ -271,7 +285,9 @@ proptest! {
                 }
             }
         } else {
-            prop_assert!(d.servo().is_err());
+            // refused for a loop the bandwidths cannot realise (e.g. ωc <= R/L): named so
+            let e = accepted.unwrap_err();
+            prop_assert!(matches!(e.part, Part::Drive), "{e}");
         }
     }
 }

@@ -19,7 +19,7 @@ fn pi_on_a_first_order_plant_matches_the_analytic_closed_loop() {
     let c = pid(
         Gains::Ideal {
             kp,
-            ti: tau as f32,
+            ti: Some(tau as f32),
             td: 0.0,
         },
         (-100.0, 100.0),
@@ -51,14 +51,7 @@ fn derivative_filter_on_a_ramp() {
     let (kp, td, n, h) = (2.0f32, 0.01f32, 8.0f32, 1e-4f32);
     let cfg = PidConfig {
         derivative_filter: n,
-        ..PidConfig::new(
-            Gains::Ideal {
-                kp,
-                ti: f32::INFINITY,
-                td,
-            },
-            (-1e3, 1e3),
-        )
+        ..PidConfig::new(Gains::Ideal { kp, ti: None, td }, (-1e3, 1e3))
     };
     let c = PidCoefficients::new(&cfg, h).unwrap();
     let mut st = PidState::new();
@@ -91,7 +84,7 @@ fn windup_recovery_with_and_without_anti_windup() {
             ..PidConfig::new(
                 Gains::Ideal {
                     kp: 2.0,
-                    ti: 1.0,
+                    ti: Some(1.0),
                     td: 0.0,
                 },
                 (-0.5, 0.5),
@@ -201,7 +194,7 @@ fn ideal_and_parallel_forms_give_the_hand_computed_outputs() {
     for gains in [
         Gains::Ideal {
             kp: 2.0,
-            ti: 0.5,
+            ti: Some(0.5),
             td: 0.1,
         },
         Gains::Parallel {
@@ -260,7 +253,7 @@ fn every_field_is_validated() {
     let ok = PidConfig::new(
         Gains::Ideal {
             kp: 1.0,
-            ti: 0.1,
+            ti: Some(0.1),
             td: 0.01,
         },
         (-1.0, 1.0),
@@ -276,7 +269,7 @@ fn every_field_is_validated() {
         (
             g(Gains::Ideal {
                 kp: -1.0,
-                ti: 0.1,
+                ti: Some(0.1),
                 td: 0.0,
             }),
             ErrorKind::Negative,
@@ -285,7 +278,7 @@ fn every_field_is_validated() {
         (
             g(Gains::Ideal {
                 kp: f32::NAN,
-                ti: 0.1,
+                ti: Some(0.1),
                 td: 0.0,
             }),
             ErrorKind::NonFinite,
@@ -294,7 +287,7 @@ fn every_field_is_validated() {
         (
             g(Gains::Ideal {
                 kp: 1.0,
-                ti: 0.0,
+                ti: Some(0.0),
                 td: 0.0,
             }),
             ErrorKind::NonPositive,
@@ -303,7 +296,7 @@ fn every_field_is_validated() {
         (
             g(Gains::Ideal {
                 kp: 1.0,
-                ti: f32::NAN,
+                ti: Some(f32::NAN),
                 td: 0.0,
             }),
             ErrorKind::NonFinite,
@@ -312,7 +305,7 @@ fn every_field_is_validated() {
         (
             g(Gains::Ideal {
                 kp: 1.0,
-                ti: 0.1,
+                ti: Some(0.1),
                 td: -0.1,
             }),
             ErrorKind::Negative,
@@ -427,7 +420,7 @@ proptest! {
         let anti_windup = match aw { 0 => AntiWindup::None, 1 => AntiWindup::Clamping,
             _ => AntiWindup::BackCalculation { tracking_time: 0.01 } };
         let cfg = PidConfig { anti_windup, integrator_limits: (-1.0, 2.0),
-            ..PidConfig::new(Gains::Ideal { kp: 2.0, ti: 0.05, td: 0.01 }, (-3.0, 4.0)) };
+            ..PidConfig::new(Gains::Ideal { kp: 2.0, ti: Some(0.05), td: 0.01 }, (-3.0, 4.0)) };
         let c = PidCoefficients::new(&cfg, 1e-3).unwrap();
         let mut s = PidState::new();
         // Finite inputs cannot make a NaN: |r|, |y| <= 1e30 give |e| <= 2e30, |P| <= 4e30,
@@ -451,7 +444,7 @@ fn a_nan_measurement_gives_a_nan_output_until_reset() {
     let c = pid(
         Gains::Ideal {
             kp: 2.0,
-            ti: 0.05,
+            ti: Some(0.05),
             td: 0.01,
         },
         (-3.0, 4.0),

@@ -146,7 +146,7 @@ fn configuration_errors_name_the_part() {
 
     let mut c = config(Structure::Cascade);
     c.encoders[0].bandwidth = 1e9;
-    assert_eq!(ArmServo::new(&c).unwrap_err().scope, "encoders");
+    assert_eq!(ArmServo::new(&c).unwrap_err().scope, Some("encoders"));
 
     let mut c = config(Structure::Cascade);
     c.origin[1] = f32::NAN;
@@ -161,5 +161,5 @@ fn configuration_errors_name_the_part() {
         duration: 0.0,
     };
     let e = ArmServo::new(&c).unwrap_err();
-    assert_eq!((e.scope, e.field), ("reference", "duration"));
+    assert_eq!((e.scope, e.field), (Some("reference"), "duration"));
 }

@@ -144,8 +144,8 @@ impl QemuDrive {
                 "the drive refused the setup: {}{:?}: {}{}{} {}",
                 e.joint.map_or(String::new(), |j| format!("{j} ")),
                 e.part,
-                e.scope,
-                if e.scope.is_empty() { "" } else { "." },
+                e.scope.unwrap_or(""),
+                if e.scope.is_none() { "" } else { "." },
                 e.field,
                 e.kind.requirement()
             )),

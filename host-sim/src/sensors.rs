@@ -9,13 +9,15 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
+use crate::scenario::PerJoint;
+
 /// Sensor parameters.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SensorConfig {
-    /// Encoder counts per motor revolution (quadrature edges).
+    /// Encoder counts per motor revolution (quadrature edges), per joint.
     #[serde(default = "counts")]
-    pub encoder_counts: u32,
+    pub encoder_counts: PerJoint<u32>,
     /// Current ADC resolution, A per LSB (0: ideal).
     #[serde(default = "lsb")]
     pub adc_resolution: f64,
@@ -30,8 +32,8 @@ pub struct SensorConfig {
     pub bus_noise: f64,
 }
 
-fn counts() -> u32 {
-    16384
+fn counts() -> PerJoint<u32> {
+    PerJoint::Both(16384)
 }
 fn lsb() -> f64 {
     // 12-bit ADC over ±20 A
@@ -67,8 +69,11 @@ pub struct Sensors {
 impl Sensors {
     /// Validate and seed.
     pub fn new(cfg: &SensorConfig, seed: u64) -> Result<Self, String> {
-        if cfg.encoder_counts == 0 {
-            return Err("sensors.encoder_counts = 0: must be >= 1".into());
+        if cfg.encoder_counts.values().contains(&0) {
+            return Err(format!(
+                "sensors.encoder_counts = {}: must be >= 1",
+                cfg.encoder_counts
+            ));
         }
         for (v, name) in [
             (cfg.adc_resolution, "adc_resolution"),
@@ -95,15 +100,15 @@ impl Sensors {
         })
     }
 
-    /// Counts per motor revolution.
-    pub fn counts_per_rev(&self) -> u32 {
-        self.cfg.encoder_counts
+    /// Counts per motor revolution of joint `j`'s encoder.
+    pub const fn counts_per_rev(&self, j: Joint) -> u32 {
+        self.cfg.encoder_counts.get(j)
     }
 
     /// Raw 16-bit counter value for a motor angle (rad).
     pub fn encoder(&mut self, j: Joint, motor_angle: f64) -> u32 {
         let counts =
-            (motor_angle / std::f64::consts::TAU * f64::from(self.cfg.encoder_counts)).floor();
+            (motor_angle / std::f64::consts::TAU * f64::from(self.counts_per_rev(j))).floor();
         let raw = (counts as i64 as u32) & 0xffff;
         match *j.of(&self.frozen) {
             Some(held) => held,

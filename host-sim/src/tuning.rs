@@ -48,7 +48,19 @@ pub struct Indicators {
     pub cost: f64,
 }
 
-/// Ideal-form gains of one loop.
+/// A loop's gains as designed or overridden, ideal form.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct DesignedGains {
+    /// kp.
+    pub kp: f64,
+    /// Ti, s; `None` without integral action.
+    pub ti: Option<f64>,
+    /// Td, s.
+    pub td: f64,
+}
+
+/// Ideal-form gains of one loop as the search moves them (always with an integral time: the
+/// search runs in `log Ti`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct LoopGains {
     /// kp.
@@ -284,12 +296,12 @@ pub fn tune(
 }
 
 /// The gains joint `joint`'s `loop_kind` loop has in `sc` (bandwidth design or override), in
-/// ideal form (`Ti = kp/ki`, infinite without integral action; `Td = kd/kp`).
+/// ideal form (`Ti = kp/ki`, `None` without integral action; `Td = kd/kp`).
 pub fn scenario_gains(
     sc: &Scenario,
     joint: Joint,
     loop_kind: LoopKind,
-) -> Result<LoopGains, String> {
+) -> Result<DesignedGains, String> {
     let r = Runner::new(sc)?;
     let c = r.cascade_config(joint);
     let pid = match loop_kind {
@@ -299,9 +311,9 @@ pub fn scenario_gains(
     };
     let (kp, ki, kd) = pid.gains.parallel();
     let (kp, ki, kd) = (f64::from(kp), f64::from(ki), f64::from(kd));
-    Ok(LoopGains {
+    Ok(DesignedGains {
         kp,
-        ti: if ki > 0.0 { kp / ki } else { f64::INFINITY },
+        ti: (ki > 0.0).then(|| kp / ki),
         td: if kp > 0.0 { kd / kp } else { 0.0 },
     })
 }

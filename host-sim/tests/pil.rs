@@ -154,14 +154,14 @@ fn silence_trips_the_watchdog_to_the_safe_state() {
     for k in 1..=100 {
         m.seq = k;
         let c = drive.tick(&m).unwrap();
-        assert_eq!(c.fault, [0, 0], "tick {k}");
+        assert_eq!(c.fault, [None, None], "tick {k}");
     }
     std::thread::sleep(Duration::from_millis(1200));
     m.seq = 101;
     let c = drive.tick(&m).unwrap();
     for j in firmware_core::joint::Joint::ALL {
-        assert_eq!(c.fault(j), Some(Fault::Watchdog));
-        assert_eq!(c.mode(j), Some(Mode::Disabled));
+        assert_eq!(c.fault(j), Ok(Some(Fault::Watchdog)));
+        assert_eq!(c.mode(j), Ok(Mode::Disabled));
         assert_eq!(c.duty[j.index()], 0.0);
     }
     let log = drive.stop().unwrap();

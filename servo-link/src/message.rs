@@ -34,8 +34,8 @@ pub struct SetupError<'a> {
     pub part: Part,
     /// What is wrong.
     pub kind: ErrorKind,
-    /// The sub-configuration inside `part`, `""` if none.
-    pub scope: &'a str,
+    /// The sub-configuration inside `part`, if any.
+    pub scope: Option<&'a str>,
     /// The leaf field.
     pub field: &'a str,
 }
@@ -82,12 +82,12 @@ pub struct CommandFrame {
     pub duty: [f32; 2],
     /// [`Mode::code`] per axis.
     pub mode: [u8; 2],
-    /// [`Fault::code`] per axis, 0 for none.
-    pub fault: [u8; 2],
-    /// Decoded joint angle, rad, and PLL speed, rad/s, per axis.
+    /// [`Fault::code`] of the latched fault per axis, if any.
+    pub fault: [Option<u8>; 2],
+    /// Decoded joint angle per axis, rad.
     pub position: [f32; 2],
-    /// PLL joint speed, rad/s.
-    pub velocity: [f32; 2],
+    /// Joint speed the loops used per axis (PLL), rad/s, if the drive has one.
+    pub velocity: [Option<f32>; 2],
     /// Friction estimate, N m.
     pub friction: [f32; 2],
     /// The drive's receive counters.
@@ -99,15 +99,51 @@ pub struct CommandFrame {
     pub malformed: u32,
 }
 
+/// A mode or fault code this build does not know (a newer drive's): refused, never read as
+/// "no fault" or as a mode the bridge may switch in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UnknownCode {
+    /// The axis.
+    pub joint: Joint,
+    /// The code received.
+    pub code: u8,
+}
+
+impl core::fmt::Display for UnknownCode {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{} drive sent unknown code {}", self.joint, self.code)
+    }
+}
+
 impl CommandFrame {
-    /// The mode of joint `j` (`None` for a code this build does not know).
-    pub const fn mode(&self, j: Joint) -> Option<Mode> {
-        Mode::from_code(*j.of(&self.mode))
+    /// The mode of joint `j`.
+    ///
+    /// ```
+    /// use firmware_core::{cascade::Mode, fault::Fault, Joint};
+    /// use servo_link::message::{CommandFrame, UnknownCode};
+    /// let c = CommandFrame { mode: [3, 200], fault: [None, Some(11)], ..CommandFrame::default() };
+    /// assert_eq!(c.mode(Joint::Shoulder), Ok(Mode::Position));
+    /// assert_eq!(c.mode(Joint::Elbow), Err(UnknownCode { joint: Joint::Elbow, code: 200 }));
+    /// assert_eq!(c.fault(Joint::Shoulder), Ok(None));
+    /// assert_eq!(c.fault(Joint::Elbow), Ok(Some(Fault::Watchdog)));
+    /// ```
+    pub const fn mode(&self, j: Joint) -> Result<Mode, UnknownCode> {
+        let code = *j.of(&self.mode);
+        match Mode::from_code(code) {
+            Some(m) => Ok(m),
+            None => Err(UnknownCode { joint: j, code }),
+        }
     }
 
-    /// The fault of joint `j` (`None` for none or a code this build does not know).
-    pub const fn fault(&self, j: Joint) -> Option<Fault> {
-        Fault::from_code(*j.of(&self.fault))
+    /// The latched fault of joint `j`, `Ok(None)` for none.
+    pub const fn fault(&self, j: Joint) -> Result<Option<Fault>, UnknownCode> {
+        match *j.of(&self.fault) {
+            None => Ok(None),
+            Some(code) => match Fault::from_code(code) {
+                Some(f) => Ok(Some(f)),
+                None => Err(UnknownCode { joint: j, code }),
+            },
+        }
     }
 }
 
@@ -137,9 +173,9 @@ impl CommandFrame {
             seq,
             duty: [c0.duty, c1.duty],
             mode: [c0.mode.code(), c1.mode.code()],
-            fault: [c0.fault, c1.fault].map(|f| f.map_or(0, Fault::code)),
+            fault: [c0.fault, c1.fault].map(|f| f.map(Fault::code)),
             position: [m0.position, m1.position],
-            velocity: [m0.velocity.unwrap_or(0.0), m1.velocity.unwrap_or(0.0)],
+            velocity: [m0.velocity, m1.velocity],
             friction: o.friction,
             link,
             late,

@@ -61,7 +61,8 @@ fn lugre_compensation_cuts_the_task_error_on_the_default_scenario() {
         assert!(
             m.peak_current_a
                 .iter()
-                .all(|&i| i < sc.motor.current_limit.max()),
+                .zip(sc.motor.current_limit.values())
+                .all(|(&i, limit)| i < limit),
             "{:?}",
             m.peak_current_a
         );
@@ -292,6 +293,8 @@ fn a_different_elbow_motor_and_gear_tracks_the_default_circle() {
         let (_, spec) = run(&load(host_sim::scenario::DEFAULT_TOML));
         let (_, mixed) = run(&load(&mixed_text));
         assert!(mixed.faults.is_empty(), "{structure}: {:?}", mixed.faults);
+        // each joint within its own current limit (the elbow's is 12 A)
+        assert!(mixed.peak_current_a[1] < 12.0 && mixed.peak_current_a[0] < 20.0);
         // 10 s runs measured 0.0357 mm (computed torque) and 0.0101 mm (cascade) for both
         // elbows; a drive sending the elbow the shoulder's current per N m would leave 13 % of
         // its torque to the loops

@@ -237,7 +237,7 @@ fn mode_switches_are_bumpless() {
         ..PidConfig::new(
             Gains::Ideal {
                 kp,
-                ti: 10.0 / kp,
+                ti: Some(10.0 / kp),
                 td: 0.0,
             },
             (-6.0, 6.0),

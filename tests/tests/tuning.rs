@@ -31,7 +31,8 @@ fn tuning_the_position_loop_from_a_poor_start() {
     let (c0, c1) = (t.initial.1.cost, t.tuned.1.cost);
     assert!(c1 < 0.25 * c0, "cost {c0} -> {c1}");
     assert!(
-        !t.tuned.1.faulted && t.tuned.1.peak_current <= sc.motor.current_limit.max() * 1.01,
+        !t.tuned.1.faulted
+            && t.tuned.1.peak_current <= sc.motor.current_limit.get(Joint::Shoulder) * 1.01,
         "{:?}",
         t.tuned.1
     );
@@ -58,8 +59,8 @@ fn tuning_the_current_loop_is_deterministic_and_its_block_loads() {
     let design = scenario_gains(&sc, Joint::Elbow, LoopKind::Current).unwrap();
     let start = LoopGains {
         kp: 0.3 * design.kp,
-        ti: design.ti / 0.3,
-        td: 1e-4 * design.ti,
+        ti: design.ti.unwrap() / 0.3,
+        td: 1e-4 * design.ti.unwrap(),
     };
     let a = tune(&sc, Joint::Elbow, LoopKind::Current, start, |_| {}).unwrap();
     let b = tune(&sc, Joint::Elbow, LoopKind::Current, start, |_| {}).unwrap();
@@ -71,7 +72,10 @@ fn tuning_the_current_loop_is_deterministic_and_its_block_loads() {
         a.initial.1.cost,
         a.tuned.1.cost
     );
-    assert!(!a.tuned.1.faulted && a.tuned.1.peak_current <= sc.motor.current_limit.max() * 1.01);
+    assert!(
+        !a.tuned.1.faulted
+            && a.tuned.1.peak_current <= sc.motor.current_limit.get(Joint::Elbow) * 1.01
+    );
     // the TOML block is a scenario fragment as is
     let text = std::fs::read_to_string(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/scenarios/step.toml"),
@@ -84,7 +88,8 @@ fn tuning_the_current_loop_is_deterministic_and_its_block_loads() {
     .unwrap();
     let g = scenario_gains(&with, Joint::Elbow, LoopKind::Current).unwrap();
     assert!(
-        (g.kp / a.tuned.0.kp - 1.0).abs() < 1e-6 && (g.ti / a.tuned.0.ti - 1.0).abs() < 1e-6,
+        (g.kp / a.tuned.0.kp - 1.0).abs() < 1e-6
+            && (g.ti.unwrap() / a.tuned.0.ti - 1.0).abs() < 1e-6,
         "{g:?}"
     );
 }

@@ -117,7 +117,7 @@ fn drive(dp: pac::Peripherals) -> ! {
         Ok(s) => s,
         Err(e) => {
             defmt::error!(
-                "configuration refused: {} {} {=str}.{=str} ({})",
+                "configuration refused: {} {} {}.{=str} ({})",
                 e.joint,
                 e.part,
                 e.error.scope,

@@ -54,11 +54,7 @@ pub fn tune(a: &TuneArgs) -> Result<(), String> {
     };
     let design = tuning::scenario_gains(&sc, joint, lk)?;
     // a P-only loop gets an integral time to tune too: 10 time constants of its bandwidth
-    let ti = if design.ti.is_finite() {
-        design.ti
-    } else {
-        10.0 / design.kp
-    };
+    let ti = design.ti.unwrap_or(10.0 / design.kp);
     let start = LoopGains {
         kp: a.start_scale * design.kp,
         ti: ti / a.start_scale,

@@ -17,6 +17,8 @@ use firmware_core::cascade::{CascadeConfig, Mode, Setpoint};
 use firmware_core::design::ArmDesign;
 use std::convert::Infallible;
 
+use firmware_core::fault::Fault;
+
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::joint::Joint;
 use firmware_core::servo::{ArmServo, ServoInputs};
@@ -89,7 +91,7 @@ pub struct TraceRow {
 ///             let q = self.hold[j] + e.position; // the encoders read 0 at the start
 ///             let volts = 2000.0 * (self.hold[j] - q) - 40.0 * e.velocity;
 ///             c.duty[j] = (volts / m.bus_voltage).clamp(-0.95, 0.95);
-///             (c.position[j], c.velocity[j]) = (q, e.velocity);
+///             (c.position[j], c.velocity[j]) = (q, Some(e.velocity));
 ///         }
 ///         Ok(c)
 ///     }
@@ -282,7 +284,8 @@ impl Runner {
         };
         // the in-process stack has no link: its counters stay at zero
         let cmd = CommandFrame::from_outputs(frame.seq, &out, Stats::default(), 0, 0);
-        self.apply(t, &frame, &cmd)
+        let [c0, c1] = &out.commands;
+        self.apply(t, &frame, &cmd, [c0.mode, c1.mode], [c0.fault, c1.fault])
     }
 
     /// One control tick with `drive` instead of the in-process stack; `Err` when the drive
@@ -293,7 +296,12 @@ impl Runner {
         }
         let (t, frame) = self.sample();
         let cmd = drive.tick(&frame)?;
-        Ok(self.apply(t, &frame, &cmd))
+        let unknown = |e: servo_link::message::UnknownCode| format!("tick {}: {e}", frame.seq);
+        let [m0, m1] = Joint::ALL.map(|j| cmd.mode(j));
+        let [f0, f1] = Joint::ALL.map(|j| cmd.fault(j));
+        let modes = [m0.map_err(unknown)?, m1.map_err(unknown)?];
+        let faults = [f0.map_err(unknown)?, f1.map_err(unknown)?];
+        Ok(self.apply(t, &frame, &cmd, modes, faults))
     }
 
     /// The in-process firmware stack (for inspection, e.g. its adapted friction levels).
@@ -340,21 +348,28 @@ impl Runner {
 
     /// The drives' answer `cmd` to `frame` taken at `t`: duties for the next tick, latched
     /// faults, bridge states; the row when the tick is recorded.
-    fn apply(&mut self, t: f64, frame: &MeasurementFrame, cmd: &CommandFrame) -> Option<TraceRow> {
+    fn apply(
+        &mut self,
+        t: f64,
+        frame: &MeasurementFrame,
+        cmd: &CommandFrame,
+        modes: [Mode; 2],
+        faults: [Option<Fault>; 2],
+    ) -> Option<TraceRow> {
         self.last_measured = [0, 1].map(|j| {
             [
                 f64::from(cmd.position[j]),
-                f64::from(cmd.velocity[j]),
+                cmd.velocity[j].map_or(f64::NAN, f64::from),
                 f64::from(frame.current[j]),
             ]
         });
         self.duty = cmd.duty;
         for j in Joint::ALL {
             let duty = f64::from(*j.of(&cmd.duty));
-            self.metrics.fault(j, cmd.fault(j), t, duty);
+            self.metrics.fault(j, *j.of(&faults), t, duty);
         }
         // a disabled axis turns its bridge off (the motor coasts)
-        self.bridge_on = Joint::ALL.map(|j| cmd.mode(j) != Some(Mode::Disabled));
+        self.bridge_on = modes.map(|m| m != Mode::Disabled);
         self.friction_estimate = cmd.friction;
         self.account(t, cmd)
     }

@@ -9,6 +9,7 @@ use firmware_core::design::{
     LoopGains, Part,
 };
 use firmware_core::error::ErrorKind;
+use firmware_core::estimate::TrackingPll;
 use firmware_core::friction::adaptation::LevelAdaptationConfig;
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::joint::Joint;
@@ -23,11 +24,6 @@ use crate::scenario::{
     ArmModel, CompensationKind, ElbowArg, FrictionSet, LoopKind, Scenario, Structure as Sc,
     Trajectory,
 };
-
-/// The simulator's drive: position-mode following-error trip, rad.
-pub const FOLLOWING_ERROR: f32 = 0.2;
-/// The simulator's drive: soft joint limits, rad.
-pub const POSITION_LIMITS: (f32, f32) = (-10.0, 10.0);
 
 /// A scenario translated: the drive's design and configuration, the plant, the truth.
 #[derive(Debug, Clone)]
@@ -65,9 +61,12 @@ impl Setup {
                 position: hz(c.position_bandwidth_hz),
             },
             gains: gains(sc, j),
-            following_error: FOLLOWING_ERROR,
-            position_limits: POSITION_LIMITS,
-            encoder_counts: sc.sensors.encoder_counts,
+            following_error: c.following_error.get(j) as f32,
+            position_limits: {
+                let l = c.position_limit.get(j) as f32;
+                (-l, l)
+            },
+            encoder_counts: sc.sensors.encoder_counts.get(j),
             friction: None,
         };
         let arm32 = Arm::from_coefficients(
@@ -135,8 +134,8 @@ impl Setup {
             joints: Joint::ALL.map(|j| JointPlant {
                 motor: *j.of(&motors),
                 friction: *j.of(&truth),
-                cogging: sc.motor.cogging,
-                thermal: sc.motor.thermal,
+                cogging: sc.motor.cogging.map(|c| c.get(j)),
+                thermal: sc.motor.thermal.map(|t| t.get(j)),
                 hard_stop: None,
             }),
             truth_friction: truth,
@@ -304,6 +303,14 @@ fn describe(e: &DesignError, sc: &Scenario) -> String {
             "sensors.encoder_counts".into(),
             Some(sc.sensors.encoder_counts.to_string()),
         ),
+        Part::FollowingError => (
+            "control.following_error".into(),
+            Some(c.following_error.to_string()),
+        ),
+        Part::PositionLimits => (
+            "control.position_limit".into(),
+            Some(c.position_limit.to_string()),
+        ),
         Part::Friction => {
             let ids = &sc.friction.identified;
             match first(&|k| Some(ids[k].joint) == e.joint, ids.len()) {
@@ -331,7 +338,7 @@ fn describe(e: &DesignError, sc: &Scenario) -> String {
             return format!(
                 "control.pll_bandwidth = {}: must be at most {} rad/s (half the tick rate)",
                 c.pll_bandwidth,
-                0.5 / s.tick
+                TrackingPll::max_bandwidth(s.tick as f32)
             );
         }
         Part::PllBandwidth => (
@@ -340,9 +347,12 @@ fn describe(e: &DesignError, sc: &Scenario) -> String {
         ),
         Part::Reference => {
             let hint = if e.error.kind == ErrorKind::OutOfRange {
-                " (the circle must stay 2 cm inside the workspace)"
+                format!(
+                    " (the circle must stay {} cm inside the workspace)",
+                    CIRCLE_MARGIN * 100.0
+                )
             } else {
-                ""
+                String::new()
             };
             let v = value_of(&sc.trajectory, field).map_or(String::new(), |v| format!(" = {v}"));
             return format!(

@@ -13,6 +13,7 @@ mod motor;
 mod per_joint;
 mod trajectory;
 
+use firmware_core::design::JointDesign;
 use firmware_core::joint::Joint;
 use serde::{Deserialize, Serialize};
 
@@ -189,6 +190,10 @@ pub struct Control {
     pub computed_torque_bandwidth_hz: f64,
     /// Encoder PLL bandwidth, rad/s.
     pub pll_bandwidth: f64,
+    /// Position-mode following-error trip per joint, rad.
+    pub following_error: PerJoint,
+    /// Soft joint limits `±position_limit` per joint, rad.
+    pub position_limit: PerJoint,
 }
 
 impl Default for Control {
@@ -198,6 +203,8 @@ impl Default for Control {
             current_bandwidth_hz: 1000.0,
             velocity_bandwidth_hz: 50.0,
             position_bandwidth_hz: 10.0,
+            following_error: f64::from(JointDesign::SPEC_DEFAULT.following_error).into(),
+            position_limit: f64::from(JointDesign::SPEC_DEFAULT.position_limits.1).into(),
             computed_torque_bandwidth_hz: 5.0,
             pll_bandwidth: 1000.0,
         }
@@ -286,12 +293,12 @@ impl Scenario {
         let m = &self.motor;
         // finite: the plant takes them in f64 before the design sees them in f32
         positive(m.bus_voltage, "motor.bus_voltage")?;
-        if let Some(c) = m.cogging {
+        for c in m.cogging.iter().flat_map(|c| c.values()) {
             finite(c.amplitude, "motor.cogging.amplitude")?;
             finite(c.poles, "motor.cogging.poles")?;
             finite(c.phase, "motor.cogging.phase")?;
         }
-        if let Some(t) = m.thermal {
+        for t in m.thermal.iter().flat_map(|t| t.values()) {
             positive(t.resistance, "motor.thermal.resistance")?;
             positive(t.capacitance, "motor.thermal.capacitance")?;
             finite(t.ambient, "motor.thermal.ambient")?;

@@ -31,10 +31,10 @@ pub struct Motor {
     pub bus_voltage: f64,
     /// Current limit, A.
     pub current_limit: PerJoint,
-    /// Cogging, if any (both motors).
-    pub cogging: Option<Cogging>,
-    /// Winding thermal model, if any (both motors).
-    pub thermal: Option<Thermal>,
+    /// Cogging, if any (one table for both motors or `[shoulder, elbow]`).
+    pub cogging: Option<PerJoint<Cogging>>,
+    /// Winding thermal model, if any (one table for both motors or `[shoulder, elbow]`).
+    pub thermal: Option<PerJoint<Thermal>>,
 }
 
 impl Motor {

@@ -1,11 +1,10 @@
 //! A scenario value given once for both joints or once per joint: `gear_ratio = 100.0` or
-//! `gear_ratio = [100.0, 160.0]` (shoulder, elbow).
+//! `gear_ratio = [100.0, 160.0]` (shoulder, elbow), and joints named by index.
 
 use firmware_core::joint::Joint;
-use serde::de::{self, SeqAccess, Visitor};
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use serde::{Deserialize, Serialize};
 
-/// A number for both joints, or one per joint.
+/// A value for both joints, or one per joint (`[shoulder, elbow]`).
 ///
 /// ```
 /// use firmware_core::joint::Joint;
@@ -16,19 +15,21 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 /// let each: T = toml::from_str("n = [100, 160.5]").unwrap();
 /// assert_eq!(both.n.get(Joint::Elbow), 100.0);
 /// assert_eq!(each.n.get(Joint::Elbow), 160.5);
-/// assert!(toml::from_str::<T>("n = [1, 2, 3]").is_err());
+/// let e = toml::from_str::<T>("n = [1, 2, 3]").err().unwrap().to_string();
+/// assert!(e.contains("one value for both joints or [shoulder, elbow]"), "{e}");
 /// ```
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum PerJoint {
-    /// The same value on both joints.
-    Both(f64),
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged, expecting = "one value for both joints or [shoulder, elbow]")]
+pub enum PerJoint<T = f64> {
     /// Shoulder, elbow.
-    Each([f64; 2]),
+    Each([T; 2]),
+    /// The same value on both joints.
+    Both(T),
 }
 
-impl PerJoint {
+impl<T: Copy> PerJoint<T> {
     /// Joint `j`'s value.
-    pub const fn get(&self, j: Joint) -> f64 {
+    pub const fn get(&self, j: Joint) -> T {
         match self {
             PerJoint::Both(x) => *x,
             PerJoint::Each(v) => *j.of(v),
@@ -36,13 +37,15 @@ impl PerJoint {
     }
 
     /// Both values, shoulder first.
-    pub const fn values(&self) -> [f64; 2] {
+    pub const fn values(&self) -> [T; 2] {
         match self {
             PerJoint::Both(x) => [*x, *x],
             PerJoint::Each(v) => *v,
         }
     }
+}
 
+impl PerJoint<f64> {
     /// The larger of the two values.
     pub fn max(&self) -> f64 {
         let [a, b] = self.values();
@@ -50,61 +53,18 @@ impl PerJoint {
     }
 }
 
-impl From<f64> for PerJoint {
-    fn from(x: f64) -> Self {
+impl<T> From<T> for PerJoint<T> {
+    fn from(x: T) -> Self {
         PerJoint::Both(x)
     }
 }
 
-impl core::fmt::Display for PerJoint {
+impl<T: core::fmt::Display> core::fmt::Display for PerJoint<T> {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
             PerJoint::Both(x) => write!(f, "{x}"),
             PerJoint::Each([a, b]) => write!(f, "[{a}, {b}]"),
         }
-    }
-}
-
-impl Serialize for PerJoint {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        match self {
-            PerJoint::Both(x) => x.serialize(s),
-            PerJoint::Each(v) => v.serialize(s),
-        }
-    }
-}
-
-impl<'de> Deserialize<'de> for PerJoint {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V;
-        impl<'de> Visitor<'de> for V {
-            type Value = PerJoint;
-            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-                f.write_str("a number (both joints) or an array of two numbers (shoulder, elbow)")
-            }
-            fn visit_f64<E: de::Error>(self, v: f64) -> Result<PerJoint, E> {
-                Ok(PerJoint::Both(v))
-            }
-            fn visit_i64<E: de::Error>(self, v: i64) -> Result<PerJoint, E> {
-                Ok(PerJoint::Both(v as f64))
-            }
-            fn visit_u64<E: de::Error>(self, v: u64) -> Result<PerJoint, E> {
-                Ok(PerJoint::Both(v as f64))
-            }
-            fn visit_seq<A: SeqAccess<'de>>(self, mut a: A) -> Result<PerJoint, A::Error> {
-                let shoulder = a
-                    .next_element::<f64>()?
-                    .ok_or_else(|| de::Error::invalid_length(0, &self))?;
-                let elbow = a
-                    .next_element::<f64>()?
-                    .ok_or_else(|| de::Error::invalid_length(1, &self))?;
-                if a.next_element::<f64>()?.is_some() {
-                    return Err(de::Error::invalid_length(3, &self));
-                }
-                Ok(PerJoint::Each([shoulder, elbow]))
-            }
-        }
-        d.deserialize_any(V)
     }
 }
 
