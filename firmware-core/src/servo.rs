@@ -12,7 +12,7 @@
 //!      `τ = D(q)(q̈_d + Kv ė + Kp e) + C q̇ + g + F̂` with `F̂` from a LuGre observer or a static
 //!      model (per joint), sent to each drive's current loop as `i_ref = τ / (N Kt)`;
 //! 3. both [`Cascade`]s;
-//! 4. the supervisor: a fault on one axis disables the other (one joint alone cannot hold the
+//! 4. the supervisor: a fault on one axis disables the other in the same tick (one joint alone cannot hold the
 //!    arm's motion).
 //!
 //! O(1), fixed memory, no panics; construction validates everything.
@@ -345,20 +345,24 @@ impl ArmServo {
             None => {}
         }
         let [s0, s1] = self.setpoints;
-        let c0 = self.drives[0].tick(&m0, &s0);
-        let c1 = self.drives[1].tick(&m1, &s1);
-        if c0.fault.is_some() || c1.fault.is_some() {
-            for d in &mut self.drives {
+        let mut commands = [self.drives[0].tick(&m0, &s0), self.drives[1].tick(&m1, &s1)];
+        if commands.iter().any(|c| c.fault.is_some()) {
+            // every axis reacts in the tick the fault is seen: the healthy one's command of
+            // this tick is withdrawn too, not only its next
+            for (d, c) in self.drives.iter_mut().zip(commands.iter_mut()) {
                 if d.fault().is_none() && d.mode() != Mode::Disabled {
                     let _ = d.set_mode(Mode::Disabled);
                 }
+                c.duty = 0.0;
+                c.voltage = 0.0;
+                c.mode = Mode::Disabled;
             }
         }
         if self.structure == Structure::Cascade {
-            self.friction = [c0.friction, c1.friction];
+            self.friction = commands.map(|c| c.friction);
         }
         ServoOutputs {
-            commands: [c0, c1],
+            commands,
             measurements: meas,
             friction: self.friction,
             reference: self.now,

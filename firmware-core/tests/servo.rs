@@ -105,19 +105,29 @@ fn computed_torque_structure_runs_current_mode() {
 }
 
 #[test]
-fn a_fault_on_one_axis_disables_the_other_and_a_trip_latches_both() {
-    let mut s = ArmServo::new(&config(Structure::Cascade)).unwrap();
-    s.tick(&REST);
-    // 100 A on joint 0: over-current there; joint 1 is disabled by the supervisor
-    let o = s.tick(&ServoInputs {
-        current: [100.0, 0.0],
-        ..REST
-    });
-    assert_eq!(o.commands[0].fault, Some(Fault::OverCurrent));
-    assert_eq!(o.commands[0].duty, 0.0);
-    let o = s.tick(&REST);
-    assert_eq!(o.commands[1].mode, Mode::Disabled);
-    assert_eq!(o.commands[1].duty, 0.0);
+fn a_fault_on_one_axis_disables_the_other_in_the_same_tick_and_a_trip_latches_both() {
+    // 100 A on one joint: over-current there; the other joint, holding the arm against gravity
+    // (a healthy twin stack shows its duty is not zero in that tick), is disabled by the
+    // supervisor in the same tick, whichever joint the cascade runs first
+    for faulted in Joint::ALL {
+        let mut s = ArmServo::new(&config(Structure::Cascade)).unwrap();
+        let mut twin = s.clone();
+        s.tick(&REST);
+        twin.tick(&REST);
+        let mut current = [0.0; 2];
+        current[faulted.index()] = 100.0;
+        let o = s.tick(&ServoInputs { current, ..REST });
+        let healthy = faulted.other().index();
+        assert!(twin.tick(&REST).commands[healthy].duty.abs() > 1e-3);
+        assert_eq!(o.commands[faulted.index()].fault, Some(Fault::OverCurrent));
+        for c in &o.commands {
+            assert_eq!((c.duty, c.mode), (0.0, Mode::Disabled), "{faulted:?}");
+        }
+        assert_eq!(o.commands[healthy].fault, None);
+        let o = s.tick(&REST);
+        assert_eq!(o.commands[healthy].mode, Mode::Disabled);
+        assert_eq!(o.commands[healthy].duty, 0.0);
+    }
 
     let mut s = ArmServo::new(&config(Structure::Cascade)).unwrap();
     s.tick(&REST);
