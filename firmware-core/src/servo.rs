@@ -12,8 +12,11 @@
 //!      `τ = D(q)(q̈_d + Kv ė + Kp e) + C q̇ + g + F̂` with `F̂` from a LuGre observer or a static
 //!      model (per joint), sent to each drive's current loop as `i_ref = τ / (N Kt)`;
 //! 3. both [`Cascade`]s;
-//! 4. the supervisor: a fault on one axis disables the other in the same tick (one joint alone cannot hold the
-//!    arm's motion).
+//! 4. the supervisor: a fault on one axis withdraws the other's command in the same tick and
+//!    disables it (one joint alone cannot hold the arm's motion).
+//!
+//! [`ArmServo::fault_reset`] re-arms the joints whose fault's cause is gone and names the ones
+//! still present.
 //!
 //! O(1), fixed memory, no panics; construction validates everything.
 //!
@@ -207,6 +210,17 @@ pub struct ArmServo {
     setpoints: [Setpoint; 2],
     now: JointReference<f32>,
     friction: [f32; 2],
+    /// What the drives measured in the last tick (a fault reset checks its causes on it).
+    last: [Measurement; 2],
+}
+
+/// A refused [`ArmServo::fault_reset`]: per joint, the fault condition that still holds in the
+/// last tick's measurement (`None` where the joint was re-armed or had nothing latched).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct ResetRefused {
+    /// The cause still present, per joint.
+    pub remaining: [Option<Fault>; 2],
 }
 
 impl ArmServo {
@@ -258,6 +272,12 @@ impl ArmServo {
             setpoints: [Setpoint::default(); 2],
             now,
             friction: [0.0; 2],
+            last: [Measurement {
+                position: 0.0,
+                velocity: None,
+                current: 0.0,
+                bus_voltage: 0.0,
+            }; 2],
         };
         let mode = match cfg.structure {
             Structure::Cascade => Mode::Position,
@@ -288,6 +308,30 @@ impl ArmServo {
     pub fn trip(&mut self, fault: Fault) {
         for d in &mut self.drives {
             d.trip(fault);
+        }
+    }
+
+    /// Fault reset: re-arm every joint whose latched fault's condition is gone in the last tick's
+    /// measurement (the following error checked against holding the measured position). A
+    /// re-armed joint comes back [`Mode::Disabled`]; enable it with [`ArmServo::set_mode`].
+    /// Refused, naming the cause per joint, while any condition holds (e.g. the bus still below
+    /// its minimum after a power-up that latched [`Fault::UnderVoltage`]); the joints whose cause
+    /// is gone are re-armed either way.
+    pub fn fault_reset(&mut self) -> Result<(), ResetRefused> {
+        let mut remaining = [None; 2];
+        for ((d, m), r) in self.drives.iter_mut().zip(&self.last).zip(&mut remaining) {
+            if d.fault().is_some() {
+                let hold = Setpoint {
+                    position: m.position,
+                    ..Setpoint::default()
+                };
+                *r = d.clear_fault(m, &hold).err();
+            }
+        }
+        if remaining.iter().any(Option::is_some) {
+            Err(ResetRefused { remaining })
+        } else {
+            Ok(())
         }
     }
 
@@ -331,6 +375,7 @@ impl ArmServo {
             m.velocity = Some(est.velocity);
             m.current = current;
         }
+        self.last = meas;
         let [m0, m1] = meas;
         let due = self.countdown == 0;
         self.countdown = if due {

@@ -7,7 +7,9 @@ use firmware_core::error::ErrorKind;
 use firmware_core::estimate::EncoderConfig;
 use firmware_core::fault::Fault;
 use firmware_core::joint::Joint;
-use firmware_core::servo::{ArmFriction, ArmServo, ArmServoConfig, ServoInputs, Structure};
+use firmware_core::servo::{
+    ArmFriction, ArmServo, ArmServoConfig, ResetRefused, ServoInputs, Structure,
+};
 use firmware_core::trajectory::{ReferenceConfig, Step};
 use nalgebra::Vector2;
 
@@ -172,4 +174,60 @@ fn configuration_errors_name_the_part() {
     };
     let e = ArmServo::new(&c).unwrap_err();
     assert_eq!((e.scope, e.field), (Some("reference"), "duration"));
+}
+
+/// The drive powers up before its bus: under-voltage latches on both joints. A fault reset is
+/// refused, naming the cause on each joint, while the bus stays low, and succeeds once it is
+/// up; the joints come back disabled and take a mode again.
+#[test]
+fn fault_reset_waits_for_the_cause_to_go_and_says_why_not() {
+    let mut s = ArmServo::new(&config(Structure::ComputedTorque)).unwrap();
+    let low = ServoInputs {
+        bus_voltage: 5.0,
+        ..REST
+    };
+    let o = s.tick(&low);
+    assert_eq!(o.commands.map(|c| c.fault), [Some(Fault::UnderVoltage); 2]);
+    s.tick(&low);
+    assert_eq!(
+        s.fault_reset(),
+        Err(ResetRefused {
+            remaining: [Some(Fault::UnderVoltage); 2]
+        })
+    );
+    assert_eq!(
+        s.set_mode(Joint::Elbow, Mode::Current),
+        Err(Fault::UnderVoltage)
+    );
+    // the bus comes up (48 V, inside 20..60 V): the next tick's measurement clears the cause
+    let o = s.tick(&REST);
+    assert!(o.commands.iter().all(|c| c.duty == 0.0));
+    assert_eq!(s.fault_reset(), Ok(()));
+    for j in Joint::ALL {
+        assert_eq!(s.drive(j).fault(), None);
+        assert_eq!(s.drive(j).mode(), Mode::Disabled);
+        s.set_mode(j, Mode::Current).unwrap();
+    }
+    let o = s.tick(&REST);
+    assert!(
+        o.commands
+            .iter()
+            .all(|c| c.fault.is_none() && c.mode == Mode::Current)
+    );
+    // a cause on one joint only: the other is re-armed, the refusal names the one left
+    let o = s.tick(&ServoInputs {
+        current: [0.0, 100.0],
+        ..REST
+    });
+    assert_eq!(o.commands[1].fault, Some(Fault::OverCurrent));
+    s.tick(&ServoInputs {
+        current: [0.0, 100.0],
+        ..REST
+    });
+    assert_eq!(
+        s.fault_reset(),
+        Err(ResetRefused {
+            remaining: [None, Some(Fault::OverCurrent)]
+        })
+    );
 }
