@@ -20,8 +20,9 @@
 //!
 //! O(1), fixed memory, no panics; construction validates everything.
 //!
-//! Time is kept as a tick count and evaluated as `k as f32 * h`: exact up to `k = 2^24` (14 min
-//! at 20 kHz), after which the reference time coarsens to a few ticks.
+//! Time is kept as a 64-bit tick count (it does not wrap: 29 million years at 20 kHz) and
+//! evaluated as `k as f32 * h`: exact up to `k = 2^24` (14 min at 20 kHz), after which the
+//! reference time coarsens to a few ticks (a bounded reference phase is still to come).
 
 use nalgebra::Vector2;
 
@@ -205,7 +206,7 @@ pub struct ArmServo {
     tick_period: f32,
     position_divider: u32,
     /// Ticks done.
-    tick: u32,
+    tick: u64,
     countdown: u32,
     setpoints: [Setpoint; 2],
     now: JointReference<f32>,
@@ -341,7 +342,7 @@ impl ArmServo {
     }
 
     /// Ticks done.
-    pub const fn ticks(&self) -> u32 {
+    pub const fn ticks(&self) -> u64 {
         self.tick
     }
 
