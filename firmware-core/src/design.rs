@@ -494,21 +494,13 @@ impl ArmDesign {
         check::finite(self.origin[1], "origin").map_err(top(Part::Origin))?;
         Reference::new(&self.reference, &arm).map_err(top(Part::Reference))?;
 
-        let mut drives = [CascadeConfig::spec_default(); 2];
         TrackingPll::new(&PllConfig {
             bandwidth: self.pll_bandwidth,
             sample_time: h,
         })
         .map_err(top(Part::PllBandwidth))?;
-        let mut encoders = [EncoderConfig {
-            counts_per_rev: 1,
-            counter_bits: COUNTER_BITS,
-            ratio: 1.0,
-            bandwidth: self.pll_bandwidth,
-            sample_time: h,
-        }; 2];
-        let mut friction = [ArmFriction::None; 2];
-        for j in Joint::ALL {
+        // each joint's cascade, encoder and computed-torque friction term, validated
+        let joint = |j: Joint| {
             let d = j.of(&self.joints);
             let at = |part: Part| {
                 move |error: ConfigError| DesignError {
@@ -517,21 +509,22 @@ impl ArmDesign {
                     error,
                 }
             };
-            let cfg = self.drive(d, *j.of(&inertia), h, nv, np);
-            Cascade::new(&cfg).map_err(at(Part::Drive))?;
-            *j.of_mut(&mut drives) = cfg;
-            *j.of_mut(&mut encoders) = self.encoder(d).map_err(at(Part::EncoderCounts))?;
-            *j.of_mut(&mut friction) = self.arm_friction(d);
-        }
+            let drive = self.drive(d, *j.of(&inertia), h, nv, np);
+            Cascade::new(&drive).map_err(at(Part::Drive))?;
+            let encoder = self.encoder(d).map_err(at(Part::EncoderCounts))?;
+            Ok((drive, encoder, self.arm_friction(d)))
+        };
+        let (d0, e0, f0) = joint(Joint::Shoulder)?;
+        let (d1, e1, f1) = joint(Joint::Elbow)?;
         Ok(ArmServoConfig {
-            drives,
-            encoders,
+            drives: [d0, d1],
+            encoders: [e0, e1],
             origin: self.origin,
             arm,
             reference: self.reference,
             structure: self.structure,
             computed_torque_gains: ([w * w; 2], [2.0 * w; 2]),
-            friction,
+            friction: [f0, f1],
         })
     }
 

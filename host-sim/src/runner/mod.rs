@@ -21,7 +21,7 @@ use firmware_core::fault::Fault;
 
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::joint::Joint;
-use firmware_core::servo::{ArmServo, ServoInputs};
+use firmware_core::servo::{ArmServo, ServoInputs, ServoOutputs};
 use firmware_core::trajectory::Reference;
 use nalgebra::Vector2;
 use servo_link::frame::Stats;
@@ -117,17 +117,16 @@ pub trait Drive {
     fn tick(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String>;
 }
 
-/// firmware-core's stack in this process (no link: its link counters stay at zero).
+/// The in-process stack's answer to `m`: no link, so its link counters stay at zero.
+fn in_process_answer(m: &MeasurementFrame, out: &ServoOutputs) -> CommandFrame {
+    CommandFrame::from_outputs(m.seq, out, Stats::default(), 0, 0)
+}
+
+/// firmware-core's stack in this process.
 impl Drive for ArmServo {
     fn tick(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String> {
         let out = ArmServo::tick(self, &ServoInputs::from(m));
-        Ok(CommandFrame::from_outputs(
-            m.seq,
-            &out,
-            Stats::default(),
-            0,
-            0,
-        ))
+        Ok(in_process_answer(m, &out))
     }
 }
 
@@ -282,8 +281,7 @@ impl Runner {
         } else {
             self.servo.tick(&x)
         };
-        // the in-process stack has no link: its counters stay at zero
-        let cmd = CommandFrame::from_outputs(frame.seq, &out, Stats::default(), 0, 0);
+        let cmd = in_process_answer(&frame, &out);
         let [c0, c1] = &out.commands;
         self.apply(t, &frame, &cmd, [c0.mode, c1.mode], [c0.fault, c1.fault])
     }
