@@ -178,8 +178,10 @@ mod tests {
             .iter()
             .map(|c| c["rms_task_error_mm"].as_f64().unwrap())
             .collect();
-        assert!(rms[0] > 0.1 && rms[0] < 0.2, "{rms:?}");
-        assert!(rms[1..].iter().all(|&r| r < rms[0] / 5.0), "{rms:?}");
+        // measured 0.1403 mm uncompensated and 0.0138..0.0141 mm for the other three (10x
+        // lower): within 20 %, and at least 8x lower
+        assert!((rms[0] / 0.1403 - 1.0).abs() < 0.2, "{rms:?}");
+        assert!(rms[1..].iter().all(|&r| r < rms[0] / 8.0), "{rms:?}");
         assert!(is_png(&out.join("compare.png")) && is_png(&out.join("compare_errors.png")));
     }
 

@@ -162,7 +162,8 @@ mod tests {
         let v = friction(&a).unwrap();
         assert_eq!(v["experiment"], "breakaway");
         let f = v["breakaway_force"].as_f64().unwrap();
-        assert!(f > 1.0 && f < 1.5, "{f}");
+        // between Fc = 1 N and Fs = 1.5 N; measured 1.314 N (the README's figure): within 2 %
+        assert!((f / 1.314 - 1.0).abs() < 0.02, "{f}");
         let text = std::fs::read_to_string(&csv).unwrap();
         assert_eq!(text.lines().next(), Some("t,x,v,F,z,u"));
         assert!(text.lines().count() > 100);

@@ -196,7 +196,8 @@ mod tests {
         assert_eq!(v["compensation"], "static");
         assert_eq!(v["sim_seconds"].as_f64(), Some(0.2));
         let rms = v["rms_task_error_mm"].as_f64().unwrap();
-        assert!(rms > 0.005 && rms < 0.03, "rms {rms} mm");
+        // measured 0.0138 mm (the binary prints the same): within 20 %
+        assert!((rms / 0.0138 - 1.0).abs() < 0.2, "rms {rms} mm");
         for f in ["path.png", "errors.png", "currents.png"] {
             assert!(is_png(&out.join(f)), "{f}");
         }
