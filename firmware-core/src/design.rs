@@ -13,6 +13,13 @@
 //! | instant over-current trip | `CURRENT_TRIP_RATIO I_max` = 1.5 `I_max` |
 //! | sustained over-current | `CURRENT_SUSTAINED_RATIO I_max` = 0.9 `I_max` for `SUSTAINED_TIME` = 1 s |
 //! | bus window | `[BUS_MIN_RATIO, BUS_MAX_RATIO] V_bus` = `[0.5, 1.25] V_bus` |
+//! | quick stop | `QUICK_STOP_TORQUE_RATIO N Kt I_max / J` = 0.5 of the torque-limited deceleration, complete below [`STANDSTILL_SPEED`] = 0.05 rad/s |
+//! | dynamic braking | chopped at `I_max` |
+//! | electrical residual | trips above `ARMATURE_RESIDUAL_RATIO V_bus` = 0.01 `V_bus` (0.48 V at 48 V), filtered with τ = 2 ms |
+//! | current tracking | trips above `CURRENT_TRACKING_RATIO I_max` = 0.25 `I_max`, filtered with τ = 5 ms |
+//! | arm tracking | `|q - q_d| <= e_j + |q̈_d| / Kp` (`e_j` the joint's following error) |
+//! | momentum residual | gain [`MOMENTUM_GAIN`] = 50 /s, trips above `MOTION_RESIDUAL_RATIO N Kt I_max` = 0.2 of the torque limit |
+//! | power-up | both axes enabled in the structure's mode once the bus is within its window |
 //! | velocity-loop inertia | shoulder `p1 + 2|p2| + N1² Jm1`, elbow `p4 + N2² Jm2` (the largest `D_jj`) |
 //! | arm model | the link coefficients plus `N_j² Jm_j` on `D_jj` |
 //! | loop gains | [`CascadeConfig::tuned`] from the bandwidths, then the overrides ([`IdealGains`]) |
@@ -34,7 +41,7 @@ use crate::arm::Arm;
 use crate::cascade::{Cascade, CascadeConfig, Tuning};
 use crate::error::{ConfigError, check};
 use crate::estimate::{Encoder, EncoderConfig, PllConfig, TrackingPll};
-use crate::fault::FaultConfig;
+use crate::fault::{FaultConfig, ResidualConfig};
 use crate::friction::StaticFriction;
 use crate::friction::adaptation::{LevelAdaptation, LevelAdaptationConfig};
 use crate::friction::compensation::CompensationConfig;
@@ -43,6 +50,7 @@ use crate::friction::observer::ObserverConfig;
 use crate::joint::Joint;
 use crate::motor::MotorParams;
 use crate::pid::{AntiWindup, Gains, PidConfig};
+use crate::servo::supervisor::{MomentumConfig, SupervisionConfig};
 use crate::servo::{ArmFriction, ArmServo, ArmServoConfig, Structure};
 use crate::trajectory::{Reference, ReferenceConfig};
 
@@ -66,6 +74,23 @@ pub const STATIC_BAND: f32 = 1e-3;
 pub const CIRCLE_MARGIN: f32 = 0.02;
 /// Width of the encoder counters, bits (the timers of the supported boards).
 pub const COUNTER_BITS: u32 = 16;
+/// Quick-stop deceleration as a fraction of the joint's torque-limited deceleration
+/// `N Kt I_max / J` (the rest is left for gravity and friction).
+pub const QUICK_STOP_TORQUE_RATIO: f32 = 0.5;
+/// Speed below which a quick stop is complete, rad/s.
+pub const STANDSTILL_SPEED: f32 = 0.05;
+/// Electrical-residual trip level as a fraction of the nominal bus voltage.
+pub const ARMATURE_RESIDUAL_RATIO: f32 = 0.01;
+/// Time constant of the electrical-residual filter, s.
+pub const ARMATURE_RESIDUAL_TIME: f32 = 2e-3;
+/// Current-tracking trip level as a fraction of the current limit.
+pub const CURRENT_TRACKING_RATIO: f32 = 0.25;
+/// Time constant of the current-tracking filter, s.
+pub const CURRENT_TRACKING_TIME: f32 = 5e-3;
+/// Gain (bandwidth) of the arm's momentum observer, 1/s.
+pub const MOMENTUM_GAIN: f32 = 50.0;
+/// Motion-residual trip level as a fraction of the joint's torque limit `N Kt I_max`.
+pub const MOTION_RESIDUAL_RATIO: f32 = 0.2;
 
 /// Loop bandwidths, rad/s.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -225,9 +250,11 @@ impl JointDesign {
         self.motor.no_load_speed(self.bus_voltage)
     }
 
-    /// The fault thresholds of the table above for control tick `h` (s).
-    pub fn faults(&self, h: f32) -> FaultConfig {
+    /// The fault thresholds and reactions of the table above for control tick `h` (s) and the
+    /// joint inertia `inertia` (kg m^2, the velocity loop's).
+    pub fn faults(&self, h: f32, inertia: f32) -> FaultConfig {
         let top = self.top_speed();
+        let torque = self.motor.torque_for_current(self.current_limit);
         FaultConfig {
             current_trip: CURRENT_TRIP_RATIO * self.current_limit,
             current_sustained: CURRENT_SUSTAINED_RATIO * self.current_limit,
@@ -239,6 +266,17 @@ impl JointDesign {
                 BUS_MAX_RATIO * self.bus_voltage,
             ),
             position_limits: self.position_limits,
+            quick_stop_deceleration: QUICK_STOP_TORQUE_RATIO * torque / inertia,
+            standstill_speed: STANDSTILL_SPEED,
+            brake_current: self.current_limit,
+            armature_residual: Some(ResidualConfig {
+                threshold: ARMATURE_RESIDUAL_RATIO * self.bus_voltage,
+                time_constant: ARMATURE_RESIDUAL_TIME,
+            }),
+            current_tracking: Some(ResidualConfig {
+                threshold: CURRENT_TRACKING_RATIO * self.current_limit,
+                time_constant: CURRENT_TRACKING_TIME,
+            }),
         }
     }
 
@@ -525,6 +563,18 @@ impl ArmDesign {
             structure: self.structure,
             computed_torque_gains: ([w * w; 2], [2.0 * w; 2]),
             friction: [f0, f1],
+            supervision: SupervisionConfig {
+                tracking: Some([d0, d1].map(|d| d.faults.following_error)),
+                momentum: Some(MomentumConfig {
+                    gain: MOMENTUM_GAIN,
+                    threshold: [&self.joints[0], &self.joints[1]].map(|d| {
+                        MOTION_RESIDUAL_RATIO * d.motor.torque_for_current(d.current_limit)
+                    }),
+                    friction: [&self.joints[0], &self.joints[1]]
+                        .map(|d| d.friction.as_ref().map(static_model)),
+                }),
+            },
+            enable_at_power_up: true,
         })
     }
 
@@ -550,7 +600,7 @@ impl ArmDesign {
             velocity_limit: VELOCITY_LIMIT_RATIO * d.top_speed(),
             voltage_limit: d.bus_voltage,
         };
-        let mut cfg = CascadeConfig::tuned(&d.motor, &tuning, h, d.faults(h));
+        let mut cfg = CascadeConfig::tuned(&d.motor, &tuning, h, d.faults(h, inertia));
         if let Some(g) = d.gains.current {
             cfg.current_loop = PidConfig {
                 setpoint_weight: 1.0,

@@ -7,8 +7,10 @@
 extern crate std;
 
 pub mod arm;
+pub mod bridge;
 pub mod cascade;
 pub mod design;
+pub mod drive_state;
 pub mod error;
 pub mod estimate;
 pub mod fault;

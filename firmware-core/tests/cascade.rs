@@ -1,8 +1,9 @@
 //! Cascade faults, configuration validation, and "no input makes it panic or leave its limits".
 
 use firmware_core::ErrorKind;
-use firmware_core::cascade::{Cascade, CascadeConfig, Measurement, Mode, Setpoint};
-use firmware_core::fault::Fault;
+use firmware_core::bridge::Bridge;
+use firmware_core::cascade::{Cascade, CascadeConfig, Measurement, Mode, Phase, Setpoint};
+use firmware_core::fault::{Fault, Reaction};
 use firmware_core::friction::StaticFriction;
 use firmware_core::friction::compensation::{CompensationConfig, ErrorSource, VelocitySource};
 use firmware_core::friction::lugre::{LugreParams, Scheme};
@@ -129,12 +130,36 @@ fn every_fault_latches_within_one_tick_and_clears_only_when_gone() {
     for (mode, bad, sp, fault) in cases {
         let mut c = armed(mode);
         let cmd = c.tick(&bad, &sp);
-        assert_eq!((cmd.fault, cmd.duty), (Some(fault), 0.0), "{fault:?}");
-        assert_eq!(cmd.mode, Mode::Disabled);
+        assert_eq!(cmd.fault, Some(fault), "{fault:?}");
+        // the reaction starts in the tick the fault is seen (table of fault::reaction)
+        let (phase, bridge) = match fault.reaction() {
+            Reaction::QuickStopHold | Reaction::QuickStopBrake => {
+                (Phase::QuickStop, Bridge::Switching)
+            }
+            Reaction::Brake => (Phase::Brake, Bridge::Brake),
+            Reaction::Off => (Phase::Off, Bridge::Off),
+        };
+        assert_eq!((c.phase(), cmd.bridge), (phase, bridge), "{fault:?}");
+        if bridge != Bridge::Switching {
+            assert_eq!((cmd.duty, cmd.mode), (0.0, Mode::Disabled), "{fault:?}");
+        }
         assert_eq!(c.set_mode(mode), Err(fault));
-        // condition gone, but still latched: duty stays 0
-        let cmd = c.tick(&M0, &Setpoint::default());
-        assert_eq!((cmd.fault, cmd.duty), (Some(fault), 0.0));
+        // condition gone, but still latched: at standstill the quick stop ends in its hold
+        // or brake (within the ramp from the measured speed: 0.15 s from 7.6 rad/s)
+        let mut cmd = c.tick(&M0, &Setpoint::default());
+        for _ in 0..4000 {
+            if c.phase() != Phase::QuickStop {
+                break;
+            }
+            cmd = c.tick(&M0, &Setpoint::default());
+        }
+        let (phase, bridge) = match fault.reaction() {
+            Reaction::QuickStopHold => (Phase::Hold, Bridge::Switching),
+            Reaction::QuickStopBrake | Reaction::Brake => (Phase::Brake, Bridge::Brake),
+            Reaction::Off => (Phase::Off, Bridge::Off),
+        };
+        assert_eq!(cmd.fault, Some(fault));
+        assert_eq!((c.phase(), cmd.bridge), (phase, bridge), "{fault:?}");
         // clearing while the condition holds is refused
         assert_eq!(c.clear_fault(&bad, &sp), Err(fault), "{fault:?}");
         assert_eq!(c.fault(), Some(fault));
@@ -159,8 +184,8 @@ fn sustained_overcurrent_trips_after_exactly_k_ticks() {
     }
     let cmd = c.tick(&over, &Setpoint::default());
     assert_eq!(
-        (cmd.fault, cmd.duty),
-        (Some(Fault::SustainedOverCurrent), 0.0)
+        (cmd.fault, c.phase()),
+        (Some(Fault::SustainedOverCurrent), Phase::QuickStop)
     );
     assert_eq!(
         c.clear_fault(&over, &Setpoint::default()),
@@ -511,8 +536,9 @@ fn static_compensation_enters_the_torque_feedforward() {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(400))]
     /// Random valid configurations and random measurement/setpoint/mode sequences, including
-    /// NaN, ±∞ and 1e30: no panic, |duty| <= duty_max always, and a non-finite input always
-    /// faults in the same tick.
+    /// NaN, ±∞ and 1e30: no panic, |duty| <= duty_max always, a non-finite input always
+    /// faults in the same tick, a non-finite measurement never leaves the bridge switching,
+    /// and a faulted axis switches only in its quick stop or hold.
     #[test]
     fn no_input_panics_or_leaves_the_duty_limits(
         cfg in any_config(),
@@ -532,12 +558,21 @@ proptest! {
             let finite_in = m.position.is_finite() && m.current.is_finite() && m.bus_voltage.is_finite()
                 && m.velocity.is_none_or(f32::is_finite)
                 && sp.position.is_finite() && sp.velocity.is_finite() && sp.torque.is_finite() && sp.current.is_finite();
+            let measured = m.position.is_finite() && m.current.is_finite() && m.bus_voltage.is_finite()
+                && m.velocity.is_none_or(f32::is_finite);
             if !finite_in {
                 prop_assert!(cmd.fault.is_some());
+            }
+            if !measured {
+                // the feedback is in doubt: never switching on it
+                prop_assert!(cmd.bridge != Bridge::Switching, "{cmd:?}");
+            }
+            if cmd.bridge != Bridge::Switching {
                 prop_assert_eq!(cmd.duty, 0.0);
             }
-            if cmd.fault.is_some() {
-                prop_assert_eq!(cmd.duty, 0.0);
+            if cmd.fault.is_some() && cmd.bridge == Bridge::Switching {
+                // a faulted axis switches only for its quick stop or its hold
+                prop_assert!(matches!(c.phase(), Phase::QuickStop | Phase::Hold), "{:?}", c.phase());
             }
         }
     }

@@ -2,11 +2,14 @@
 //! structures' modes, configuration errors, and the one-byte fault and mode codes.
 
 use firmware_core::arm::Arm;
-use firmware_core::cascade::{CascadeConfig, Mode};
+use firmware_core::bridge::Bridge;
+use firmware_core::cascade::{CascadeConfig, Mode, Phase};
+use firmware_core::drive_state::{Control, DriveState, Refused};
 use firmware_core::error::ErrorKind;
 use firmware_core::estimate::EncoderConfig;
 use firmware_core::fault::Fault;
 use firmware_core::joint::Joint;
+use firmware_core::servo::supervisor::SupervisionConfig;
 use firmware_core::servo::{
     ArmFriction, ArmServo, ArmServoConfig, ResetRefused, ServoInputs, Structure,
 };
@@ -38,6 +41,11 @@ fn config(structure: Structure) -> ArmServoConfig {
         structure,
         computed_torque_gains: ([987.0; 2], [62.8; 2]),
         friction: [ArmFriction::None; 2],
+        supervision: SupervisionConfig {
+            tracking: None,
+            momentum: None,
+        },
+        enable_at_power_up: true,
     }
 }
 
@@ -106,42 +114,45 @@ fn computed_torque_structure_runs_current_mode() {
     assert!((o.commands[1].current_ref - g.y * k).abs() < 1e-4 * (g.y * k).abs().max(1.0));
 }
 
+/// 100 A on one joint: over-current there, its bridge off (braking unsafe); the other joint,
+/// holding the arm against gravity, starts its quick stop in the same tick (its command of
+/// that tick is already the quick stop's velocity loop), whichever joint the cascade runs
+/// first, then holds its position. A trip latches both, each quick-stopping and holding.
 #[test]
-fn a_fault_on_one_axis_disables_the_other_in_the_same_tick_and_a_trip_latches_both() {
-    // 100 A on one joint: over-current there; the other joint, holding the arm against gravity
-    // (a healthy twin stack shows its duty is not zero in that tick), is disabled by the
-    // supervisor in the same tick, whichever joint the cascade runs first
+fn a_fault_on_one_axis_quick_stops_the_other_in_the_same_tick_and_a_trip_latches_both() {
     for faulted in Joint::ALL {
         let mut s = ArmServo::new(&config(Structure::Cascade)).unwrap();
-        let mut twin = s.clone();
-        s.tick(&REST);
-        twin.tick(&REST);
+        let o = s.tick(&REST);
+        assert_eq!(o.states, [DriveState::OperationEnabled; 2]);
         let mut current = [0.0; 2];
         current[faulted.index()] = 100.0;
         let o = s.tick(&ServoInputs { current, ..REST });
-        let healthy = faulted.other().index();
-        assert!(twin.tick(&REST).commands[healthy].duty.abs() > 1e-3);
-        assert_eq!(o.commands[faulted.index()].fault, Some(Fault::OverCurrent));
-        for c in &o.commands {
-            assert_eq!((c.duty, c.mode), (0.0, Mode::Disabled), "{faulted:?}");
-        }
-        assert_eq!(o.commands[healthy].fault, None);
+        let (f, h) = (faulted.index(), faulted.other().index());
+        assert_eq!(o.commands[f].fault, Some(Fault::OverCurrent));
+        assert_eq!(
+            (o.commands[f].bridge, o.commands[f].duty),
+            (Bridge::Off, 0.0)
+        );
+        assert_eq!(o.commands[h].fault, None);
+        assert_eq!(o.commands[h].bridge, Bridge::Switching, "{faulted:?}");
+        assert_eq!(o.commands[h].mode, Mode::Velocity, "{faulted:?}");
+        assert_eq!(o.states[f], DriveState::Fault);
+        assert_eq!(o.states[h], DriveState::QuickStopActive);
+        // at rest: the ramp ends at once and the healthy joint holds
         let o = s.tick(&REST);
-        assert_eq!(o.commands[healthy].mode, Mode::Disabled);
-        assert_eq!(o.commands[healthy].duty, 0.0);
+        assert_eq!(o.commands[h].mode, Mode::Position);
+        assert_eq!(s.drive(faulted.other()).phase(), Phase::Hold);
+        assert_eq!(o.commands[f].bridge, Bridge::Off);
     }
 
     let mut s = ArmServo::new(&config(Structure::Cascade)).unwrap();
     s.tick(&REST);
     s.trip(Fault::Watchdog);
-    for _ in 0..3 {
-        let o = s.tick(&REST);
-        for c in &o.commands {
-            assert_eq!(
-                (c.fault, c.duty, c.mode),
-                (Some(Fault::Watchdog), 0.0, Mode::Disabled)
-            );
-        }
+    let o = s.tick(&REST);
+    for (c, state) in o.commands.iter().zip(o.states) {
+        assert_eq!(c.fault, Some(Fault::Watchdog));
+        assert_eq!(state, DriveState::Fault); // at rest the quick stop is done at once
+        assert_eq!(c.bridge, Bridge::Switching); // holding
     }
     assert_eq!(
         s.set_mode(Joint::Shoulder, Mode::Position),
@@ -176,24 +187,49 @@ fn configuration_errors_name_the_part() {
     assert_eq!((e.scope, e.field), (Some("reference"), "duration"));
 }
 
-/// The drive powers up before its bus: under-voltage latches on both joints. A fault reset is
-/// refused, naming the cause on each joint, while the bus stays low, and succeeds once it is
-/// up; the joints come back disabled and take a mode again.
+/// The drive powers up before its bus: nothing latches, both axes wait not ready to switch
+/// on with their bridges off, and enable (`enable_at_power_up`) in the tick the bus enters its
+/// window. A bus that then drops latches under-voltage on both joints (braking); a fault reset
+/// is refused, naming the cause on each joint, while the bus stays low, and succeeds once it is
+/// up: the joints come back switch on disabled, braking, and take the host's enable. A cause
+/// on one joint only: the other is re-armed, the refusal names the one left.
 #[test]
-fn fault_reset_waits_for_the_cause_to_go_and_says_why_not() {
+fn power_up_waits_for_the_bus_and_fault_reset_waits_for_the_cause() {
     let mut s = ArmServo::new(&config(Structure::ComputedTorque)).unwrap();
     let low = ServoInputs {
         bus_voltage: 5.0,
         ..REST
     };
+    for _ in 0..3 {
+        let o = s.tick(&low);
+        assert_eq!(
+            o.commands.map(|c| (c.fault, c.bridge)),
+            [(None, Bridge::Off); 2]
+        );
+        assert_eq!(o.states, [DriveState::NotReadyToSwitchOn; 2]);
+    }
+    let o = s.tick(&REST);
+    assert_eq!(o.states, [DriveState::OperationEnabled; 2]);
+    assert!(
+        o.commands
+            .iter()
+            .all(|c| c.mode == Mode::Current && c.fault.is_none())
+    );
+
     let o = s.tick(&low);
     assert_eq!(o.commands.map(|c| c.fault), [Some(Fault::UnderVoltage); 2]);
+    assert_eq!(o.commands.map(|c| c.bridge), [Bridge::Brake; 2]);
+    assert_eq!(o.states, [DriveState::Fault; 2]);
     s.tick(&low);
     assert_eq!(
         s.fault_reset(),
         Err(ResetRefused {
             remaining: [Some(Fault::UnderVoltage); 2]
         })
+    );
+    assert_eq!(
+        s.control(Control::FaultReset),
+        Err([Some(Refused::CauseRemains(Fault::UnderVoltage)); 2])
     );
     assert_eq!(
         s.set_mode(Joint::Elbow, Mode::Current),
@@ -203,23 +239,38 @@ fn fault_reset_waits_for_the_cause_to_go_and_says_why_not() {
     let o = s.tick(&REST);
     assert!(o.commands.iter().all(|c| c.duty == 0.0));
     assert_eq!(s.fault_reset(), Ok(()));
-    for j in Joint::ALL {
-        assert_eq!(s.drive(j).fault(), None);
-        assert_eq!(s.drive(j).mode(), Mode::Disabled);
-        s.set_mode(j, Mode::Current).unwrap();
+    let o = s.tick(&REST);
+    assert_eq!(o.states, [DriveState::SwitchOnDisabled; 2]);
+    assert_eq!(o.commands.map(|c| c.bridge), [Bridge::Brake; 2]);
+    // not in one step; then the table's 2, 3, 4
+    assert!(matches!(
+        s.control(Control::EnableOperation),
+        Err([
+            Some(Refused::NotAllowed { .. }),
+            Some(Refused::NotAllowed { .. })
+        ])
+    ));
+    for c in [
+        Control::Shutdown,
+        Control::SwitchOn,
+        Control::EnableOperation,
+    ] {
+        s.control(c).unwrap();
     }
     let o = s.tick(&REST);
+    assert_eq!(o.states, [DriveState::OperationEnabled; 2]);
     assert!(
         o.commands
             .iter()
-            .all(|c| c.fault.is_none() && c.mode == Mode::Current)
+            .all(|c| c.fault.is_none() && c.mode == Mode::Current && c.bridge == Bridge::Switching)
     );
-    // a cause on one joint only: the other is re-armed, the refusal names the one left
+    // a cause on one joint only
     let o = s.tick(&ServoInputs {
         current: [0.0, 100.0],
         ..REST
     });
     assert_eq!(o.commands[1].fault, Some(Fault::OverCurrent));
+    assert_eq!(o.states, [DriveState::QuickStopActive, DriveState::Fault]);
     s.tick(&ServoInputs {
         current: [0.0, 100.0],
         ..REST

@@ -8,7 +8,8 @@ use firmware_core::ConfigError;
 use firmware_core::cascade::{Cascade, CascadeConfig, Command, Measurement, Setpoint};
 use firmware_core::estimate::{Encoder, EncoderConfig};
 
-use crate::plant::{LinearMotor, LugreOde};
+use crate::plant::{LinearMotor, LugreOde, bridge};
+use firmware_core::bridge::Bridge;
 use firmware_core::friction::lugre::LugreParams;
 
 /// Where the cascade's position and velocity come from.
@@ -56,6 +57,7 @@ pub struct JointLoop {
     feedback: Feedback,
     bus_voltage: f64,
     duty: f32,
+    bridge: Bridge,
     ticks: u64,
     h: f64,
 }
@@ -92,6 +94,7 @@ impl JointLoop {
             feedback,
             bus_voltage,
             duty: 0.0,
+            bridge: Bridge::Off,
             ticks: 0,
             h,
         })
@@ -133,12 +136,17 @@ impl JointLoop {
     pub fn step(&mut self, sp: &Setpoint, load: f64) -> Sample {
         let w = self.plant.joint_speed();
         let friction = self.friction.as_mut().map_or(0.0, |f| f.advance(w, self.h));
-        self.plant
-            .step(f64::from(self.duty) * self.bus_voltage, load + friction);
+        let (i0, e0) = (self.plant.current(), self.plant.back_emf());
+        let input = bridge::input(self.bridge, f64::from(self.duty), self.bus_voltage);
+        let u = bridge::armature_voltage(input, self.bus_voltage, i0, e0);
+        self.plant.step(u, load + friction);
+        let i1 = bridge::after_tick(input, self.bus_voltage, i0, e0, self.plant.current());
+        self.plant.set_current(i1);
         self.ticks += 1;
         let m = self.measure();
         let command = self.cascade.tick(&m, sp);
         self.duty = command.duty;
+        self.bridge = command.bridge;
         Sample {
             t: self.ticks as f64 * self.h,
             q: self.plant.joint_angle(),

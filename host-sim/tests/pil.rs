@@ -150,6 +150,7 @@ fn silence_trips_the_watchdog_to_the_safe_state() {
         encoder: [0, 0],
         current: [0.0, 0.0],
         bus_voltage: 48.0,
+        control: None,
     };
     for k in 1..=100 {
         m.seq = k;

@@ -127,7 +127,9 @@ fn with_the_bridges_off_the_mechanical_energy_is_conserved() {
     let (mut v_min, mut v_max) = (f64::INFINITY, f64::NEG_INFINITY);
     let mut q2_range = (f64::INFINITY, f64::NEG_INFINITY);
     for _ in 0..40_000 {
-        p.step([None, None], BUS);
+        // a bus the back-EMF never reaches (the arm swings at up to about 9 rad/s, 50 V):
+        // the body diodes never conduct and no current flows
+        p.step([None, None], 1000.0);
         let (q, w, i) = state(&p);
         assert!(i == [0.0, 0.0], "current with the bridges off: {i:?}");
         let de = mechanical_energy(&m, q, w) - e0;

@@ -12,12 +12,14 @@
 //! reference) rather than the derived gains: host and firmware then derive the same
 //! configuration by the same code, and nothing of the design lives in this crate.
 
+use firmware_core::bridge::Bridge;
 use firmware_core::cascade::Mode;
 use firmware_core::design::{ArmDesign, DesignError, Part};
+use firmware_core::drive_state::{Control, DriveState, Refused};
 use firmware_core::error::ErrorKind;
 use firmware_core::fault::Fault;
 use firmware_core::joint::Joint;
-use firmware_core::servo::{ServoInputs, ServoOutputs};
+use firmware_core::servo::{ArmServo, ServoInputs, ServoOutputs};
 use serde::{Deserialize, Serialize};
 
 use crate::frame::Stats;
@@ -71,6 +73,9 @@ pub struct MeasurementFrame {
     pub current: [f32; 2],
     /// Bus voltage, V.
     pub bus_voltage: f32,
+    /// A host command to both axes ([`Control::code`]), applied before this tick; `None` for
+    /// none. A retransmitted frame's command is not applied again.
+    pub control: Option<u8>,
 }
 
 /// One tick's commands, drive → host.
@@ -82,6 +87,14 @@ pub struct CommandFrame {
     pub duty: [f32; 2],
     /// [`Mode::code`] per axis.
     pub mode: [u8; 2],
+    /// [`Bridge::code`] per axis: the bridge state for the next tick.
+    pub bridge: [u8; 2],
+    /// [`DriveState::code`] per axis, after this tick.
+    pub state: [u8; 2],
+    /// The measurement's command refused, per axis: `Some(0)` not allowed in the axis' state,
+    /// `Some(f)` a fault reset refused while [`Fault`] `f`'s cause remains; `None` accepted
+    /// (or no command).
+    pub refused: [Option<u8>; 2],
     /// [`Fault::code`] of the latched fault per axis, if any.
     pub fault: [Option<u8>; 2],
     /// Decoded joint angle per axis, rad.
@@ -135,6 +148,34 @@ impl CommandFrame {
         }
     }
 
+    /// Joint `j`'s bridge state.
+    pub const fn bridge(&self, j: Joint) -> Result<Bridge, UnknownCode> {
+        let code = *j.of(&self.bridge);
+        match Bridge::from_code(code) {
+            Some(b) => Ok(b),
+            None => Err(UnknownCode { joint: j, code }),
+        }
+    }
+
+    /// Joint `j`'s drive state.
+    pub const fn state(&self, j: Joint) -> Result<DriveState, UnknownCode> {
+        let code = *j.of(&self.state);
+        match DriveState::from_code(code) {
+            Some(s) => Ok(s),
+            None => Err(UnknownCode { joint: j, code }),
+        }
+    }
+
+    /// The wire form of a command's refusals ([`CommandFrame::refused`]).
+    pub fn refusal_codes(r: &[Option<Refused>; 2]) -> [Option<u8>; 2] {
+        r.map(|r| {
+            r.map(|r| match r {
+                Refused::NotAllowed { .. } => 0,
+                Refused::CauseRemains(f) => f.code(),
+            })
+        })
+    }
+
     /// The latched fault of joint `j`, `Ok(None)` for none.
     pub const fn fault(&self, j: Joint) -> Result<Option<Fault>, UnknownCode> {
         match *j.of(&self.fault) {
@@ -145,6 +186,35 @@ impl CommandFrame {
             },
         }
     }
+}
+
+impl MeasurementFrame {
+    /// The host's command, `Err(code)` for an unknown code.
+    pub const fn command(&self) -> Result<Option<Control>, u8> {
+        match self.control {
+            None => Ok(None),
+            Some(code) => match Control::from_code(code) {
+                Some(c) => Ok(Some(c)),
+                None => Err(code),
+            },
+        }
+    }
+}
+
+/// What a drive does with one measurement, on every platform (in-process, the QEMU PIL
+/// firmware, the STM32 board): apply its command to both axes, then run the tick. Returns the
+/// tick's outputs and the command's refusals in their wire form ([`CommandFrame::refused`]; an
+/// unknown command code is refused on both axes).
+pub fn serve(servo: &mut ArmServo, m: &MeasurementFrame) -> (ServoOutputs, [Option<u8>; 2]) {
+    let refused = match m.command() {
+        Ok(None) => [None; 2],
+        Ok(Some(c)) => match servo.control(c) {
+            Ok(()) => [None; 2],
+            Err(r) => CommandFrame::refusal_codes(&r),
+        },
+        Err(_) => [Some(0); 2],
+    };
+    (servo.tick(&ServoInputs::from(m)), refused)
 }
 
 impl From<&MeasurementFrame> for ServoInputs {
@@ -173,6 +243,9 @@ impl CommandFrame {
             seq,
             duty: [c0.duty, c1.duty],
             mode: [c0.mode.code(), c1.mode.code()],
+            bridge: [c0.bridge.code(), c1.bridge.code()],
+            state: o.states.map(DriveState::code),
+            refused: [None; 2],
             fault: [c0.fault, c1.fault].map(|f| f.map(Fault::code)),
             position: [m0.position, m1.position],
             velocity: [m0.velocity, m1.velocity],

@@ -171,44 +171,52 @@ fn step_scenario_meets_its_bounds() {
     }
 }
 
-/// Each injected fault is detected and reported, and the drive that latched it applied duty 0
-/// in that same tick and every recorded tick after.
+/// Each shipped fault scenario, in both structures: the fault is detected within its bound
+/// (from the injection, or from the first contact for the stall), every axis starts its
+/// reaction in the tick the fault is seen, and no joint moves faster than the circle itself
+/// afterwards (it is held or braked, it does not fall). Bounds: about twice the measured
+/// latencies of the README's table (encoder freeze 1.65 ms, stall 4.2 ms cascade and 5.2 ms
+/// computed torque from contact, the rest in the tick of the injection), and 0.6 rad/s on the
+/// speed (measured at most 0.41 rad/s, the circle's own speed at the fault; a joint falling
+/// under the shoulder's gravity passes 2 rad/s within 0.1 s).
 #[test]
-fn injected_faults_are_detected_and_stop_the_drive() {
+fn injected_faults_are_detected_and_every_axis_reacts_at_once() {
+    let h = 50e-6;
     for (file, fault, within) in [
-        ("fault-encoder-freeze.toml", "FollowingError", 1.5),
-        ("fault-current-offset.toml", "OverCurrent", 1e-3),
-        ("fault-hard-stop.toml", "FollowingError", 1.5),
-        ("fault-undervoltage.toml", "UnderVoltage", 1e-3),
+        ("fault-encoder-freeze", "ArmatureResidual", 3.5e-3),
+        ("fault-current-offset", "ArmatureResidual", h),
+        ("fault-hard-stop", "MotionResidual", 11e-3),
+        ("fault-undervoltage", "UnderVoltage", h),
+        ("fault-bus-loss", "UnderVoltage", h),
     ] {
-        let sc = scenario(file);
-        let at = sc.faults[0].at();
-        let (rows, m) = run(&sc);
-        let first = m
-            .faults
-            .first()
-            .unwrap_or_else(|| panic!("{file}: no fault"));
-        assert_eq!(format!("{:?}", first.fault), fault, "{file}");
-        assert!(
-            first.t >= at && first.t <= at + within,
-            "{file}: latched at {}",
-            first.t
-        );
-        assert_eq!(first.duty, 0.0, "{file}");
-        for r in rows.iter().filter(|r| r.t > first.t) {
-            assert_eq!(r.duty[first.joint.index()], 0.0, "{file} at {}", r.t);
-        }
-        // the supervisor also stops the other axis from the next tick on
-        for r in rows
-            .iter()
-            .filter(|r| r.t > first.t + 2.0 * sc.simulation.tick)
-        {
-            assert_eq!(
-                r.duty[first.joint.other().index()],
-                0.0,
-                "{file}: other axis at {}",
-                r.t
+        for suffix in ["", "-computed-torque"] {
+            let file = format!("{file}{suffix}.toml");
+            let sc = scenario(&file);
+            let at = sc.faults[0].at();
+            let (_, m) = run(&sc);
+            let first = m
+                .faults
+                .first()
+                .unwrap_or_else(|| panic!("{file}: no fault"));
+            assert_eq!(format!("{:?}", first.fault), fault, "{file}");
+            let from = m.contact.unwrap_or(at);
+            assert!(
+                first.t >= from && first.t <= from + within + 1e-9,
+                "{file}: latched at {} (from {from})",
+                first.t
             );
+            for j in 0..2 {
+                assert_eq!(
+                    m.reactions[j],
+                    Some(first.t),
+                    "{file}: joint {j} reacted late"
+                );
+                assert!(
+                    m.peak_speed_after_fault[j] < 0.6,
+                    "{file}: joint {j} reached {} rad/s",
+                    m.peak_speed_after_fault[j]
+                );
+            }
         }
     }
 }

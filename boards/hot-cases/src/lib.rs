@@ -176,6 +176,7 @@ impl Bench {
             position: m.position,
             bus_voltage: m.bus_voltage,
             following_error: Some(0.01),
+            driving: true,
         };
         self.sink += if self.monitor.check(&x).is_some() {
             1.0

@@ -33,6 +33,7 @@
 //! the per-joint effects and the LuGre equations live in the sibling modules `lanes`, `base`,
 //! `joint` and [`super::friction`].
 
+use super::bridge::{after_tick, armature_voltage};
 use super::dynamics;
 use firmware_core::arm::Arm;
 use firmware_core::joint::Joint;
@@ -178,6 +179,14 @@ impl ArmPlant {
         j.of_mut(&mut self.joints).stop = Some(stop);
         self.lanes.stop = true;
         self.lanes = self.lanes.classified();
+    }
+
+    /// Whether joint `j` presses into its hard stop.
+    pub fn in_contact(&self, j: Joint) -> bool {
+        let js = j.of(&self.joints);
+        let q = *j.of(self.x.q.as_array());
+        js.stop
+            .is_some_and(|s| (q - s.position) * s.direction > 0.0)
     }
 
     /// Motor shaft angle of joint `j`, rad.
@@ -341,23 +350,18 @@ impl ArmPlant {
     }
 
     /// Advance one control tick. `u[j]` is joint `j`'s armature voltage (V) held over the
-    /// tick, or `None` for a bridge with every switch off: the current then freewheels through
-    /// the diodes against the bus (`u = -sgn(i) V_bus`) until it reaches zero and stays there.
+    /// tick (a bridge switching or braking), or `None` for a bridge with every switch off: the
+    /// body diodes of [`super::bridge`] then decide.
     ///
     /// A plant without roll-off, cogging, stop or thermal model integrates the tick with the
     /// call-free stage first and keeps the result if no stage met the Stribeck region or moved
     /// more than 1e-4 rad from the tick's base (the result is then the general stage's, bit for
     /// bit); otherwise it integrates the tick again with the general stage.
-    pub fn step(&mut self, u: [Option<f64>; 2], bus_voltage: f64) {
+    pub fn step(&mut self, u_in: [Option<f64>; 2], bus_voltage: f64) {
         let i0 = self.x.i.to_array();
         let (w0, ke_n) = (self.x.w.to_array(), self.lanes.ke_n.to_array());
-        let off = [u[0].is_none(), u[1].is_none()];
-        let u = Pair::from([0, 1].map(|j| match u[j] {
-            Some(v) => v,
-            // open circuit: hold i = 0 against the back-EMF (below the bus voltage)
-            None if i0[j] == 0.0 => ke_n[j] * w0[j],
-            None => -i0[j].signum() * bus_voltage,
-        }));
+        let e0 = [0, 1].map(|j| ke_n[j] * w0[j]);
+        let u = Pair::from([0, 1].map(|j| armature_voltage(u_in[j], bus_voltage, i0[j], e0[j])));
         let [a1, a2] = self.bristle_rate(self.x.w).to_array();
         let a = a1.max(a2);
         self.base = self.base.moved_to(self.x.q);
@@ -378,13 +382,7 @@ impl ArmPlant {
         self.x = fast
             .unwrap_or_else(|| self.integrate::<false>(self.x, u, &self.base, n, dt, &mut seen));
         self.x.z *= self.lanes.friction;
-        let mut i = self.x.i.to_array();
-        for j in 0..2 {
-            // a freewheeling current that reached or crossed zero stays there (the diodes block)
-            if off[j] && (i0[j] == 0.0 || i[j].signum() != i0[j].signum()) {
-                i[j] = 0.0;
-            }
-        }
-        self.x.i = Pair::from(i);
+        let i = self.x.i.to_array();
+        self.x.i = Pair::from([0, 1].map(|j| after_tick(u_in[j], bus_voltage, i0[j], e0[j], i[j])));
     }
 }

@@ -12,6 +12,7 @@
 
 pub mod arm_plant;
 mod base;
+pub mod bridge;
 pub mod dynamics;
 pub mod friction;
 mod joint;

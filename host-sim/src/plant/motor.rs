@@ -23,6 +23,8 @@ pub struct LinearMotor {
     bd: Matrix3x2<f64>,
     x: Vector3<f64>,
     gear_ratio: f64,
+    /// Ke, V s/rad (motor side).
+    ke: f64,
     h: f64,
 }
 
@@ -50,6 +52,7 @@ impl LinearMotor {
             bd: e.fixed_view::<3, 2>(0, 3).into_owned(),
             x: Vector3::zeros(),
             gear_ratio: n,
+            ke,
             h,
         }
     }
@@ -82,6 +85,16 @@ impl LinearMotor {
     /// Joint speed, rad/s.
     pub fn joint_speed(&self) -> f64 {
         self.x[1] / self.gear_ratio
+    }
+
+    /// Back-EMF `Ke w_m`, V.
+    pub fn back_emf(&self) -> f64 {
+        self.ke * self.x[1]
+    }
+
+    /// Set the armature current (A), the rest of the state kept.
+    pub fn set_current(&mut self, i: f64) {
+        self.x[2] = i;
     }
 
     /// Set the state: joint angle (rad), joint speed (rad/s), current (A).

@@ -30,6 +30,13 @@ pub struct Metrics {
     pub peak_current_a: [f64; 2],
     /// Faults, in order.
     pub faults: Vec<FaultEvent>,
+    /// Per joint, the time its drive first left operation enabled (its reaction to a fault, a
+    /// quick stop), s.
+    pub reactions: [Option<f64>; 2],
+    /// Per joint, the peak |joint speed| after the first fault (the plant's), rad/s.
+    pub peak_speed_after_fault: [f64; 2],
+    /// The first time a hard stop was in contact, s.
+    pub contact: Option<f64>,
     /// Simulated time, s.
     pub sim_seconds: f64,
     /// Ticks simulated.
@@ -44,6 +51,7 @@ pub struct MetricsAccumulator {
     err_sq: f64,
     joint_err_sq: [f64; 2],
     latched: [bool; 2],
+    enabled: [bool; 2],
 }
 
 impl MetricsAccumulator {
@@ -59,6 +67,27 @@ impl MetricsAccumulator {
         m.sim_seconds = t;
         for (peak, i) in m.peak_current_a.iter_mut().zip(current) {
             *peak = peak.max(i.abs());
+        }
+    }
+
+    /// Every tick after the drives answered: the plant's joint speeds (rad/s), whether each
+    /// drive is operation enabled, whether a hard stop is in contact, at `t` (s).
+    pub fn after_tick(&mut self, t: f64, speed: [f64; 2], enabled: [bool; 2], contact: bool) {
+        let m = &mut self.metrics;
+        if !m.faults.is_empty() {
+            for (peak, w) in m.peak_speed_after_fault.iter_mut().zip(speed) {
+                *peak = peak.max(w.abs());
+            }
+        }
+        for j in 0..2 {
+            if enabled[j] {
+                self.enabled[j] = true;
+            } else if self.enabled[j] && m.reactions[j].is_none() {
+                m.reactions[j] = Some(t);
+            }
+        }
+        if contact && m.contact.is_none() {
+            m.contact = Some(t);
         }
     }
 

@@ -28,9 +28,12 @@ use servo_link::frame::Stats;
 use servo_link::message::{CommandFrame, MeasurementFrame};
 
 use crate::plant::arm_plant::ArmPlant;
+use crate::plant::bridge;
 use crate::scenario::{FaultInjection, LoopKind, Scenario};
 use crate::sensors::Sensors;
 pub use experiment::{Excitation, StepExperiment};
+use firmware_core::bridge::Bridge;
+use firmware_core::drive_state::DriveState;
 pub use metrics::{FaultEvent, Metrics, MetricsAccumulator};
 pub use setup::{Setup, friction_params};
 
@@ -65,9 +68,8 @@ pub struct TraceRow {
 }
 
 /// The drive side of a simulation: each control tick, the raw samples a drive measures
-/// (encoder counters, ADC currents, bus voltage) in, the commands out (duties; a mode code
-/// other than [`Mode::Disabled`]'s keeps a bridge switching; faults and decoded angles for the
-/// record). firmware-core's stack ([`ArmServo`]), the PIL link
+/// (encoder counters, ADC currents, bus voltage) in, the commands out (duties and bridge
+/// states, [`Bridge`]; modes, drive states, faults and decoded angles for the record). firmware-core's stack ([`ArmServo`]), the PIL link
 /// ([`QemuDrive`](crate::pil::QemuDrive)) and a controller of your own implement it; `Err` ends
 /// the run (e.g. a link that failed).
 ///
@@ -75,6 +77,7 @@ pub struct TraceRow {
 /// against the simulated arm with its gravity, friction and sensors:
 ///
 /// ```
+/// use firmware_core::bridge::Bridge;
 /// use firmware_core::cascade::Mode;
 /// use firmware_core::estimate::{Encoder, EncoderConfig};
 /// use host_sim::runner::{Drive, Runner};
@@ -85,7 +88,8 @@ pub struct TraceRow {
 ///
 /// impl Drive for Pd {
 ///     fn tick(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String> {
-///         let mut c = CommandFrame { seq: m.seq, mode: [Mode::Current.code(); 2], ..CommandFrame::default() };
+///         let mut c = CommandFrame { seq: m.seq, mode: [Mode::Current.code(); 2],
+///             bridge: [Bridge::Switching.code(); 2], ..CommandFrame::default() };
 ///         for j in 0..2 {
 ///             let e = self.encoders[j].update(m.encoder[j].into());
 ///             let q = self.hold[j] + e.position; // the encoders read 0 at the start
@@ -125,8 +129,11 @@ fn in_process_answer(m: &MeasurementFrame, out: &ServoOutputs) -> CommandFrame {
 /// firmware-core's stack in this process.
 impl Drive for ArmServo {
     fn tick(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String> {
-        let out = ArmServo::tick(self, &ServoInputs::from(m));
-        Ok(in_process_answer(m, &out))
+        let (out, refused) = servo_link::message::serve(self, m);
+        Ok(CommandFrame {
+            refused,
+            ..in_process_answer(m, &out)
+        })
     }
 }
 
@@ -149,8 +156,8 @@ pub struct Runner {
     friction_estimate: [f32; 2],
     pending: Vec<FaultInjection>,
     metrics: MetricsAccumulator,
-    /// Whether each H-bridge is switching (false: all gates off, the motor coasts).
-    bridge_on: [bool; 2],
+    /// Each H-bridge's state over the next tick.
+    bridge: [Bridge; 2],
     experiment: Option<Excitation>,
     last_measured: [[f64; 3]; 2],
     configs: [CascadeConfig; 2],
@@ -205,7 +212,7 @@ impl Runner {
             friction_estimate: [0.0; 2],
             pending,
             metrics: MetricsAccumulator::default(),
-            bridge_on: [true; 2],
+            bridge: [Bridge::Off; 2],
             experiment,
             last_measured: [[0.0; 3]; 2],
             configs: setup.config.drives,
@@ -283,7 +290,13 @@ impl Runner {
         };
         let cmd = in_process_answer(&frame, &out);
         let [c0, c1] = &out.commands;
-        self.apply(t, &frame, &cmd, [c0.mode, c1.mode], [c0.fault, c1.fault])
+        self.apply(
+            t,
+            &frame,
+            &cmd,
+            [c0.bridge, c1.bridge],
+            [c0.fault, c1.fault],
+        )
     }
 
     /// One control tick with `drive` instead of the in-process stack; `Err` when the drive
@@ -295,11 +308,15 @@ impl Runner {
         let (t, frame) = self.sample();
         let cmd = drive.tick(&frame)?;
         let unknown = |e: servo_link::message::UnknownCode| format!("tick {}: {e}", frame.seq);
-        let [m0, m1] = Joint::ALL.map(|j| cmd.mode(j));
+        for j in Joint::ALL {
+            cmd.mode(j).map_err(unknown)?;
+            cmd.state(j).map_err(unknown)?;
+        }
+        let [b0, b1] = Joint::ALL.map(|j| cmd.bridge(j));
         let [f0, f1] = Joint::ALL.map(|j| cmd.fault(j));
-        let modes = [m0.map_err(unknown)?, m1.map_err(unknown)?];
+        let bridges = [b0.map_err(unknown)?, b1.map_err(unknown)?];
         let faults = [f0.map_err(unknown)?, f1.map_err(unknown)?];
-        Ok(self.apply(t, &frame, &cmd, modes, faults))
+        Ok(self.apply(t, &frame, &cmd, bridges, faults))
     }
 
     /// The in-process firmware stack (for inspection, e.g. its adapted friction levels).
@@ -322,7 +339,8 @@ impl Runner {
     /// position rate).
     fn sample(&mut self) -> (f64, MeasurementFrame) {
         let t = (self.tick + 1) as f64 * self.h;
-        let u = [0, 1].map(|j| self.bridge_on[j].then_some(f64::from(self.duty[j]) * self.bus));
+        // the bridge states of SPEC section 6: switching d V_bus, braking 0 V, off the diodes
+        let u = [0, 1].map(|j| bridge::input(self.bridge[j], f64::from(self.duty[j]), self.bus));
         self.plant.step(u, self.bus);
         self.tick += 1;
         self.inject(t);
@@ -351,7 +369,7 @@ impl Runner {
         t: f64,
         frame: &MeasurementFrame,
         cmd: &CommandFrame,
-        modes: [Mode; 2],
+        bridges: [Bridge; 2],
         faults: [Option<Fault>; 2],
     ) -> Option<TraceRow> {
         self.last_measured = [0, 1].map(|j| {
@@ -366,8 +384,11 @@ impl Runner {
             let duty = f64::from(*j.of(&cmd.duty));
             self.metrics.fault(j, *j.of(&faults), t, duty);
         }
-        // a disabled axis turns its bridge off (the motor coasts)
-        self.bridge_on = modes.map(|m| m != Mode::Disabled);
+        self.bridge = bridges;
+        let speed = Joint::ALL.map(|j| self.plant.joint(j).w);
+        let enabled = Joint::ALL.map(|j| cmd.state(j) == Ok(DriveState::OperationEnabled));
+        let contact = Joint::ALL.into_iter().any(|j| self.plant.in_contact(j));
+        self.metrics.after_tick(t, speed, enabled, contact);
         self.friction_estimate = cmd.friction;
         self.account(t, cmd)
     }

@@ -1,7 +1,7 @@
-//! Per-tick fault detection with a latched safe state.
+//! Per-tick fault detection with a latched fault, and what each fault makes the axes do.
 //!
 //! [`FaultMonitor::check`] runs once per control tick, before any loop. The first fault found
-//! latches: the cascade outputs duty 0 in that same tick and every tick after, until
+//! latches: the cascade starts the fault's [`reaction`] in that same tick and keeps it until
 //! [`FaultMonitor::clear`] is called *and* the condition is gone. Checks, in priority order:
 //!
 //! | fault | condition |
@@ -16,6 +16,15 @@
 //! | [`Fault::SustainedOverCurrent`] | `|i| > current_sustained` for `sustained_ticks` consecutive ticks |
 //! | [`Fault::Numeric`] | a computed command turned non-finite (reported by the cascade) |
 //! | [`Fault::Watchdog`] | inputs stopped arriving (raised by the caller) |
+//! | [`Fault::ArmatureResidual`] | the low-passed `u - R i - L di/dt - Ke N w` above its threshold ([`residual`]) |
+//! | [`Fault::CurrentTracking`] | the low-passed `i_ref - i` above its threshold while the voltage is not saturated |
+//! | [`Fault::MotionResidual`] | the arm's momentum residual above its threshold (raised by the stack) |
+
+pub mod reaction;
+pub mod residual;
+
+pub use reaction::Reaction;
+pub use residual::{ResidualConfig, ResidualFilter};
 
 use crate::error::{ConfigError, check};
 use crate::math::abs;
@@ -35,7 +44,8 @@ pub enum Fault {
     OverCurrent = 3,
     /// Current above the sustained limit for too many consecutive ticks.
     SustainedOverCurrent = 4,
-    /// Position-mode tracking error above its limit.
+    /// Tracking error above its limit: the axis' own in position mode, or the stack's arm-level
+    /// monitor in every structure.
     FollowingError = 5,
     /// Joint speed above the overspeed limit.
     OverSpeed = 6,
@@ -50,11 +60,23 @@ pub enum Fault {
     /// No valid measurement or command arrived within the watchdog period (raised by the
     /// caller through [`crate::cascade::Cascade::trip`], e.g. when a link to a host goes silent).
     Watchdog = 11,
+    /// The armature equation does not hold: the electrical residual
+    /// `u - R i - L di/dt - Ke N w` (low-passed) exceeded its threshold. The encoder and the
+    /// current sensor disagree with the voltage applied: a frozen or slipping encoder, a
+    /// current-sensor offset, an open winding.
+    ArmatureResidual = 12,
+    /// The measured current does not follow its reference while the voltage is not saturated
+    /// (a dead gate driver, an open phase, a current-sensor gain error).
+    CurrentTracking = 13,
+    /// The motion the encoders see does not match the torque applied: the arm's
+    /// generalised-momentum residual exceeded its threshold (a stall against an obstacle, a
+    /// collision, a lost load, a frozen encoder). Raised by the stack.
+    MotionResidual = 14,
 }
 
 impl Fault {
     /// Every fault, in code order.
-    pub const ALL: [Fault; 11] = [
+    pub const ALL: [Fault; 14] = [
         Fault::NonFiniteMeasurement,
         Fault::NonFiniteSetpoint,
         Fault::OverCurrent,
@@ -66,6 +88,9 @@ impl Fault {
         Fault::PositionLimit,
         Fault::Numeric,
         Fault::Watchdog,
+        Fault::ArmatureResidual,
+        Fault::CurrentTracking,
+        Fault::MotionResidual,
     ];
 
     /// A stable one-byte code for links and logs: the explicit discriminant, `1 + ` the index
@@ -100,6 +125,9 @@ impl Fault {
             Fault::PositionLimit => "position-limit",
             Fault::Numeric => "numeric",
             Fault::Watchdog => "watchdog",
+            Fault::ArmatureResidual => "armature-residual",
+            Fault::CurrentTracking => "current-tracking",
+            Fault::MotionResidual => "motion-residual",
         }
     }
 
@@ -117,6 +145,9 @@ impl Fault {
             9 => Fault::PositionLimit,
             10 => Fault::Numeric,
             11 => Fault::Watchdog,
+            12 => Fault::ArmatureResidual,
+            13 => Fault::CurrentTracking,
+            14 => Fault::MotionResidual,
             _ => return None,
         })
     }
@@ -141,6 +172,17 @@ pub struct FaultConfig {
     pub bus_voltage: (f32, f32),
     /// Allowed joint position `(min, max)`, rad.
     pub position_limits: (f32, f32),
+    /// Deceleration of the velocity reference in a quick stop, rad/s^2, `> 0`.
+    pub quick_stop_deceleration: f32,
+    /// Speed below which a quick stop is complete, rad/s, `> 0`.
+    pub standstill_speed: f32,
+    /// Dynamic-braking current limit: the bridge chops between braking and off above it, A,
+    /// `> 0`.
+    pub brake_current: f32,
+    /// The electrical-residual monitor (threshold in V), `None` to leave it out.
+    pub armature_residual: Option<ResidualConfig>,
+    /// The current-tracking monitor on `i_ref - i` (threshold in A), `None` to leave it out.
+    pub current_tracking: Option<ResidualConfig>,
 }
 
 impl FaultConfig {
@@ -155,6 +197,15 @@ impl FaultConfig {
         let (vmin, _) = check::range(self.bus_voltage, "bus_voltage")?;
         check::positive(vmin, "bus_voltage")?;
         check::range(self.position_limits, "position_limits")?;
+        check::positive(self.quick_stop_deceleration, "quick_stop_deceleration")?;
+        check::positive(self.standstill_speed, "standstill_speed")?;
+        check::positive(self.brake_current, "brake_current")?;
+        if let Some(r) = &self.armature_residual {
+            r.validate().map_err(|e| e.within("armature_residual"))?;
+        }
+        if let Some(r) = &self.current_tracking {
+            r.validate().map_err(|e| e.within("current_tracking"))?;
+        }
         Ok(())
     }
 }
@@ -177,6 +228,9 @@ pub struct FaultInputs {
     pub bus_voltage: f32,
     /// `q_ref - q` in position mode, `None` otherwise.
     pub following_error: Option<f32>,
+    /// The axis drives its bridge (a loop or a reaction runs). The bus window is checked only
+    /// then: an idle axis waits for the bus instead of latching a fault while it comes up.
+    pub driving: bool,
 }
 
 /// Latching fault monitor: validated thresholds plus the latch and the sustained counter.
@@ -219,9 +273,9 @@ impl FaultMonitor {
             Some(Fault::NonFiniteSetpoint)
         } else if abs(x.current) > c.current_trip {
             Some(Fault::OverCurrent)
-        } else if x.bus_voltage < c.bus_voltage.0 {
+        } else if x.driving && x.bus_voltage < c.bus_voltage.0 {
             Some(Fault::UnderVoltage)
-        } else if x.bus_voltage > c.bus_voltage.1 {
+        } else if x.driving && x.bus_voltage > c.bus_voltage.1 {
             Some(Fault::OverVoltage)
         } else if x.position < c.position_limits.0 || x.position > c.position_limits.1 {
             Some(Fault::PositionLimit)
@@ -241,10 +295,12 @@ impl FaultMonitor {
     /// let cfg = FaultConfig {
     ///     current_trip: 30.0, current_sustained: 16.0, sustained_ticks: 3, following_error: 0.5,
     ///     overspeed: 10.0, bus_voltage: (20.0, 60.0), position_limits: (-10.0, 10.0),
+    ///     quick_stop_deceleration: 20.0, standstill_speed: 0.05, brake_current: 20.0,
+    ///     armature_residual: None, current_tracking: None,
     /// };
     /// let mut mon = FaultMonitor::new(&cfg).unwrap();
     /// let mut x = FaultInputs { measurement_finite: true, setpoint_finite: true, current: 17.0,
-    ///     velocity: 0.0, position: 0.0, bus_voltage: 48.0, following_error: None };
+    ///     velocity: 0.0, position: 0.0, bus_voltage: 48.0, following_error: None, driving: true };
     /// assert_eq!(mon.check(&x), None);
     /// assert_eq!(mon.check(&x), None);
     /// assert_eq!(mon.check(&x), Some(Fault::SustainedOverCurrent)); // third tick over 16 A
@@ -274,6 +330,11 @@ impl FaultMonitor {
         if self.latched.is_none() {
             self.latched = Some(fault);
         }
+    }
+
+    /// Whether `v` (V) is within the bus window.
+    pub fn bus_ok(&self, v: f32) -> bool {
+        v >= self.cfg.bus_voltage.0 && v <= self.cfg.bus_voltage.1
     }
 
     /// Re-arm, only if no fault condition holds for `x`; else the condition still present.

@@ -12,17 +12,38 @@
 //! voltage limit (further limited each tick to what the bus delivers). The modes are
 //! [`Mode::Disabled`], [`Mode::Current`], [`Mode::Velocity`] and [`Mode::Position`]; a switch is
 //! bumpless: the loop a switch brings in is preloaded so that its first output equals the
-//! reference the previous mode was holding. The fault monitor runs first in every tick; a fault
-//! disables the axis in that tick (duty 0) until [`Cascade::clear_fault`] succeeds.
+//! reference the previous mode was holding.
+//!
+//! The fault monitor and the residual monitors ([`crate::fault::residual`]) run first in every
+//! tick. A fault starts its [`Reaction`](crate::fault::Reaction) in that same tick and keeps
+//! it until [`Cascade::clear_fault`] succeeds:
+//!
+//! ```text
+//! Run ──fault / quick_stop()──▶ Ramp: w_ref from the measured speed to 0 at the quick-stop
+//!                                deceleration (velocity loop, torque feedforward held)
+//!                                   │ w_ref = 0 and |w| <= standstill
+//!                                   ├──▶ Hold: position loop at the position reached
+//!                                   └──▶ Brake: both low sides on, chopped at the brake current
+//! Run ──fault (feedback in doubt)──▶ Brake          Run ──fault (braking unsafe)──▶ Off
+//! ```
+//!
+//! A [`Command`] carries the [`Bridge`] state with the duty (0 unless switching).
 
+mod config;
+mod stop;
+
+pub use config::{CascadeConfig, Tuning};
+pub use stop::Phase;
+
+use crate::bridge::{Bridge, Chopper};
 use crate::error::{ConfigError, check};
 use crate::estimate::{PllConfig, TrackingPll};
-use crate::fault::{Fault, FaultConfig, FaultInputs, FaultMonitor};
-use crate::friction::compensation::{CompensationConfig, CompensationInputs, Compensator};
+use crate::fault::{Fault, FaultInputs, FaultMonitor, ResidualFilter};
+use crate::friction::compensation::{CompensationInputs, Compensator};
 use crate::friction::observer::ObserverState;
 use crate::math::clamp;
-use crate::motor::MotorParams;
-use crate::pid::{AntiWindup, Gains, PidCoefficients, PidConfig, PidState};
+use crate::pid::{PidCoefficients, PidState};
+use stop::Stop;
 
 /// Operating mode of the axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -67,154 +88,6 @@ impl Mode {
     }
 }
 
-/// Cascade configuration. Validated by [`Cascade::new`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct CascadeConfig {
-    /// Control tick period (current-loop sample time), s.
-    pub tick_period: f32,
-    /// Velocity loop runs every `velocity_divider` ticks, `>= 1`.
-    pub velocity_divider: u32,
-    /// Position loop runs every `position_divider` ticks, `>= 1`.
-    pub position_divider: u32,
-    /// Motor and gearbox.
-    pub motor: MotorParams,
-    /// Current PI, volts per ampere; its output limits are the voltage limit, V.
-    pub current_loop: PidConfig,
-    /// Velocity PI, amperes per rad/s; its output limits are the current limit, A.
-    pub velocity_loop: PidConfig,
-    /// Position P/PID, rad/s per rad; its output limits are the velocity limit, rad/s.
-    pub position_loop: PidConfig,
-    /// Largest |duty| applied, in `(0, 1]`.
-    pub duty_max: f32,
-    /// Bandwidth of the tracking PLL that estimates velocity from position when the
-    /// measurement carries none, rad/s (at most `0.5 / tick_period`).
-    pub velocity_estimator_bandwidth: f32,
-    /// Fault thresholds.
-    pub faults: FaultConfig,
-    /// Friction compensation added to the torque feedforward, updated at the velocity-loop
-    /// rate (see [`crate::friction::compensation`]).
-    pub friction: CompensationConfig,
-}
-
-/// Loop bandwidths and limits from which [`CascadeConfig::tuned`] derives the gains.
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct Tuning {
-    /// Current-loop crossover ωc, rad/s.
-    pub current_bandwidth: f32,
-    /// Velocity-loop crossover ωv, rad/s.
-    pub velocity_bandwidth: f32,
-    /// Position-loop bandwidth ωp, rad/s.
-    pub position_bandwidth: f32,
-    /// Total inertia seen at the joint, including the reflected rotor `N^2 Jm`, kg m^2.
-    pub joint_inertia: f32,
-    /// Current limit, A.
-    pub current_limit: f32,
-    /// Joint velocity limit, rad/s.
-    pub velocity_limit: f32,
-    /// Armature voltage limit, V.
-    pub voltage_limit: f32,
-}
-
-impl Tuning {
-    /// SPEC defaults on a bare joint (inertia `N^2 Jm` only): ωc = 2π·1 kHz, ωv = 2π·100 Hz,
-    /// ωp = 2π·10 Hz, 20 A, 6 rad/s, 48 V.
-    pub fn spec_default(motor: &MotorParams) -> Self {
-        use core::f32::consts::TAU;
-        Self {
-            current_bandwidth: TAU * 1000.0,
-            velocity_bandwidth: TAU * 100.0,
-            position_bandwidth: TAU * 10.0,
-            joint_inertia: motor.reflected_inertia(),
-            current_limit: 20.0,
-            velocity_limit: 6.0,
-            voltage_limit: 48.0,
-        }
-    }
-}
-
-impl CascadeConfig {
-    /// Gains by loop shaping, each loop treated as the plant of the one outside it:
-    ///
-    /// * current PI, pole-zero cancellation of the armature `1/(L s + R)`: `kp = L ωc`,
-    ///   `ki = R ωc`, so that `PI · plant = ωc / s`. The cascade adds `R i_ref` feedforward, which
-    ///   alone would add `R s / ((L s + R)(s + ωc))` to the closed loop: a bump decaying with the
-    ///   slow electrical pole `R/L` (7 % and 3 ms to settle for the defaults). Setpoint weight
-    ///   `b = 1 - R/(L ωc)` takes exactly that out of the proportional path, so the reference
-    ///   response is `ωc/(s + ωc)` again while the integrator only carries the model error
-    ///   (needs `ωc > R/L`);
-    /// * velocity PI on the inertia `N Kt / (J s)`: `kp = J ωv / (N Kt)`, `Ti = 4/ωv` (closed-loop
-    ///   poles double at `ωv/2`, 13.5 % overshoot to a step with setpoint weight 1);
-    /// * position P: `kp = ωp`, with velocity feedforward.
-    ///
-    /// Back-calculation anti-windup with `Tt = Ti` on both PI loops. Dividers 4 and 20 (20 kHz /
-    /// 5 kHz / 1 kHz at a 50 µs tick).
-    pub fn tuned(motor: &MotorParams, t: &Tuning, tick_period: f32, faults: FaultConfig) -> Self {
-        let pi = |kp: f32, ti: f32, lim: f32| PidConfig {
-            anti_windup: AntiWindup::BackCalculation { tracking_time: ti },
-            ..PidConfig::new(
-                Gains::Ideal {
-                    kp,
-                    ti: Some(ti),
-                    td: 0.0,
-                },
-                (-lim, lim),
-            )
-        };
-        let kp_i = motor.inductance * t.current_bandwidth;
-        let current_loop = PidConfig {
-            setpoint_weight: 1.0 - motor.resistance / kp_i,
-            ..pi(kp_i, motor.inductance / motor.resistance, t.voltage_limit)
-        };
-        let velocity_loop = pi(
-            t.joint_inertia * t.velocity_bandwidth / motor.joint_torque_constant(),
-            4.0 / t.velocity_bandwidth,
-            t.current_limit,
-        );
-        let position_loop = PidConfig::new(
-            Gains::Parallel {
-                kp: t.position_bandwidth,
-                ki: 0.0,
-                kd: 0.0,
-            },
-            (-t.velocity_limit, t.velocity_limit),
-        );
-        Self {
-            tick_period,
-            velocity_divider: 4,
-            position_divider: 20,
-            motor: *motor,
-            current_loop,
-            velocity_loop,
-            position_loop,
-            duty_max: 0.95,
-            velocity_estimator_bandwidth: core::f32::consts::TAU * 300.0,
-            faults,
-            friction: CompensationConfig::None,
-        }
-    }
-
-    /// The SPEC motor on a bare joint at 20 kHz with [`Tuning::spec_default`] and faults at
-    /// 30 A trip, 16 A sustained for 1 s, 0.5 rad following error, 7.5 rad/s, 20..60 V and
-    /// ±1000 rad.
-    pub fn spec_default() -> Self {
-        let motor = MotorParams::SPEC_DEFAULT;
-        let faults = FaultConfig {
-            current_trip: 30.0,
-            current_sustained: 16.0,
-            sustained_ticks: 20_000,
-            following_error: 0.5,
-            overspeed: 7.5,
-            bus_voltage: (20.0, 60.0),
-            position_limits: (-1000.0, 1000.0),
-        };
-        Self::tuned(&motor, &Tuning::spec_default(&motor), 50e-6, faults)
-    }
-}
-
 /// One tick's measurement, joint side.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -248,8 +121,10 @@ pub struct Setpoint {
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Command {
-    /// PWM duty in `[-duty_max, duty_max]`; 0 when disabled or faulted.
+    /// PWM duty in `[-duty_max, duty_max]` while the bridge is switching; 0 otherwise.
     pub duty: f32,
+    /// Bridge state for the next tick.
+    pub bridge: Bridge,
     /// Armature voltage command, V.
     pub voltage: f32,
     /// Current reference, A.
@@ -262,9 +137,22 @@ pub struct Command {
     pub velocity: f32,
     /// Friction compensation in the torque feedforward, N m.
     pub friction: f32,
-    /// Mode after this tick.
+    /// Mode the loops ran in this tick ([`Mode::Velocity`] in a quick-stop ramp,
+    /// [`Mode::Position`] while holding, [`Mode::Disabled`] braking or off).
     pub mode: Mode,
     /// Latched fault, if any.
+    pub fault: Option<Fault>,
+}
+
+/// What [`Cascade::sense`] found, for [`Cascade::act`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Sensed {
+    /// Joint speed in use (measured or estimated), rad/s.
+    w: f32,
+    /// The PLL's speed estimate, rad/s.
+    w_pll: f32,
+    /// The fault latched in this tick, if one was.
     pub fault: Option<Fault>,
 }
 
@@ -285,6 +173,27 @@ struct Coefficients {
     duty_max: f32,
     position_limits: (f32, f32),
     friction: Compensator,
+    /// `L / h`, ohm.
+    l_over_h: f32,
+    /// `1 / h`, 1/s.
+    inv_h: f32,
+    /// Quick-stop speed decrement per tick, rad/s.
+    quick_stop_step: f32,
+    /// Speed below which a quick stop is complete, rad/s.
+    standstill_speed: f32,
+}
+
+/// What the supervision needs of the previous tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+struct Previous {
+    current: f32,
+    position: f32,
+    duty: f32,
+    bridge: Bridge,
+    current_ref: f32,
+    /// The current loop's voltage was at its limit.
+    saturated: bool,
 }
 
 /// The joint servo: validated configuration plus loop states. Fixed size, no allocation.
@@ -310,6 +219,19 @@ pub struct Cascade {
     current_ref: f32,
     velocity_ref: f32,
     voltage: f32,
+    /// Fault reaction or quick stop in progress.
+    stop: Stop,
+    chopper: Chopper,
+    armature: Option<ResidualFilter>,
+    tracking: Option<ResidualFilter>,
+    /// The previous tick, once there was one.
+    previous: Option<Previous>,
+    /// The last finite torque feedforward of a running tick, N m (held through a quick stop).
+    held_torque: f32,
+    /// The last tick's measurement (a fault reset checks its causes on it).
+    last: Option<Measurement>,
+    /// The last tick's joint speed, rad/s (a quick stop ramps from it).
+    speed: f32,
 }
 
 impl Cascade {
@@ -346,6 +268,7 @@ impl Cascade {
         let friction =
             Compensator::new(&cfg.friction, h * nv as f32).map_err(|e| e.within("friction"))?;
         let m = &cfg.motor;
+        let f = &cfg.faults;
         Ok(Self {
             coef: Coefficients {
                 current,
@@ -359,6 +282,10 @@ impl Cascade {
                 duty_max,
                 position_limits: cfg.faults.position_limits,
                 friction,
+                l_over_h: m.inductance / h,
+                inv_h: 1.0 / h,
+                quick_stop_step: f.quick_stop_deceleration * h,
+                standstill_speed: f.standstill_speed,
             },
             current: PidState::new(),
             velocity: PidState::new(),
@@ -374,6 +301,20 @@ impl Cascade {
             current_ref: 0.0,
             velocity_ref: 0.0,
             voltage: 0.0,
+            stop: Stop::Run,
+            chopper: Chopper::new(
+                m.resistance,
+                m.inductance,
+                m.back_emf(1.0),
+                h,
+                f.brake_current,
+            ),
+            armature: f.armature_residual.map(|r| ResidualFilter::new(&r, h)),
+            tracking: f.current_tracking.map(|r| ResidualFilter::new(&r, h)),
+            previous: None,
+            held_torque: 0.0,
+            last: None,
+            speed: 0.0,
         })
     }
 
@@ -385,6 +326,11 @@ impl Cascade {
     /// Latched fault, if any.
     pub const fn fault(&self) -> Option<Fault> {
         self.faults.fault()
+    }
+
+    /// Whether `v` (V) is within the configured bus window.
+    pub fn bus_ok(&self, v: f32) -> bool {
+        self.faults.bus_ok(v)
     }
 
     /// Request a mode; it takes effect, bumplessly, at the next tick. Refused while a fault is
@@ -401,22 +347,46 @@ impl Cascade {
 
     /// Re-arm after a fault, if no fault condition holds for this measurement and setpoint
     /// (the following error is checked against `setpoint.position`). The axis comes back
-    /// [`Mode::Disabled`].
+    /// [`Mode::Disabled`], its bridge off, its reaction ended.
     pub fn clear_fault(&mut self, m: &Measurement, sp: &Setpoint) -> Result<(), Fault> {
         let w = m.velocity.unwrap_or(self.pll.velocity());
-        let mut x = self.fault_inputs(m, sp, w, self.position_ref(sp));
+        let mut x = self.fault_inputs(m, sp, w, self.position_ref(sp), Mode::Disabled);
         x.following_error = Some(sp.position - m.position);
+        // re-armed to drive again: the bus must be within its window
+        x.driving = true;
         self.faults.clear(&x)?;
+        self.stop = Stop::Run;
         self.disable();
+        for f in self.armature.iter_mut().chain(self.tracking.iter_mut()) {
+            f.reset();
+        }
         Ok(())
     }
 
-    /// Latch `fault` from outside the monitor (e.g. [`Fault::Watchdog`]) and go to the safe
-    /// state at once: the axis is disabled and every tick outputs duty 0 until
-    /// [`Cascade::clear_fault`]. A fault already latched is kept.
+    /// [`Cascade::clear_fault`] on the last tick's measurement, holding its position (`Ok` also
+    /// when nothing is latched).
+    pub fn fault_reset(&mut self) -> Result<(), Fault> {
+        match (self.faults.fault(), self.last) {
+            (None, _) => Ok(()),
+            (Some(f), None) => Err(f),
+            (Some(_), Some(m)) => {
+                let hold = Setpoint {
+                    position: m.position,
+                    ..Setpoint::default()
+                };
+                self.clear_fault(&m, &hold)
+            }
+        }
+    }
+
+    /// Latch `fault` from outside the monitor (e.g. [`Fault::Watchdog`] or the stack's
+    /// [`Fault::MotionResidual`]) and start its reaction at once, from the last tick's
+    /// measurement. A fault already latched is kept, with its reaction.
     pub fn trip(&mut self, fault: Fault) {
-        self.faults.latch(fault);
-        self.disable();
+        if self.faults.fault().is_none() {
+            self.faults.latch(fault);
+            self.react(fault.reaction());
+        }
     }
 
     /// The position reference after the position limits.
@@ -428,7 +398,14 @@ impl Cascade {
         )
     }
 
-    fn fault_inputs(&self, m: &Measurement, sp: &Setpoint, w: f32, q_ref: f32) -> FaultInputs {
+    fn fault_inputs(
+        &self,
+        m: &Measurement,
+        sp: &Setpoint,
+        w: f32,
+        q_ref: f32,
+        mode: Mode,
+    ) -> FaultInputs {
         FaultInputs {
             measurement_finite: m.position.is_finite()
                 && w.is_finite()
@@ -442,12 +419,18 @@ impl Cascade {
             velocity: w,
             position: m.position,
             bus_voltage: m.bus_voltage,
-            following_error: (self.mode == Mode::Position).then_some(q_ref - m.position),
+            following_error: (mode == Mode::Position).then_some(q_ref - m.position),
+            driving: mode != Mode::Disabled || self.stop != Stop::Run,
         }
     }
 
     fn disable(&mut self) {
         self.mode = Mode::Disabled;
+        self.idle();
+    }
+
+    /// Reset every loop and stop driving (the requested mode is kept).
+    fn idle(&mut self) {
         self.active = Mode::Disabled;
         self.current.reset();
         self.velocity.reset();
@@ -474,17 +457,84 @@ impl Cascade {
     /// assert!((cmd.duty - cmd.voltage / 48.0).abs() < 1e-6);
     /// ```
     pub fn tick(&mut self, m: &Measurement, sp: &Setpoint) -> Command {
+        let s = self.sense(m, sp);
+        self.act(m, sp, &s)
+    }
+
+    /// The first half of [`Cascade::tick`]: the speed estimate, the fault and residual
+    /// monitors and, on a new fault, the start of its reaction. A stack calls it on every
+    /// axis first, so that the other axes react to a fault in the same tick, then
+    /// [`Cascade::act`] with the same measurement and setpoint.
+    pub fn sense(&mut self, m: &Measurement, sp: &Setpoint) -> Sensed {
         let w_pll = self.pll.update(m.position);
         let w = m.velocity.unwrap_or(w_pll);
-        let q_ref = self.position_ref(sp);
-        let x = self.fault_inputs(m, sp, w, q_ref);
-        if self.faults.check(&x).is_some() {
-            self.disable();
-            return self.command(0.0, q_ref, w);
+        self.advance_stop(m, w);
+        let (mode, sp) = self.effective(sp);
+        let q_ref = self.position_ref(&sp);
+        let x = self.fault_inputs(m, &sp, w, q_ref, mode);
+        let armed = self.faults.fault().is_none();
+        let residual = self.supervise(m);
+        self.last = Some(*m);
+        self.speed = w;
+        let mut fault = None;
+        if armed && let Some(f) = self.faults.check(&x).or(residual) {
+            self.faults.latch(f);
+            self.react(f.reaction());
+            fault = Some(f);
         }
-        if self.mode == Mode::Disabled {
+        Sensed { w, w_pll, fault }
+    }
+
+    /// The second half of [`Cascade::tick`]: the loops (or the reaction) and the command.
+    pub fn act(&mut self, m: &Measurement, sp: &Setpoint, s: &Sensed) -> Command {
+        let Sensed { w, w_pll, .. } = *s;
+        let (mode, sp) = self.effective(sp);
+        let q_ref = self.position_ref(&sp);
+        let following_error = (mode == Mode::Position).then_some(q_ref - m.position);
+        let cmd = match self.stop {
+            Stop::Brake => {
+                self.idle();
+                let bridge = self.chopper.next(m.current, w, m.bus_voltage);
+                self.command(0.0, bridge, q_ref, w)
+            }
+            Stop::Off => {
+                self.idle();
+                self.command(0.0, Bridge::Off, q_ref, w)
+            }
+            Stop::Run | Stop::Ramp { .. } | Stop::Hold { .. } => {
+                self.run_loops(m, &sp, mode, q_ref, w, w_pll, following_error)
+            }
+        };
+        self.previous = Some(Previous {
+            current: m.current,
+            position: m.position,
+            duty: cmd.duty,
+            bridge: cmd.bridge,
+            current_ref: self.current_ref,
+            saturated: self.saturated(m),
+        });
+        cmd
+    }
+
+    /// The loops in `mode` on the setpoint `sp` (the requested mode and setpoint while
+    /// running, the quick stop's or the hold's otherwise).
+    #[allow(clippy::too_many_arguments)]
+    fn run_loops(
+        &mut self,
+        m: &Measurement,
+        sp: &Setpoint,
+        mode: Mode,
+        q_ref: f32,
+        w: f32,
+        w_pll: f32,
+        following_error: Option<f32>,
+    ) -> Command {
+        if mode == Mode::Disabled {
             self.disable();
-            return self.command(0.0, q_ref, w);
+            return self.command(0.0, Bridge::Off, q_ref, w);
+        }
+        if self.stop == Stop::Run && sp.torque.is_finite() {
+            self.held_torque = sp.torque;
         }
         let (w_lo, w_hi) = self.coef.position.output_limits();
         let (i_lo, i_hi) = self.coef.velocity.output_limits();
@@ -494,8 +544,8 @@ impl Cascade {
             i_hi,
         );
         let w_ff = clamp(sp.velocity, w_lo, w_hi);
-        if self.mode != self.active {
-            self.transfer(m, q_ref, w_ff, torque_ff, w);
+        if mode != self.active {
+            self.transfer(mode, m, q_ref, w_ff, torque_ff, w);
         }
         // borrowed, not copied: the coefficients are a few hundred bytes
         let c = &self.coef;
@@ -516,7 +566,7 @@ impl Cascade {
         }
         .saturating_sub(1);
 
-        match self.mode {
+        match mode {
             Mode::Position if position_due => {
                 self.velocity_ref = c
                     .position
@@ -525,7 +575,7 @@ impl Cascade {
             Mode::Velocity => self.velocity_ref = w_ff,
             _ => {}
         }
-        match self.mode {
+        match mode {
             Mode::Position | Mode::Velocity if velocity_due => {
                 self.friction = c.friction.update(
                     &mut self.observer,
@@ -533,7 +583,7 @@ impl Cascade {
                         measured: w,
                         estimated: w_pll,
                         reference: self.velocity_ref,
-                        position_error: x.following_error.map_or(0.0, |e| -e),
+                        position_error: following_error.map_or(0.0, |e| -e),
                         velocity_error: w - self.velocity_ref,
                     },
                 );
@@ -547,12 +597,25 @@ impl Cascade {
         }
         let duty = self.current_loop(m, w);
         if !duty.is_finite() {
+            // never applied: the axis brakes, whatever it was doing
             self.faults.latch(Fault::Numeric);
-            self.disable();
-            return self.command(0.0, q_ref, w);
+            self.react(Fault::Numeric.reaction());
+            self.idle();
+            let bridge = self.chopper.next(m.current, w, m.bus_voltage);
+            return self.command(0.0, bridge, q_ref, w);
         }
-        self.active = self.mode;
-        self.command(clamp(duty, -duty_max, duty_max), q_ref, w)
+        self.active = mode;
+        self.command(
+            clamp(duty, -duty_max, duty_max),
+            Bridge::Switching,
+            q_ref,
+            w,
+        )
+    }
+
+    /// Whether the current loop's voltage was at its limit (`±duty_max V_bus`) this tick.
+    fn saturated(&self, m: &Measurement) -> bool {
+        crate::math::abs(self.voltage) >= 0.999 * self.coef.duty_max * m.bus_voltage
     }
 
     /// The current loop alone, on the held current reference:
@@ -579,7 +642,15 @@ impl Cascade {
 
     /// Bumpless transfer into `self.mode` from `self.active`: preload every loop the new mode
     /// brings in so that its first output equals the reference being held.
-    fn transfer(&mut self, m: &Measurement, q_ref: f32, w_ff: f32, torque_ff: f32, w: f32) {
+    fn transfer(
+        &mut self,
+        mode: Mode,
+        m: &Measurement,
+        q_ref: f32,
+        w_ff: f32,
+        torque_ff: f32,
+        w: f32,
+    ) {
         let c = &self.coef;
         if self.active == Mode::Disabled {
             // from rest: the loops start from zero; nothing is being held
@@ -593,13 +664,13 @@ impl Cascade {
             return;
         }
         let brings_velocity = self.active == Mode::Current;
-        let brings_position = self.mode == Mode::Position;
+        let brings_position = mode == Mode::Position && self.active != Mode::Position;
         if self.active == Mode::Current {
             // the velocity reference being "held" is the present speed
             self.velocity_ref = w;
         }
-        if brings_velocity && matches!(self.mode, Mode::Velocity | Mode::Position) {
-            let r = if self.mode == Mode::Velocity {
+        if brings_velocity && matches!(mode, Mode::Velocity | Mode::Position) {
+            let r = if mode == Mode::Velocity {
                 w_ff
             } else {
                 self.velocity_ref
@@ -618,16 +689,17 @@ impl Cascade {
         }
     }
 
-    fn command(&self, duty: f32, q_ref: f32, w: f32) -> Command {
+    fn command(&self, duty: f32, bridge: Bridge, q_ref: f32, w: f32) -> Command {
         Command {
             duty,
+            bridge,
             voltage: self.voltage,
             current_ref: self.current_ref,
             velocity_ref: self.velocity_ref,
             position_ref: q_ref,
             velocity: w,
             friction: self.friction,
-            mode: self.mode,
+            mode: self.active,
             fault: self.faults.fault(),
         }
     }

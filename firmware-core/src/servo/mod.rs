@@ -11,12 +11,15 @@
 //!    * [`Structure::ComputedTorque`]: eq. 11 of the first seed,
 //!      `τ = D(q)(q̈_d + Kv ė + Kp e) + C q̇ + g + F̂` with `F̂` from a LuGre observer or a static
 //!      model (per joint), sent to each drive's current loop as `i_ref = τ / (N Kt)`;
-//! 3. both [`Cascade`]s;
-//! 4. the supervisor: a fault on one axis withdraws the other's command in the same tick and
-//!    disables it (one joint alone cannot hold the arm's motion).
-//!
-//! [`ArmServo::fault_reset`] re-arms the joints whose fault's cause is gone and names the ones
-//! still present.
+//!    * the arm-level supervision ([`supervisor`]: tracking in every structure, the
+//!      generalised-momentum residual);
+//! 3. both [`Cascade`]s in two halves: first both sense (estimators, monitors, the start of a
+//!    fault's reaction), then, if either axis faulted in this tick, every other axis starts
+//!    its own reaction to it (a quick stop and hold, see [`crate::fault::reaction`]), then
+//!    both act: every axis reacts in the tick the fault is seen;
+//! 4. the CiA 402 state of each axis ([`crate::drive_state`]): power-up waits for the bus; the
+//!    host's commands ([`ArmServo::control`]) enable, disable, quick-stop and fault-reset the
+//!    axes, here, over servo-link and on the boards alike.
 //!
 //! O(1), fixed memory, no panics; construction validates everything.
 //!
@@ -28,15 +31,21 @@ use nalgebra::Vector2;
 
 use crate::arm::Arm;
 use crate::arm::computed_torque::{ComputedTorque, JointReference};
-use crate::cascade::{Cascade, CascadeConfig, Command, Measurement, Mode, Setpoint};
+use crate::cascade::{Cascade, CascadeConfig, Command, Measurement, Mode, Phase, Setpoint};
+use crate::drive_state::{Control, DriveState, Refused};
 use crate::error::{ConfigError, ErrorKind, check};
 use crate::estimate::{Encoder, EncoderConfig};
 use crate::fault::Fault;
+use crate::fault::reaction::Reaction;
 use crate::friction::StaticFriction;
 use crate::friction::adaptation::{LevelAdaptation, LevelAdaptationConfig};
 use crate::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
 use crate::joint::Joint;
 use crate::trajectory::{Reference, ReferenceConfig};
+
+pub mod supervisor;
+
+use supervisor::{SupervisionConfig, Supervisor};
 
 /// How the arm-level controller drives the two axes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -91,6 +100,12 @@ pub struct ArmServoConfig {
     pub computed_torque_gains: ([f32; 2], [f32; 2]),
     /// Friction terms for [`Structure::ComputedTorque`].
     pub friction: [ArmFriction; 2],
+    /// Arm-level supervision.
+    pub supervision: SupervisionConfig,
+    /// Enable both axes in the structure's mode as soon as the bus is within its window
+    /// (like ODrive's `startup_closed_loop_control`); otherwise they wait in switch on
+    /// disabled for the host's commands.
+    pub enable_at_power_up: bool,
 }
 
 /// The raw samples of one tick.
@@ -117,6 +132,8 @@ pub struct ServoOutputs {
     pub friction: [f32; 2],
     /// The reference sampled at the last arm task.
     pub reference: JointReference<f32>,
+    /// Each axis' drive state after this tick.
+    pub states: [DriveState; 2],
 }
 
 /// One joint's friction term in the computed torque, built from its [`ArmFriction`].
@@ -211,8 +228,14 @@ pub struct ArmServo {
     setpoints: [Setpoint; 2],
     now: JointReference<f32>,
     friction: [f32; 2],
-    /// What the drives measured in the last tick (a fault reset checks its causes on it).
-    last: [Measurement; 2],
+    /// Each axis' state below the fault states, as the commands and the power-up left it.
+    stage: [DriveState; 2],
+    /// The axes' mode in operation.
+    mode: Mode,
+    enable_at_power_up: bool,
+    /// The power-up enable was done (it is done once).
+    started: bool,
+    supervisor: Supervisor,
 }
 
 /// A refused [`ArmServo::fault_reset`]: per joint, the fault condition that still holds in the
@@ -225,9 +248,10 @@ pub struct ResetRefused {
 }
 
 impl ArmServo {
-    /// Validate `cfg` and build the stack with both axes enabled in the structure's mode
-    /// (position for [`Structure::Cascade`], current for [`Structure::ComputedTorque`]),
-    /// holding the reference's start.
+    /// Validate `cfg` and build the stack, both axes not ready to switch on: the first tick
+    /// whose bus voltage is within the window makes them switch on disabled and, with
+    /// `enable_at_power_up`, enables them in the structure's mode (position for
+    /// [`Structure::Cascade`], current for [`Structure::ComputedTorque`]) in that same tick.
     ///
     /// Errors: the drive's, encoder's, reference's or observer's own, within `drives`,
     /// `encoders`, `reference`, `friction`; `OutOfRange("drives")` if the joints differ in
@@ -256,7 +280,13 @@ impl ArmServo {
         };
         let [f0, f1] = &cfg.friction;
         let friction_terms = [term(f0)?, term(f1)?];
+        let supervisor =
+            Supervisor::new(&cfg.supervision, kp, hp).map_err(|e| e.within("supervision"))?;
         let now = reference.joint(0.0);
+        let mode = match cfg.structure {
+            Structure::Cascade => Mode::Position,
+            Structure::ComputedTorque => Mode::Current,
+        };
         let mut me = Self {
             drives: [d0, d1],
             encoders: [e0, e1],
@@ -273,21 +303,12 @@ impl ArmServo {
             setpoints: [Setpoint::default(); 2],
             now,
             friction: [0.0; 2],
-            last: [Measurement {
-                position: 0.0,
-                velocity: None,
-                current: 0.0,
-                bus_voltage: 0.0,
-            }; 2],
+            stage: [DriveState::NotReadyToSwitchOn; 2],
+            mode,
+            enable_at_power_up: cfg.enable_at_power_up,
+            started: false,
+            supervisor,
         };
-        let mode = match cfg.structure {
-            Structure::Cascade => Mode::Position,
-            Structure::ComputedTorque => Mode::Current,
-        };
-        for d in &mut me.drives {
-            // a fresh axis has no fault latched, so this cannot be refused
-            let _ = d.set_mode(mode);
-        }
         me.setpoints = [now.q.x, now.q.y].map(|q| Setpoint {
             position: q,
             ..Setpoint::default()
@@ -305,35 +326,103 @@ impl ArmServo {
         j.of_mut(&mut self.drives).set_mode(mode)
     }
 
-    /// Latch `fault` on both axes (e.g. [`Fault::Watchdog`] when the inputs stop arriving).
+    /// Joint `j`'s CiA 402 state ([`crate::drive_state`]).
+    pub fn state(&self, j: Joint) -> DriveState {
+        let d = j.of(&self.drives);
+        match (d.fault(), d.phase()) {
+            (Some(_), Phase::QuickStop) => DriveState::FaultReactionActive,
+            (Some(_), _) => DriveState::Fault,
+            (None, _) => *j.of(&self.stage),
+        }
+    }
+
+    /// Both axes' states.
+    pub fn states(&self) -> [DriveState; 2] {
+        Joint::ALL.map(|j| self.state(j))
+    }
+
+    /// A host's command to joint `j`, taking effect at once (in the next tick's output). A fault
+    /// reset is accepted only when the cause is gone in the last tick's measurement; leaving
+    /// operation enabled is a quick stop followed by dynamic braking. Returns the new state.
+    pub fn control_axis(&mut self, j: Joint, c: Control) -> Result<DriveState, Refused> {
+        let s = self.state(j);
+        let mode = self.mode;
+        let d = j.of_mut(&mut self.drives);
+        let stage = j.of_mut(&mut self.stage);
+        if c == Control::FaultReset {
+            return match s {
+                DriveState::Fault | DriveState::FaultReactionActive => {
+                    d.fault_reset().map_err(Refused::CauseRemains)?;
+                    // a joint that was braking keeps braking: it must not start to coast
+                    d.brake();
+                    *stage = DriveState::SwitchOnDisabled;
+                    Ok(*stage)
+                }
+                other => Ok(other),
+            };
+        }
+        let next = s.after(c).ok_or(Refused::NotAllowed {
+            state: s,
+            control: c,
+        })?;
+        match next {
+            DriveState::OperationEnabled => {
+                // the axis' requested mode, or the structure's if none was requested
+                if d.mode() == Mode::Disabled {
+                    d.set_mode(mode).map_err(Refused::CauseRemains)?;
+                }
+                d.resume().map_err(Refused::CauseRemains)?;
+            }
+            DriveState::QuickStopActive if s == DriveState::OperationEnabled => {
+                d.quick_stop();
+            }
+            _ if s.drives() && !next.drives() => d.stop_and_brake(),
+            _ => {}
+        }
+        *stage = next;
+        Ok(next)
+    }
+
+    /// A host's command to both axes ([`ArmServo::control_axis`] on each, both tried); the
+    /// refusals per joint.
+    pub fn control(&mut self, c: Control) -> Result<(), [Option<Refused>; 2]> {
+        let r = Joint::ALL.map(|j| self.control_axis(j, c).err());
+        if r.iter().any(Option::is_some) {
+            Err(r)
+        } else {
+            Ok(())
+        }
+    }
+
+    /// Latch `fault` on both axes (e.g. [`Fault::Watchdog`] when the inputs stop arriving);
+    /// each starts the fault's reaction at once.
     pub fn trip(&mut self, fault: Fault) {
         for d in &mut self.drives {
             d.trip(fault);
         }
     }
 
-    /// Fault reset: re-arm every joint whose latched fault's condition is gone in the last tick's
-    /// measurement (the following error checked against holding the measured position). A
-    /// re-armed joint comes back [`Mode::Disabled`]; enable it with [`ArmServo::set_mode`].
-    /// Refused, naming the cause per joint, while any condition holds (e.g. the bus still below
-    /// its minimum after a power-up that latched [`Fault::UnderVoltage`]); the joints whose cause
-    /// is gone are re-armed either way.
+    /// Fault reset ([`Control::FaultReset`] on both axes): re-arm every joint whose latched
+    /// fault's condition is gone in the last tick's measurement (the following error checked
+    /// against holding the measured position). A re-armed joint comes back switch on disabled,
+    /// braking; enable it with [`ArmServo::control`]. Refused, naming the cause per joint,
+    /// while any condition holds (e.g. the bus still below its minimum); the joints whose
+    /// cause is gone are re-armed either way.
     pub fn fault_reset(&mut self) -> Result<(), ResetRefused> {
-        let mut remaining = [None; 2];
-        for ((d, m), r) in self.drives.iter_mut().zip(&self.last).zip(&mut remaining) {
-            if d.fault().is_some() {
-                let hold = Setpoint {
-                    position: m.position,
-                    ..Setpoint::default()
-                };
-                *r = d.clear_fault(m, &hold).err();
-            }
+        match self.control(Control::FaultReset) {
+            Ok(()) => Ok(()),
+            Err(r) => Err(ResetRefused {
+                remaining: r.map(|r| match r {
+                    Some(Refused::CauseRemains(f)) => Some(f),
+                    _ => None,
+                }),
+            }),
         }
-        if remaining.iter().any(Option::is_some) {
-            Err(ResetRefused { remaining })
-        } else {
-            Ok(())
-        }
+    }
+
+    /// The arm-level momentum residual per joint, N m (0 while not supervised).
+    pub fn motion_residual(&self) -> [f32; 2] {
+        self.supervisor.residual()
     }
 
     /// The adapted friction levels θ̂ (1 without adaptation).
@@ -376,7 +465,8 @@ impl ArmServo {
             m.velocity = Some(est.velocity);
             m.current = current;
         }
-        self.last = meas;
+        self.power_up(x.bus_voltage);
+        let before = self.drives.map(|d| d.fault());
         let [m0, m1] = meas;
         let due = self.countdown == 0;
         self.countdown = if due {
@@ -391,19 +481,37 @@ impl ArmServo {
             None => {}
         }
         let [s0, s1] = self.setpoints;
-        let mut commands = [self.drives[0].tick(&m0, &s0), self.drives[1].tick(&m1, &s1)];
-        if commands.iter().any(|c| c.fault.is_some()) {
-            // every axis reacts in the tick the fault is seen: the healthy one's command of
-            // this tick is withdrawn too, not only its next
-            for (d, c) in self.drives.iter_mut().zip(commands.iter_mut()) {
-                if d.fault().is_none() && d.mode() != Mode::Disabled {
-                    let _ = d.set_mode(Mode::Disabled);
+        let sensed = [
+            self.drives[0].sense(&m0, &s0),
+            self.drives[1].sense(&m1, &s1),
+        ];
+        let new = Joint::ALL.into_iter().find_map(|j| {
+            j.of(&before)
+                .is_none()
+                .then(|| j.of(&self.drives).fault())?
+        });
+        if let Some(f) = new {
+            // every other axis reacts in this same tick, before any axis acts
+            for (d, stage) in self.drives.iter_mut().zip(self.stage.iter_mut()) {
+                if d.fault().is_none() {
+                    match f.reaction_elsewhere() {
+                        Reaction::QuickStopHold => {
+                            d.quick_stop();
+                            if *stage == DriveState::OperationEnabled {
+                                *stage = DriveState::QuickStopActive;
+                            }
+                        }
+                        _ => d.trip(f),
+                    }
                 }
-                c.duty = 0.0;
-                c.voltage = 0.0;
-                c.mode = Mode::Disabled;
             }
+            self.supervisor.pause();
         }
+        let [k0, k1] = sensed;
+        let commands = [
+            self.drives[0].act(&m0, &s0, &k0),
+            self.drives[1].act(&m1, &s1, &k1),
+        ];
         if self.structure == Structure::Cascade {
             self.friction = commands.map(|c| c.friction);
         }
@@ -412,7 +520,50 @@ impl ArmServo {
             measurements: meas,
             friction: self.friction,
             reference: self.now,
+            states: self.states(),
         }
+    }
+
+    /// Power-up: an axis not ready to switch on becomes switch on disabled once the bus is
+    /// within its window (and goes back while idle if the bus leaves it); with
+    /// `enable_at_power_up` the first such tick also enables both axes.
+    fn power_up(&mut self, v_bus: f32) {
+        for (d, stage) in self.drives.iter().zip(self.stage.iter_mut()) {
+            let ok = d.bus_ok(v_bus);
+            match *stage {
+                DriveState::NotReadyToSwitchOn if ok => *stage = DriveState::SwitchOnDisabled,
+                DriveState::SwitchOnDisabled
+                | DriveState::ReadyToSwitchOn
+                | DriveState::SwitchedOn
+                    if !ok =>
+                {
+                    *stage = DriveState::NotReadyToSwitchOn
+                }
+                _ => {}
+            }
+        }
+        if self.enable_at_power_up
+            && !self.started
+            && self.stage == [DriveState::SwitchOnDisabled; 2]
+        {
+            self.started = true;
+            for c in [
+                Control::Shutdown,
+                Control::SwitchOn,
+                Control::EnableOperation,
+            ] {
+                // from switch on disabled with nothing latched these are the table's 2, 3, 4
+                let _ = self.control(c);
+            }
+        }
+    }
+
+    /// Whether the arm is operating normally: both axes enabled, running, nothing latched.
+    fn operating(&self) -> bool {
+        self.drives
+            .iter()
+            .all(|d| d.fault().is_none() && d.phase() == Phase::Run)
+            && self.stage == [DriveState::OperationEnabled; 2]
     }
 
     /// The arm task at `t_k = k h`.
@@ -459,6 +610,28 @@ impl ArmServo {
                         }
                     });
             }
+        }
+        self.supervise(m);
+    }
+
+    /// The arm-level supervision of this arm task ([`supervisor`]): on a failure, the joint
+    /// trips with its fault and reacts at once (the stack's tick then makes the other react).
+    fn supervise(&mut self, m: &[Measurement; 2]) {
+        if !self.operating() {
+            self.supervisor.pause();
+            return;
+        }
+        let [m0, m1] = m;
+        let q = Vector2::new(m0.position, m1.position);
+        let qd = Vector2::new(m0.velocity.unwrap_or(0.0), m1.velocity.unwrap_or(0.0));
+        let [k0, k1] = self.amps_per_nm;
+        // tau = N Kt i from the measured currents (amps_per_nm = 1/(N Kt) > 0, validated)
+        let tau = Vector2::new(m0.current / k0, m1.current / k1);
+        if let Some((j, fault)) = self
+            .supervisor
+            .update(self.ct.arm(), &q, &qd, &tau, &self.now)
+        {
+            self.drives[j].trip(fault);
         }
     }
 }
