@@ -20,6 +20,7 @@
 //! | arm tracking | `|q - q_d| <= e_j + |q̈_d| / Kp` (`e_j` the joint's following error) |
 //! | momentum residual | gain [`MOMENTUM_GAIN`] = 50 /s, trips above `MOTION_RESIDUAL_RATIO N Kt I_max` = 0.2 of the torque limit |
 //! | power-up | both axes enabled in the structure's mode once the bus is within its window |
+//! | link watchdog | a drive silent for [`LINK_WATCHDOG_TIME`] = 0.5 s trips `Watchdog` (quick stop, hold) |
 //! | velocity-loop inertia | shoulder `p1 + 2|p2| + N1² Jm1`, elbow `p4 + N2² Jm2` (the largest `D_jj`) |
 //! | arm model | the link coefficients plus `N_j² Jm_j` on `D_jj` |
 //! | loop gains | [`CascadeConfig::tuned`] from the bandwidths, then the overrides ([`IdealGains`]) |
@@ -87,6 +88,8 @@ pub const ARMATURE_RESIDUAL_TIME: f32 = 2e-3;
 pub const CURRENT_TRACKING_RATIO: f32 = 0.25;
 /// Time constant of the current-tracking filter, s.
 pub const CURRENT_TRACKING_TIME: f32 = 5e-3;
+/// Silence on a drive's command link after which it trips [`Fault::Watchdog`](crate::fault::Fault::Watchdog), s.
+pub const LINK_WATCHDOG_TIME: f32 = 0.5;
 /// Gain (bandwidth) of the arm's momentum observer, 1/s.
 pub const MOMENTUM_GAIN: f32 = 50.0;
 /// Motion-residual trip level as a fraction of the joint's torque limit `N Kt I_max`.

@@ -253,6 +253,12 @@ impl Drive for QemuDrive {
             self.log()
         ))
     }
+
+    /// Real silence: no frame for `seconds` (the firmware's timer watchdog decides).
+    fn silence(&mut self, seconds: f64) -> Result<(), String> {
+        std::thread::sleep(std::time::Duration::from_secs_f64(seconds));
+        Ok(())
+    }
 }
 
 impl Drop for QemuDrive {

@@ -4,12 +4,10 @@
 //! taken from `$SERVO_PIL_FIRMWARE` or the board crate's release directory.
 
 use std::path::PathBuf;
-use std::time::Duration;
 
-use firmware_core::cascade::Mode;
 use firmware_core::fault::Fault;
 use host_sim::pil::{self, QemuDrive};
-use host_sim::runner::{Drive, Runner};
+use host_sim::runner::Runner;
 use host_sim::scenario::Scenario;
 use servo_link::frame::{Kind, MAX_FRAME, SYNC, encode};
 use servo_link::message::MeasurementFrame;
@@ -137,37 +135,40 @@ fn bad_frames_are_counted_and_refused_without_disturbing_the_run() {
     drive.stop().unwrap();
 }
 
-/// Frames stop for longer than the firmware's 0.5 s watchdog: both axes trip to the safe state
-/// and say so in the next answer.
+/// The lost link in both structures: the host runs the arm with the firmware in QEMU, goes
+/// silent for 0.6 s at 0.25 s (past the firmware's 0.5 s timer watchdog), then sends again:
+/// both axes report the watchdog in the first answer after the silence, both left operation
+/// enabled in that tick (quick stop on their own feedback, then hold), and no joint moves
+/// faster than the circle did (0.6 rad/s; a falling shoulder passes 2 rad/s within 0.1 s).
 #[test]
 #[ignore = "needs QEMU and the PIL firmware: scripts/pil-run"]
-fn silence_trips_the_watchdog_to_the_safe_state() {
-    let sc = short();
-    let host = Runner::new(&sc).unwrap();
-    let mut drive = QemuDrive::start("qemu-system-arm", &firmware(), host.design()).unwrap();
-    let mut m = MeasurementFrame {
-        seq: 1,
-        encoder: [0, 0],
-        current: [0.0, 0.0],
-        bus_voltage: 48.0,
-        control: None,
-    };
-    for k in 1..=100 {
-        m.seq = k;
-        let c = drive.tick(&m).unwrap();
-        assert_eq!(c.fault, [None, None], "tick {k}");
+fn silence_trips_the_watchdog_and_the_arm_is_held() {
+    for file in ["pil-link-loss.toml", "pil-link-loss-cascade.toml"] {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios")
+            .join(file);
+        let sc = Scenario::load(&p).unwrap();
+        let mut host = Runner::new(&sc).unwrap();
+        let mut drive = QemuDrive::start("qemu-system-arm", &firmware(), host.design()).unwrap();
+        let (_, m) = host.run_with(&mut drive, |_| {}).unwrap();
+        let at = sc.faults[0].at();
+        assert_eq!(m.faults.len(), 2, "{file}: {:?}", m.faults);
+        for f in &m.faults {
+            assert_eq!(f.fault, Fault::Watchdog, "{file}");
+            // the silence comes before tick 5000's measurement, which the trip answers
+            assert!((f.t - at).abs() < 1e-9, "{file}: {}", f.t);
+        }
+        assert_eq!(m.reactions, [Some(m.faults[0].t); 2], "{file}");
+        for w in m.peak_speed_after_fault {
+            assert!(w < 0.6, "{file}: {w} rad/s");
+        }
+        let log = drive.stop().unwrap();
+        assert!(
+            log.contains("PIL watchdog: silent after tick 4999"),
+            "{log}"
+        );
+        assert!(log.contains("faults watchdog,watchdog"), "{log}");
     }
-    std::thread::sleep(Duration::from_millis(1200));
-    m.seq = 101;
-    let c = drive.tick(&m).unwrap();
-    for j in firmware_core::joint::Joint::ALL {
-        assert_eq!(c.fault(j), Ok(Some(Fault::Watchdog)));
-        assert_eq!(c.mode(j), Ok(Mode::Disabled));
-        assert_eq!(c.duty[j.index()], 0.0);
-    }
-    let log = drive.stop().unwrap();
-    assert!(log.contains("PIL watchdog: silent after tick 100"), "{log}");
-    assert!(log.contains("faults watchdog,watchdog"), "{log}");
 }
 
 /// A setup the firmware must refuse comes back naming the field.

@@ -182,6 +182,7 @@ fn step_scenario_meets_its_bounds() {
 #[test]
 fn injected_faults_are_detected_and_every_axis_reacts_at_once() {
     let h = 50e-6;
+    let mut cases = Vec::new();
     for (file, fault, within) in [
         ("fault-encoder-freeze", "ArmatureResidual", 3.5e-3),
         ("fault-current-offset", "ArmatureResidual", h),
@@ -189,8 +190,15 @@ fn injected_faults_are_detected_and_every_axis_reacts_at_once() {
         ("fault-undervoltage", "UnderVoltage", h),
         ("fault-bus-loss", "UnderVoltage", h),
     ] {
-        for suffix in ["", "-computed-torque"] {
-            let file = format!("{file}{suffix}.toml");
+        cases.push((format!("{file}.toml"), fault, within));
+        cases.push((format!("{file}-computed-torque.toml"), fault, within));
+    }
+    // the lost link: the trip comes with the first measurement after the silence
+    for file in ["pil-link-loss.toml", "pil-link-loss-cascade.toml"] {
+        cases.push((file.into(), "Watchdog", h));
+    }
+    for (file, fault, within) in cases {
+        {
             let sc = scenario(&file);
             let at = sc.faults[0].at();
             let (_, m) = run(&sc);

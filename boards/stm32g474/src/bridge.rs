@@ -3,14 +3,16 @@
 //!
 //! Leg A on CH1/CH1N, leg B on CH2/CH2N; a duty `d ∈ [-1, 1]` sets leg A to `(1 + d)/2` and
 //! leg B to `(1 − d)/2`, so the armature sees `d · V_bus` on average with the ripple at twice
-//! the PWM frequency. The safe state is the main-output enable off (`MOE = 0`): every switch
-//! open, the motor coasts, as the simulator's bridge-off.
+//! the PWM frequency. Braking is both legs at duty 0 (the low sides on all period). Off is the
+//! main-output enable cleared (`MOE = 0`): every switch open, the motor current freewheels
+//! through the body diodes, as the simulator's bridge-off.
 //!
 //! TIM1's internal channel 6 (PWM mode 2, `CCR6 = ARR − 1`) rises just before the top of the
 //! count, where every high-side switch is off and the low-side shunts carry the armature
 //! current: its TRGO2 starts the ADC's injected conversions there. TIM8 starts with TIM1
 //! (trigger mode on ITR0), so both bridges switch in phase.
 
+use firmware_core::bridge::Bridge;
 use stm32g4::stm32g474::tim1::RegisterBlock;
 
 use crate::clock::SYSCLK_HZ;
@@ -94,6 +96,36 @@ pub fn set_duty(tim: &RegisterBlock, d: f32) {
     let a = ((1.0 + d) * 0.5 * ARR as f32) as u32;
     tim.ccr(0).write(|w| w.ccr().set(a));
     tim.ccr(1).write(|w| w.ccr().set(ARR - a.min(ARR)));
+}
+
+/// Both low sides on, both high sides off (dynamic braking, SPEC section 6): both legs at
+/// duty 0, so the complementary (low-side) outputs conduct the whole period. The outputs must
+/// be enabled ([`enable`]).
+#[inline]
+pub fn set_brake(tim: &RegisterBlock) {
+    tim.ccr(0).write(|w| w.ccr().set(0));
+    tim.ccr(1).write(|w| w.ccr().set(0));
+}
+
+/// Put the bridge in `state` for the next period: switching at `duty`, braking, or off.
+/// Returns whether the outputs are now enabled (`on` is whether they were).
+#[inline]
+pub fn apply(tim: &RegisterBlock, state: Bridge, duty: f32, on: bool) -> bool {
+    let want = match state {
+        Bridge::Switching => {
+            set_duty(tim, duty);
+            true
+        }
+        Bridge::Brake => {
+            set_brake(tim);
+            true
+        }
+        Bridge::Off => false,
+    };
+    if want != on {
+        enable(tim, want);
+    }
+    want
 }
 
 /// Switch the outputs on (the bridge drives) or off (every switch open: the safe state).

@@ -9,7 +9,9 @@
 //! * the control tick runs in the ADC end-of-sequence interrupt, 20 kHz: the current loops
 //!   every tick, velocity loops every 4th, position loops and the arm task every 20th
 //!   ([`firmware_core::servo::ArmServo`], configured by [`config`]);
-//! * a disabled or faulted axis turns its bridge off (main-output enable cleared);
+//! * each axis' bridge in the state its command says: switching, braking (both low sides on)
+//!   or off (main-output enable cleared); a fault's reaction decides which (firmware-core's
+//!   `fault::reaction`);
 //! * defmt over RTT: a status line every 0.2 s with the interrupt's DWT cycle count;
 //! * the panic handler turns both bridges off before it reports;
 //! * `--features bench`: no motor control; the hot functions are timed with DWT CYCCNT.
@@ -35,7 +37,6 @@ use cortex_m::peripheral::DWT;
 use cortex_m_rt::entry;
 use critical_section::Mutex;
 use defmt_rtt as _;
-use firmware_core::cascade::Mode;
 use firmware_core::servo::{ArmServo, ServoInputs};
 use stm32g4::stm32g474::{self as pac, ADC1, TIM1, TIM3, TIM4, TIM8, interrupt};
 
@@ -211,16 +212,11 @@ fn ADC1_2() {
         };
         let o = d.servo.tick(&x);
         let [c0, c1] = &o.commands;
-        bridge::set_duty(&d.tim1, c0.duty);
-        bridge::set_duty(&d.tim8, c1.duty);
-        let want = [c0.mode != Mode::Disabled, c1.mode != Mode::Disabled];
-        if want[0] != d.on[0] {
-            bridge::enable(&d.tim1, want[0]);
-        }
-        if want[1] != d.on[1] {
-            bridge::enable(&d.tim8, want[1]);
-        }
-        d.on = want;
+        // the bridge state each axis commands: switching, braking or off
+        d.on = [
+            bridge::apply(&d.tim1, c0.bridge, c0.duty, d.on[0]),
+            bridge::apply(&d.tim8, c1.bridge, c1.duty, d.on[1]),
+        ];
         let status = STATUS.borrow(cs);
         let last = status.get();
         let cycles = DWT::cycle_count().wrapping_sub(start);

@@ -14,7 +14,7 @@ pub mod metrics;
 pub mod setup;
 
 use firmware_core::cascade::{CascadeConfig, Mode, Setpoint};
-use firmware_core::design::ArmDesign;
+use firmware_core::design::{ArmDesign, LINK_WATCHDOG_TIME};
 use std::convert::Infallible;
 
 use firmware_core::fault::Fault;
@@ -119,6 +119,14 @@ pub struct TraceRow {
 pub trait Drive {
     /// Answer tick `m.seq`'s measurement.
     fn tick(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String>;
+
+    /// The host stays silent for `seconds` before its next measurement (a lost link; the
+    /// simulated plant pauses with it). By default nothing happens: a drive without a link
+    /// watchdog.
+    fn silence(&mut self, seconds: f64) -> Result<(), String> {
+        let _ = seconds;
+        Ok(())
+    }
 }
 
 /// The in-process stack's answer to `m`: no link, so its link counters stay at zero.
@@ -134,6 +142,15 @@ impl Drive for ArmServo {
             refused,
             ..in_process_answer(m, &out)
         })
+    }
+
+    /// The boards' link watchdog: a silence longer than [`LINK_WATCHDOG_TIME`] trips
+    /// [`Fault::Watchdog`] on both axes (the QEMU firmware times it with its own timer).
+    fn silence(&mut self, seconds: f64) -> Result<(), String> {
+        if seconds > f64::from(LINK_WATCHDOG_TIME) {
+            self.trip(Fault::Watchdog);
+        }
+        Ok(())
     }
 }
 
@@ -159,6 +176,8 @@ pub struct Runner {
     /// Each H-bridge's state over the next tick.
     bridge: [Bridge; 2],
     experiment: Option<Excitation>,
+    /// A host silence due before the next measurement, s.
+    silence: Option<f64>,
     last_measured: [[f64; 3]; 2],
     configs: [CascadeConfig; 2],
     truth_friction: [Option<LugreParams>; 2],
@@ -214,6 +233,7 @@ impl Runner {
             metrics: MetricsAccumulator::default(),
             bridge: [Bridge::Off; 2],
             experiment,
+            silence: None,
             last_measured: [[0.0; 3]; 2],
             configs: setup.config.drives,
             truth_friction: setup.truth_friction,
@@ -275,6 +295,7 @@ impl Runner {
                     );
                 }
                 FaultInjection::BusUndervoltage { voltage, .. } => self.bus = voltage,
+                FaultInjection::LinkLoss { silence, .. } => self.silence = Some(silence),
             }
         }
     }
@@ -282,6 +303,10 @@ impl Runner {
     /// One control tick; returns the row when the tick is recorded.
     pub fn step(&mut self) -> Option<TraceRow> {
         let (t, frame) = self.sample();
+        if let Some(s) = self.silence.take() {
+            // the in-process stack cannot fail to be silent
+            let _ = Drive::silence(&mut self.servo, s);
+        }
         let x = ServoInputs::from(&frame);
         let out = if self.experiment.is_some() {
             self.servo.tick_with(&x, &self.setpoints)
@@ -306,6 +331,9 @@ impl Runner {
             return Err("another drive runs scenarios, not experiments".into());
         }
         let (t, frame) = self.sample();
+        if let Some(s) = self.silence.take() {
+            drive.silence(s)?;
+        }
         let cmd = drive.tick(&frame)?;
         let unknown = |e: servo_link::message::UnknownCode| format!("tick {}: {e}", frame.seq);
         for j in Joint::ALL {

@@ -38,6 +38,14 @@ pub enum FaultInjection {
         /// The stop, relative to the joint angle at `at` (rad) and its direction.
         stop: HardStop,
     },
+    /// The host goes silent for `silence` s at `at` (the plant pauses with it): a drive's link
+    /// watchdog trips if the silence exceeds its period.
+    LinkLoss {
+        /// Time, s.
+        at: f64,
+        /// Length of the silence, s, in `[0, 10]`.
+        silence: f64,
+    },
     /// The bus voltage drops.
     BusUndervoltage {
         /// Time, s.
@@ -54,6 +62,7 @@ impl FaultInjection {
             Self::EncoderFreeze { at, .. }
             | Self::CurrentOffset { at, .. }
             | Self::HardStop { at, .. }
+            | Self::LinkLoss { at, .. }
             | Self::BusUndervoltage { at, .. } => at,
         }
     }

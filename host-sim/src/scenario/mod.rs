@@ -317,6 +317,14 @@ impl Scenario {
             if let FaultInjection::CurrentOffset { offset, .. } = *f {
                 finite(offset, &format!("faults[{k}].offset"))?;
             }
+            if let FaultInjection::LinkLoss { silence, .. } = *f {
+                check(
+                    (0.0..=10.0).contains(&silence),
+                    &format!("faults[{k}].silence"),
+                    silence,
+                    "must be in [0, 10] s",
+                )?;
+            }
         }
         Ok(())
     }

@@ -28,15 +28,15 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::debug::{self, EXIT_SUCCESS};
 use firmware_core::fault::Fault;
 use firmware_core::joint::Joint;
-use firmware_core::servo::{ArmServo, ServoInputs};
+use firmware_core::servo::ArmServo;
 use report::{fault_name, line};
 use servo_link::frame::{Decoder, Kind, MAX_FRAME, decode, encode};
-use servo_link::message::{CommandFrame, MeasurementFrame, Setup, SetupError, SetupReply};
+use servo_link::message::{CommandFrame, MeasurementFrame, Setup, SetupError, SetupReply, serve};
 
 /// Core clock of the MPS2 AN386, Hz.
 const CORE_HZ: u32 = 25_000_000;
 /// Silence after which the axes trip, s.
-pub const WATCHDOG_S: f32 = 0.5;
+pub const WATCHDOG_S: f32 = firmware_core::design::LINK_WATCHDOG_TIME;
 const WATCHDOG_COUNTS: u32 = (WATCHDOG_S * CORE_HZ as f32) as u32;
 const SYST_MASK: u32 = 0x00ff_ffff;
 
@@ -135,9 +135,18 @@ fn main() -> ! {
             },
             Kind::Measurement => match (decode::<MeasurementFrame>(payload), &mut s.servo) {
                 (Ok(m), Some(servo)) if m.seq == s.expected => {
-                    let o = servo.tick(&ServoInputs::from(&m));
-                    let c =
-                        CommandFrame::from_outputs(m.seq, &o, decoder.stats(), s.late, s.malformed);
+                    // the host's command (if any), then the tick: as in process
+                    let (o, refused) = serve(servo, &m);
+                    let c = CommandFrame {
+                        refused,
+                        ..CommandFrame::from_outputs(
+                            m.seq,
+                            &o,
+                            decoder.stats(),
+                            s.late,
+                            s.malformed,
+                        )
+                    };
                     s.last = Some(c);
                     s.expected = s.expected.wrapping_add(1);
                     s.silence = 0;
