@@ -8,21 +8,34 @@
 //! | 1 | sliding: 0.5 rad/s with a tracking error |
 //! | 2 | saturated: a far setpoint, loops at their limits |
 //! | 3 | faulted: 100 A measured (the fault path) |
+//!
+//! The arm task's reference ([`Bench::arm_reference`]) has cases of its own: the default
+//! scenario's circle sampled at [`REFERENCE_TICKS`] (20 kHz ticks since the motion started).
 #![no_std]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 use firmware_core::arm::Arm;
 use firmware_core::arm::computed_torque::{ComputedTorque, JointReference};
+use firmware_core::arm::kinematics::Elbow;
 use firmware_core::cascade::{Cascade, CascadeConfig, Command, Measurement, Mode, Setpoint};
 use firmware_core::fault::{FaultInputs, FaultMonitor};
 use firmware_core::friction::compensation::CompensationConfig;
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
+use firmware_core::trajectory::{CircleParams, Reference, ReferenceConfig};
 use nalgebra::Vector2;
 
 /// Names of the input cases, by number.
 pub const CASES: [&str; 4] = ["rest", "sliding", "saturated", "faulted"];
+
+/// Control tick of the reference cases, s.
+pub const REFERENCE_TICK: f32 = 50e-6;
+/// The reference cases: ticks since the motion started (0.5 s: on the ramp-in; 10 s; one day;
+/// 1e6 s), by number.
+pub const REFERENCE_TICKS: [u64; 4] = [10_000, 200_000, 1_728_000_000, 20_000_000_000];
+/// Names of the reference cases.
+pub const REFERENCE_CASES: [&str; 4] = ["ramp", "10s", "86400s", "1e6s"];
 
 /// Every object a hot function needs, built once.
 pub struct Bench {
@@ -33,6 +46,7 @@ pub struct Bench {
     observer_state: ObserverState,
     ct: ComputedTorque<f32>,
     monitor: FaultMonitor,
+    reference: Reference<f32>,
     /// Accumulates every result so that no call is optimised away.
     pub sink: f32,
 }
@@ -103,6 +117,16 @@ impl Bench {
         let ct =
             ComputedTorque::new(Arm::<f32>::paper(), [987.0; 2], [62.8; 2]).map_err(|_| 4u32)?;
         let monitor = FaultMonitor::new(&cfg.faults).map_err(|_| 5u32)?;
+        let circle = ReferenceConfig::Circle(CircleParams {
+            centre: [1.2, 0.4],
+            radius: 0.25,
+            period: 5.0,
+            start_phase: 0.0,
+            ramp_time: 1.0,
+            elbow: Elbow::Positive,
+            margin: 0.02,
+        });
+        let reference = Reference::new(&circle, &Arm::paper()).map_err(|_| 6u32)?;
         Ok(Self {
             template: axis,
             axis,
@@ -110,6 +134,7 @@ impl Bench {
             observer_state: ObserverState::default(),
             ct,
             monitor,
+            reference,
             sink: 0.0,
         })
     }
@@ -182,6 +207,15 @@ impl Bench {
         } else {
             0.0
         };
+    }
+
+    /// The arm task's reference: the default circle (IK, joint velocity and acceleration) at
+    /// reference case `case`'s tick, time `k h` in f32.
+    #[inline(always)]
+    pub fn arm_reference(&mut self, case: u32) {
+        let k = REFERENCE_TICKS[(case & 3) as usize];
+        let r = self.reference.joint(k as f32 * REFERENCE_TICK);
+        self.sink += r.q.x + r.qd.y + r.qdd.x;
     }
 
     /// Nothing but the sink: the call overhead a counter subtracts.

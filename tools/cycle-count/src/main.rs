@@ -24,6 +24,8 @@ const SIZE: u64 = 4 << 20;
 /// Unmapped return address: the emulation stops when the callee returns here.
 const SENTINEL: u64 = 0x0300_0000;
 const CASES: [&str; 4] = ["rest", "sliding", "saturated", "faulted"];
+/// The arm-reference cases (boards/hot-cases `REFERENCE_CASES`: ticks since the motion started).
+const REFERENCE_CASES: [&str; 4] = ["ramp", "10s", "86400s", "1e6s"];
 /// Clock of the STM32G4 the budget is stated for.
 const CLOCK_HZ: f64 = 170e6;
 
@@ -275,6 +277,17 @@ fn run(elf_path: &str) -> Result<Value, String> {
             "fault_monitor_check",
             case,
             emu.call(sym("bench_fault_monitor")?, arg)?,
+            base,
+        );
+    }
+    // the arm task's reference has cases of its own (boards/hot-cases REFERENCE_TICKS)
+    for (k, case) in REFERENCE_CASES.iter().enumerate() {
+        let arg = k as u64;
+        let base = emu.call(sym("bench_empty")?, arg)?;
+        push(
+            "arm_reference",
+            case,
+            emu.call(sym("bench_arm_reference")?, arg)?,
             base,
         );
     }

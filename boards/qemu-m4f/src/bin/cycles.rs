@@ -92,6 +92,8 @@ entries! {
     bench_computed_torque => computed_torque;
     /// One fault-monitor check.
     bench_fault_monitor => fault_monitor;
+    /// The arm task's reference (its own cases: `hot_cases::REFERENCE_TICKS`).
+    bench_arm_reference => arm_reference;
     /// The call overhead.
     bench_empty => empty;
 }
@@ -112,6 +114,7 @@ fn main() -> ! {
         bench_lugre_observer(case);
         bench_computed_torque(case);
         bench_fault_monitor(case);
+        bench_arm_reference(case);
         bench_empty(case);
     }
     debug::exit(if ok { EXIT_SUCCESS } else { EXIT_FAILURE });
