@@ -20,9 +20,10 @@
 //!
 //! O(1), fixed memory, no panics; construction validates everything.
 //!
-//! Time is kept as a 64-bit tick count (it does not wrap: 29 million years at 20 kHz) and
-//! evaluated as `k as f32 * h`: exact up to `k = 2^24` (14 min at 20 kHz), after which the
-//! reference time coarsens to a few ticks (a bounded reference phase is still to come).
+//! Time is a 64-bit count of ticks since power-up (it does not wrap: 29 million years at
+//! 20 kHz); the reference is sampled at the integer tick count since it started
+//! ([`TickReference`]: a circle's phase is a 64-bit fraction of a turn, exact at any count),
+//! so only bounded quantities reach f32 and the arm behaves the same after any uptime.
 
 use nalgebra::Vector2;
 
@@ -36,7 +37,7 @@ use crate::friction::StaticFriction;
 use crate::friction::adaptation::{LevelAdaptation, LevelAdaptationConfig};
 use crate::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
 use crate::joint::Joint;
-use crate::trajectory::{Reference, ReferenceConfig};
+use crate::trajectory::{ReferenceConfig, TickReference};
 
 /// How the arm-level controller drives the two axes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -196,17 +197,18 @@ pub struct ArmServo {
     drives: [Cascade; 2],
     encoders: [Encoder; 2],
     origin: [f32; 2],
-    reference: Reference<f32>,
+    reference: TickReference,
     ct: ComputedTorque<f32>,
     structure: Structure,
     /// The computed-torque structure's friction term per joint.
     friction_terms: [FrictionTerm; 2],
     /// Per joint `1 / (N Kt)`, A/(N m).
     amps_per_nm: [f32; 2],
-    tick_period: f32,
     position_divider: u32,
-    /// Ticks done.
+    /// Ticks since power-up.
     tick: u64,
+    /// The tick at which the reference started (its time zero).
+    reference_start: u64,
     countdown: u32,
     setpoints: [Setpoint; 2],
     now: JointReference<f32>,
@@ -234,6 +236,13 @@ impl ArmServo {
     /// tick period or position divider; `NonFinite("origin")`. The joints may differ in motor,
     /// gear and limits.
     pub fn new(cfg: &ArmServoConfig) -> Result<Self, ConfigError> {
+        Self::starting_at(cfg, 0)
+    }
+
+    /// As [`ArmServo::new`], with the tick counter at `uptime` (ticks since power-up) and the
+    /// reference starting there: the first tick is `uptime + 1`, the first arm task samples
+    /// the reference at 1 tick.
+    pub fn starting_at(cfg: &ArmServoConfig, uptime: u64) -> Result<Self, ConfigError> {
         let [c0, c1] = &cfg.drives;
         let d0 = Cascade::new(c0).map_err(|e| e.within("drives"))?;
         let d1 = Cascade::new(c1).map_err(|e| e.within("drives"))?;
@@ -245,8 +254,8 @@ impl ArmServo {
         let e1 = Encoder::new(e1).map_err(|e| e.within("encoders"))?;
         check::finite(cfg.origin[0], "origin")?;
         check::finite(cfg.origin[1], "origin")?;
-        let reference =
-            Reference::new(&cfg.reference, &cfg.arm).map_err(|e| e.within("reference"))?;
+        let reference = TickReference::new(&cfg.reference, &cfg.arm, c0.tick_period)
+            .map_err(|e| e.within("reference"))?;
         let (kp, kv) = cfg.computed_torque_gains;
         let ct = ComputedTorque::new(cfg.arm, kp, kv)?;
         let hp = c0.tick_period * c0.position_divider as f32;
@@ -256,7 +265,7 @@ impl ArmServo {
         };
         let [f0, f1] = &cfg.friction;
         let friction_terms = [term(f0)?, term(f1)?];
-        let now = reference.joint(0.0);
+        let now = reference.joint(0);
         let mut me = Self {
             drives: [d0, d1],
             encoders: [e0, e1],
@@ -266,9 +275,9 @@ impl ArmServo {
             structure: cfg.structure,
             friction_terms,
             amps_per_nm: [c0, c1].map(|c| c.motor.current_for_torque(1.0)),
-            tick_period: c0.tick_period,
             position_divider: c0.position_divider,
-            tick: 0,
+            tick: uptime,
+            reference_start: uptime,
             countdown: 0,
             setpoints: [Setpoint::default(); 2],
             now,
@@ -341,7 +350,7 @@ impl ArmServo {
         self.friction_terms.map(|t| t.level())
     }
 
-    /// Ticks done.
+    /// Ticks since power-up (the `uptime` it was built at plus the ticks done).
     pub const fn ticks(&self) -> u64 {
         self.tick
     }
@@ -415,10 +424,11 @@ impl ArmServo {
         }
     }
 
-    /// The arm task at `t_k = k h`.
+    /// The arm task at `t_k = k h`, `k` the ticks since the reference started.
     fn arm_task(&mut self, m: &[Measurement; 2]) {
-        let t = self.tick as f32 * self.tick_period;
-        let r = self.reference.joint(t);
+        let r = self
+            .reference
+            .joint(self.tick.wrapping_sub(self.reference_start));
         self.now = r;
         match self.structure {
             Structure::Cascade => {

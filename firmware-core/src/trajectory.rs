@@ -5,13 +5,20 @@
 //!   `qdd_d = J^-1 (pddot - Jdot qd_d)`.
 //! * [`MinimumJerk`]: joint-space point-to-point, `q(τ) = q0 + Δ (10 τ^3 - 15 τ^4 + 6 τ^5)`.
 //! * [`Step`]: a joint-space step at a given time.
+//!
+//! [`Reference`] samples any of them at a time `t` (s). A drive samples [`TickReference`]
+//! instead, at the integer count of ticks since the reference started, so that nothing it
+//! converts to f32 grows with the time in motion (a circle's phase is a [`TurnPhase`]).
+
+mod phase;
 
 use nalgebra::Vector2;
 
 use crate::arm::computed_torque::JointReference;
 use crate::arm::kinematics::Elbow;
 use crate::arm::{Arm, ArmScalar, lit, non_negative, positive};
-use crate::error::{ConfigError, ErrorKind};
+use crate::error::{ConfigError, ErrorKind, check};
+pub use phase::TurnPhase;
 
 /// A task-space reference: position, velocity, acceleration (m, m/s, m/s^2).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -109,7 +116,12 @@ impl<T: ArmScalar> Circle<T> {
 
     /// Task-space reference at time `t` (s; clamped to `t >= 0`).
     pub fn task(&self, t: T) -> TaskReference<T> {
-        let (phi, w, a) = self.phase(t);
+        self.task_at(self.phase(t))
+    }
+
+    /// Task-space reference at phase `φ` (rad), rate `ω` (rad/s) and acceleration `α`
+    /// (rad/s^2): `p = c + r (cos φ, sin φ)`, `ṗ = r ω t̂`, `p̈ = r α t̂ - r ω² n̂`.
+    fn task_at(&self, (phi, w, a): (T, T, T)) -> TaskReference<T> {
         let (s, c) = phi.sin_cos_fast();
         let r = self.c.radius;
         let tangent = Vector2::new(-s, c);
@@ -136,7 +148,13 @@ impl<T: ArmScalar> Circle<T> {
     /// assert!(((p.x - 1.2).hypot(p.y - 0.4) - 0.25).abs() < 1e-12);
     /// ```
     pub fn joint(&self, t: T) -> JointReference<T> {
-        let task = self.task(t);
+        self.joint_at(self.phase(t))
+    }
+
+    /// Joint-space reference at phase, rate and acceleration `(φ, ω, α)` (see
+    /// [`Circle::joint`]).
+    fn joint_at(&self, phase: (T, T, T)) -> JointReference<T> {
+        let task = self.task_at(phase);
         let arm = &self.arm;
         let q = match arm.inverse_kinematics(&task.p, self.c.elbow) {
             Ok(q) => q,
@@ -202,10 +220,13 @@ impl<T: ArmScalar> MinimumJerk<T> {
     /// assert!((mid.qd.x - 15.0 / 8.0 * 0.5).abs() < 1e-12);
     /// ```
     pub fn sample(&self, t: T) -> JointReference<T> {
+        self.sample_elapsed(t - self.start)
+    }
+
+    /// Reference `elapsed` s after the start (negative: before it).
+    fn sample_elapsed(&self, elapsed: T) -> JointReference<T> {
         let d = self.to - self.from;
-        let tau = ((t - self.start) / self.duration)
-            .max(T::zero())
-            .min(T::one());
+        let tau = (elapsed / self.duration).max(T::zero()).min(T::one());
         let (t2, t3) = (tau * tau, tau * tau * tau);
         let c = |x: f64| lit::<T>(x);
         let s = t3 * (c(10.0) - c(15.0) * tau + c(6.0) * t2);
@@ -236,7 +257,12 @@ pub struct Step<T: nalgebra::Scalar> {
 impl<T: ArmScalar> Step<T> {
     /// Reference at `t` (zero velocity and acceleration).
     pub fn sample(&self, t: T) -> JointReference<T> {
-        let q = if t >= self.at { self.to } else { self.from };
+        self.sample_after(t >= self.at)
+    }
+
+    /// At rest at `to` if `after`, else at `from`.
+    fn sample_after(&self, after: bool) -> JointReference<T> {
+        let q = if after { self.to } else { self.from };
         JointReference {
             q,
             qd: Vector2::zeros(),
@@ -364,6 +390,144 @@ impl<T: ArmScalar> Reference<T> {
             Self::Circle(c) => c.joint(t),
             Self::Step(s) => s.sample(t),
             Self::MinimumJerk(m) => m.sample(t),
+        }
+    }
+}
+
+/// A [`Reference`] on a drive's tick: sampled at `k`, the integer count of ticks since the
+/// reference started (time `t_k = k h`), so that it behaves the same at any uptime and after
+/// any time in motion. Only bounded quantities are converted to f32:
+///
+/// * circle: on the ramp-in (`k h < T_r`) the ramp's polynomial at `t = k h` in f32 (bounded by
+///   the ramp time; exact while `k < 2^24`); after it the phase
+///   `φ_k = φ0 + ω (k h - T_r/2)` as a [`TurnPhase`] (64-bit fraction of a turn, exact in `k`),
+///   reduced to `[-π, π]` before f32 sees it;
+/// * step: `k` against the first tick at or after `at`, `k_at = ceil(at / h)`, in integers;
+/// * minimum jerk: the time since the start `(k - k_s) h - δ` with `k_s = floor(start / h)`,
+///   `δ = start - k_s h` in `[0, h)`; `k - k_s` is clamped to the move (bounded by its duration).
+///
+/// The tick boundaries are computed once in f64 from `h` as f32 holds it.
+///
+/// ```
+/// use firmware_core::arm::{Arm, kinematics::Elbow};
+/// use firmware_core::trajectory::{CircleParams, ReferenceConfig, TickReference};
+/// let cfg = ReferenceConfig::Circle(CircleParams { centre: [1.2, 0.4], radius: 0.25, period: 5.0,
+///     start_phase: 0.0, ramp_time: 1.0, elbow: Elbow::Positive, margin: 0.02 });
+/// // a tick of 2^-14 s (16.384 kHz): the 5 s period is 81 920 ticks exactly
+/// let r = TickReference::new(&cfg, &Arm::paper(), 1.0 / 16384.0).unwrap();
+/// // 10^6 periods (58 days) after 3 s: the same point of the circle
+/// let (a, b) = (r.joint(49_152), r.joint(49_152 + 81_920 * 1_000_000));
+/// assert!((a.q - b.q).norm() < 1e-6 && (a.qd - b.qd).norm() < 1e-6);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct TickReference {
+    sampled: Sampled,
+}
+
+/// Each reference with its tick boundaries.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+enum Sampled {
+    Circle {
+        circle: Circle<f32>,
+        /// Tick period h, s.
+        h: f32,
+        /// First tick of the constant rate: `ceil(T_r / h)`.
+        ramp_end: u64,
+        /// `φ_k / 2π` from `φ0 / 2π - T_r / (2P)` at `k = 0`, `h / P` per tick.
+        phase: TurnPhase,
+    },
+    Step {
+        step: Step<f32>,
+        /// First tick at or after `at`: `ceil(at / h)` (0 for `at <= 0`).
+        at: u64,
+    },
+    MinimumJerk {
+        motion: MinimumJerk<f32>,
+        /// Tick period h, s.
+        h: f32,
+        /// `k_s = floor(start / h)`.
+        start: i64,
+        /// `δ = start - k_s h`, s, in `[0, h)`.
+        offset: f32,
+        /// `ceil(duration / h) + 2`: `k - k_s` past it is after the end.
+        end: i64,
+    },
+}
+
+impl TickReference {
+    /// Validate `cfg` as [`Reference::new`] does and the tick period `tick_period` (s, `> 0`;
+    /// `NonPositive("tick_period")`).
+    pub fn new(
+        cfg: &ReferenceConfig<f32>,
+        arm: &Arm<f32>,
+        tick_period: f32,
+    ) -> Result<Self, ConfigError> {
+        let h = check::positive(tick_period, "tick_period")?;
+        let h64 = f64::from(h);
+        // saturating float-to-int: a negative boundary is tick 0, a huge one never comes
+        let ceil_ticks = |t: f32| libm::ceil(f64::from(t) / h64) as u64;
+        let sampled = match Reference::new(cfg, arm)? {
+            Reference::Circle(circle) => {
+                let (period, tr) = (f64::from(circle.c.period), f64::from(circle.c.ramp_time));
+                let start = f64::from(circle.c.start_phase) / core::f64::consts::TAU;
+                Sampled::Circle {
+                    circle,
+                    h,
+                    ramp_end: ceil_ticks(circle.c.ramp_time),
+                    phase: TurnPhase::new(start - 0.5 * tr / period, h64 / period)
+                        .map_err(|e| e.within("period"))?,
+                }
+            }
+            Reference::Step(step) => Sampled::Step {
+                step,
+                at: ceil_ticks(step.at),
+            },
+            Reference::MinimumJerk(motion) => {
+                let s = f64::from(motion.start) / h64;
+                let whole = libm::floor(s);
+                Sampled::MinimumJerk {
+                    motion,
+                    h,
+                    start: whole as i64,
+                    offset: ((s - whole) * h64) as f32,
+                    end: (libm::ceil(f64::from(motion.duration) / h64) as i64).saturating_add(2),
+                }
+            }
+        };
+        Ok(Self { sampled })
+    }
+
+    /// Joint reference (position, velocity, acceleration) at tick `k` since the start.
+    pub fn joint(&self, k: u64) -> JointReference<f32> {
+        match &self.sampled {
+            Sampled::Circle {
+                circle,
+                h,
+                ramp_end,
+                phase,
+            } => {
+                if k < *ramp_end {
+                    circle.joint(k as f32 * h)
+                } else {
+                    // φ_k = φ0 + ω (k h - T_r/2), reduced to [-π, π]; constant rate ω
+                    circle.joint_at((phase.radians(k), circle.omega, 0.0))
+                }
+            }
+            Sampled::Step { step, at } => step.sample_after(k >= *at),
+            Sampled::MinimumJerk {
+                motion,
+                h,
+                start,
+                offset,
+                end,
+            } => {
+                // k - k_s, clamped to [-1, end]: bounded before it becomes f32
+                let since = i64::try_from(k).unwrap_or(i64::MAX).saturating_sub(*start);
+                let since = since.max(-1).min(*end);
+                motion.sample_elapsed(since as f32 * h - offset)
+            }
         }
     }
 }

@@ -23,7 +23,7 @@ use firmware_core::fault::{FaultInputs, FaultMonitor};
 use firmware_core::friction::compensation::CompensationConfig;
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
-use firmware_core::trajectory::{CircleParams, Reference, ReferenceConfig};
+use firmware_core::trajectory::{CircleParams, ReferenceConfig, TickReference};
 use nalgebra::Vector2;
 
 /// Names of the input cases, by number.
@@ -46,7 +46,7 @@ pub struct Bench {
     observer_state: ObserverState,
     ct: ComputedTorque<f32>,
     monitor: FaultMonitor,
-    reference: Reference<f32>,
+    reference: TickReference,
     /// Accumulates every result so that no call is optimised away.
     pub sink: f32,
 }
@@ -126,7 +126,8 @@ impl Bench {
             elbow: Elbow::Positive,
             margin: 0.02,
         });
-        let reference = Reference::new(&circle, &Arm::paper()).map_err(|_| 6u32)?;
+        let reference =
+            TickReference::new(&circle, &Arm::paper(), REFERENCE_TICK).map_err(|_| 6u32)?;
         Ok(Self {
             template: axis,
             axis,
@@ -210,11 +211,11 @@ impl Bench {
     }
 
     /// The arm task's reference: the default circle (IK, joint velocity and acceleration) at
-    /// reference case `case`'s tick, time `k h` in f32.
+    /// reference case `case`'s tick.
     #[inline(always)]
     pub fn arm_reference(&mut self, case: u32) {
         let k = REFERENCE_TICKS[(case & 3) as usize];
-        let r = self.reference.joint(k as f32 * REFERENCE_TICK);
+        let r = self.reference.joint(k);
         self.sink += r.q.x + r.qd.y + r.qdd.x;
     }
 
