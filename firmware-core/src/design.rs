@@ -531,7 +531,13 @@ impl ArmDesign {
     /// [`ArmDesign::config`], then the stack built from it, with every axis enabled in the
     /// structure's mode (see [`ArmServo::new`]).
     pub fn servo(&self) -> Result<ArmServo, DesignError> {
-        ArmServo::new(&self.config()?).map_err(|error| DesignError {
+        self.servo_at(0)
+    }
+
+    /// [`ArmDesign::servo`] with the stack's tick counter at `uptime` (ticks since power-up;
+    /// see [`ArmServo::starting_at`]).
+    pub fn servo_at(&self, uptime: u64) -> Result<ArmServo, DesignError> {
+        ArmServo::starting_at(&self.config()?, uptime).map_err(|error| DesignError {
             joint: None,
             part: Part::Stack,
             error,

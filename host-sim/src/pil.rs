@@ -56,7 +56,8 @@ pub struct QemuDrive {
 }
 
 impl QemuDrive {
-    /// Start `qemu` (e.g. `qemu-system-arm`) on `firmware` and send it `setup`; fails with the
+    /// Start `qemu` (e.g. `qemu-system-arm`) on `firmware` and send it `setup` (a runner's
+    /// [`Runner::link_setup`]); fails with the
     /// drive's message if it refuses the setup (naming the field), or if QEMU does not connect
     /// within 10 s.
     pub fn start(qemu: &str, firmware: &Path, setup: &Setup) -> Result<Self, String> {
@@ -293,7 +294,7 @@ pub fn compare(
     mut progress: impl FnMut(f64),
 ) -> Result<(Vec<TraceRow>, Metrics, PilReport), String> {
     let mut host = Runner::new(scenario)?;
-    let mut drive = QemuDrive::start(qemu, firmware, host.design())?;
+    let mut drive = QemuDrive::start(qemu, firmware, &host.link_setup())?;
     let mut pil = Runner::new(scenario)?;
     let total = host.total_ticks();
     let chunk = (total / 100).max(1);

@@ -2,6 +2,7 @@
 //! the wire unchanged; a design the drive must refuse is refused naming its field, on both
 //! sides of the wire.
 
+use firmware_core::design::ArmDesign;
 use firmware_core::design::{IdealGains, Loop, Part};
 use firmware_core::error::ErrorKind;
 use firmware_core::joint::Joint;
@@ -23,10 +24,18 @@ fn scenarios() -> Vec<(String, Scenario)> {
     v
 }
 
-/// `setup` through the encoder and the streaming decoder, and the frame's length.
-fn cross(setup: &Setup) -> (Setup, usize) {
+/// The largest uptime a setup can carry (its varint is longest).
+const UPTIME: u64 = u64::MAX;
+
+/// `design` at [`UPTIME`] as a setup through the encoder and the streaming decoder: the
+/// design received, and the frame's length.
+fn cross(design: &ArmDesign) -> (ArmDesign, usize) {
+    let setup = Setup {
+        design: *design,
+        uptime: UPTIME,
+    };
     let mut buf = [0u8; MAX_FRAME];
-    let n = encode(Kind::Setup, setup, &mut buf).expect("fits one frame");
+    let n = encode(Kind::Setup, &setup, &mut buf).expect("fits one frame");
     let mut d = Decoder::new();
     let mut got = None;
     for &b in &buf[..n] {
@@ -35,7 +44,9 @@ fn cross(setup: &Setup) -> (Setup, usize) {
             got = Some(decode::<Setup>(p).unwrap());
         }
     }
-    (got.expect("one frame"), n)
+    let got = got.expect("one frame");
+    assert_eq!(got.uptime, UPTIME);
+    (got.design, n)
 }
 
 #[test]

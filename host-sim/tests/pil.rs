@@ -65,7 +65,7 @@ fn pil_run_matches_the_host_build() {
 fn bad_frames_are_counted_and_refused_without_disturbing_the_run() {
     let sc = short();
     let mut host = Runner::new(&sc).unwrap();
-    let mut drive = QemuDrive::start("qemu-system-arm", &firmware(), host.design()).unwrap();
+    let mut drive = QemuDrive::start("qemu-system-arm", &firmware(), &host.link_setup()).unwrap();
     let mut pil = Runner::new(&sc).unwrap();
     let mut frame = [0u8; MAX_FRAME];
     for k in 1..=2000u32 {
@@ -144,7 +144,7 @@ fn bad_frames_are_counted_and_refused_without_disturbing_the_run() {
 fn silence_trips_the_watchdog_to_the_safe_state() {
     let sc = short();
     let host = Runner::new(&sc).unwrap();
-    let mut drive = QemuDrive::start("qemu-system-arm", &firmware(), host.design()).unwrap();
+    let mut drive = QemuDrive::start("qemu-system-arm", &firmware(), &host.link_setup()).unwrap();
     let mut m = MeasurementFrame {
         seq: 1,
         encoder: [0, 0],
@@ -174,10 +174,39 @@ fn silence_trips_the_watchdog_to_the_safe_state() {
 #[ignore = "needs QEMU and the PIL firmware: scripts/pil-run"]
 fn the_drive_refuses_a_bad_setup_naming_the_field() {
     let host = Runner::new(&short()).unwrap();
-    let mut bad = *host.design();
-    bad.velocity_divider = 0;
+    let mut bad = host.link_setup();
+    bad.design.velocity_divider = 0;
     let e = QemuDrive::start("qemu-system-arm", &firmware(), &bad)
         .err()
         .unwrap();
     assert!(e.contains("VelocityDivider: velocity_divider"), "{e}");
+}
+
+/// A drive 2.5 days up: the sequence number (its tick since power-up, mod 2^32) wraps from
+/// 2^32 - 1 to 0 half-way through a 1000-tick run. Nothing is refused as late, the firmware
+/// counts its 1000 ticks, and the run is bit-identical to the host build's and to a run
+/// started at power-up.
+#[test]
+#[ignore = "needs QEMU and the PIL firmware: scripts/pil-run"]
+fn the_sequence_number_wraps_without_a_fault() {
+    let mut sc = short();
+    sc.simulation.duration = 0.05;
+    let fresh = Runner::new(&sc).unwrap().run(|_| {});
+    let start_tick = (1u64 << 32) - 500;
+    sc.simulation.start_time = start_tick as f64 * sc.simulation.tick;
+    assert_eq!(sc.start_tick(), start_tick);
+    let (rows, m, r) = pil::compare(&sc, "qemu-system-arm", &firmware(), |_| {}).unwrap();
+    assert_eq!(r.ticks, 1000);
+    assert_eq!(r.max_joint_difference_rad, [0.0, 0.0]);
+    assert_eq!(r.differing_ticks, 0);
+    assert_eq!((r.drive.late, r.drive.malformed), (0, 0));
+    // the last answer is tick 2^32 + 500 since power-up
+    assert_eq!(r.drive.seq, 500);
+    assert!(m.faults.is_empty(), "{:?}", m.faults);
+    assert_eq!(rows, fresh.0);
+    assert!(
+        r.firmware_log.contains("PIL stop: ticks 1000 "),
+        "{}",
+        r.firmware_log
+    );
 }

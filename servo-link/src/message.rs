@@ -1,12 +1,14 @@
 //! The messages the frames carry.
 //!
-//! Session: the host sends one [`Setup`], firmware-core's [`ArmDesign`] as it is; the drive
-//! derives its configuration with [`ArmDesign::config`], builds
-//! [`ArmServo`](firmware_core::servo::ArmServo) and answers a [`SetupReply`] naming the refused
-//! field, if any. Then, once per control tick, the host sends a [`MeasurementFrame`] with
-//! sequence number `k` and the drive answers the [`CommandFrame`] of tick `k`. A measurement
-//! whose sequence is neither `k` (the next tick) nor `k − 1` (a retransmission: the stored
-//! answer is sent again) is counted as late and refused.
+//! Session: the host sends one [`Setup`], firmware-core's [`ArmDesign`] as it is and the
+//! uptime to start at; the drive derives its configuration with [`ArmDesign::config`], builds
+//! [`ArmServo`](firmware_core::servo::ArmServo) at that uptime and answers a [`SetupReply`]
+//! naming the refused field, if any. Then, once per control tick, the host sends a
+//! [`MeasurementFrame`] with sequence number `k` (the drive's tick since power-up, mod 2^32:
+//! the first is `uptime + 1`) and the drive answers the [`CommandFrame`] of tick `k`. A
+//! measurement whose sequence is neither `k` (the next tick) nor `k − 1` (a retransmission:
+//! the stored answer is sent again), both mod 2^32, is counted as late and refused: the
+//! sequence wraps from `2^32 − 1` to 0 (after 2.5 days at 20 kHz) like any other step.
 //!
 //! The setup carries the drive's description (motor, bandwidths, limits, friction model, arm,
 //! reference) rather than the derived gains: host and firmware then derive the same
@@ -22,8 +24,17 @@ use serde::{Deserialize, Serialize};
 
 use crate::frame::Stats;
 
-/// Everything the drive needs to build its two-joint stack: the drive's design.
-pub type Setup = ArmDesign;
+/// Everything the drive needs to build its two-joint stack: the drive's design, and its
+/// uptime (for a simulated drive that has been running before the session, e.g. a scenario's
+/// `simulation.start_time`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Setup {
+    /// The design, as [`ArmDesign::config`] takes it.
+    pub design: ArmDesign,
+    /// Ticks since power-up at which the stack starts
+    /// ([`ArmServo::starting_at`](firmware_core::servo::ArmServo::starting_at)).
+    pub uptime: u64,
+}
 
 /// A refused setup: a [`DesignError`] as sent (its strings borrowed from the frame).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -63,7 +74,7 @@ pub struct SetupReply<'a> {
 /// One tick's samples, host → drive.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct MeasurementFrame {
-    /// Tick number, from 1.
+    /// Tick number: the drive's tick since power-up, mod 2^32 (from `uptime + 1`).
     pub seq: u32,
     /// Encoder counter registers.
     pub encoder: [u16; 2],

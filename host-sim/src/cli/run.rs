@@ -98,8 +98,12 @@ pub fn run(a: &RunArgs) -> Result<(), String> {
     write_json(&mut staging, "summary.json", &case)?;
     report::run_plots(&mut staging, &rows)?;
     let files = staging.commit()?;
+    let uptime = match sc.simulation.start_time {
+        0.0 => String::new(),
+        t => format!(" from an uptime of {t} s"),
+    };
     println!(
-        "servo-sim run: {} ({:?}, {} s, plant friction {}, compensation {})",
+        "servo-sim run: {} ({:?}, {} s{uptime}, plant friction {}, compensation {})",
         sc.name,
         sc.control.structure,
         sc.simulation.duration,

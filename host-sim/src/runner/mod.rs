@@ -25,7 +25,7 @@ use firmware_core::servo::{ArmServo, ServoInputs, ServoOutputs};
 use firmware_core::trajectory::Reference;
 use nalgebra::Vector2;
 use servo_link::frame::Stats;
-use servo_link::message::{CommandFrame, MeasurementFrame};
+use servo_link::message::{CommandFrame, MeasurementFrame, Setup as LinkSetup};
 
 use crate::plant::arm_plant::ArmPlant;
 use crate::scenario::{FaultInjection, LoopKind, Scenario};
@@ -142,7 +142,10 @@ pub struct Runner {
     truth: Reference<f64>,
     duty: [f32; 2],
     bus: f64,
+    /// Ticks done in this run.
     tick: u64,
+    /// The drive's tick count when the run started (`simulation.start_time`).
+    start_tick: u64,
     h: f64,
     /// Experiment setpoints, refreshed at the position rate.
     setpoints: [Setpoint; 2],
@@ -170,7 +173,9 @@ impl Runner {
         let h = sc.simulation.tick;
         let mut plant = ArmPlant::new(&setup.arm, &setup.joints, h, sc.simulation.substeps)?;
         let sensors = Sensors::new(&sc.sensors, sc.simulation.seed)?;
-        let mut servo = ArmServo::new(&setup.config).map_err(|e| format!("control: {e}"))?;
+        let start_tick = sc.start_tick();
+        let mut servo = ArmServo::starting_at(&setup.config, start_tick)
+            .map_err(|e| format!("control: {e}"))?;
         // start at rest on the reference
         let r0 = setup.reference.joint(0.0);
         plant.set_state([r0.q.x, r0.q.y], [0.0; 2]);
@@ -200,6 +205,7 @@ impl Runner {
             duty: [0.0; 2],
             bus: sc.motor.bus_voltage,
             tick: 0,
+            start_tick,
             h,
             setpoints: [Setpoint::default(); 2],
             friction_estimate: [0.0; 2],
@@ -213,9 +219,17 @@ impl Runner {
         })
     }
 
-    /// What the drive is sent at start: its design.
+    /// The drive's design.
     pub fn design(&self) -> &ArmDesign {
         &self.design
+    }
+
+    /// What a drive over the link is sent at start: the design and the uptime to start at.
+    pub fn link_setup(&self) -> LinkSetup {
+        LinkSetup {
+            design: self.design,
+            uptime: self.start_tick,
+        }
     }
 
     /// The plant's true friction parameters at joint `j` (`None` for a friction-free plant).
@@ -328,7 +342,8 @@ impl Runner {
         self.inject(t);
         let bus = self.sensors.bus(self.bus);
         let mut frame = MeasurementFrame {
-            seq: self.tick as u32,
+            // the drive's tick since power-up, mod 2^32 (it wraps after 2.5 days at 20 kHz)
+            seq: self.start_tick.wrapping_add(self.tick) as u32,
             bus_voltage: bus,
             ..MeasurementFrame::default()
         };

@@ -102,6 +102,12 @@ fn default_name() -> String {
 pub struct Simulation {
     /// Simulated time, s.
     pub duration: f64,
+    /// The drive's uptime when the run starts, s, finite and `>= 0` (default 0): its tick
+    /// counter starts at `round(start_time / tick)` (the link's sequence numbers with it, mod
+    /// 2^32). The motion starts with the run: the trajectory, the injected faults' `at`, the
+    /// duration and the trace's times are all relative to the run's start.
+    #[serde(default)]
+    pub start_time: f64,
     /// Control tick, s.
     #[serde(default = "tick")]
     pub tick: f64,
@@ -233,6 +239,11 @@ impl Scenario {
         (self.simulation.duration / self.simulation.tick).round() as u64
     }
 
+    /// The drive's tick count when the run starts: `start_time / tick`, rounded.
+    pub fn start_tick(&self) -> u64 {
+        (self.simulation.start_time / self.simulation.tick).round() as u64
+    }
+
     /// The embedded default.
     pub fn default_scenario() -> Self {
         Self::from_toml(DEFAULT_TOML).unwrap_or_else(|e| panic!("embedded default scenario: {e}"))
@@ -275,6 +286,20 @@ impl Scenario {
             "simulation.tick",
             s.tick,
             "must be in (0, 0.01] s",
+        )?;
+        check(
+            s.start_time.is_finite() && s.start_time >= 0.0,
+            "simulation.start_time",
+            s.start_time,
+            "must be finite and >= 0",
+        )?;
+        // 2^53 ticks: exact in f64, and no overflow of the u64 tick count
+        let max_ticks = 2f64.powi(53);
+        check(
+            s.start_time / s.tick <= max_ticks,
+            "simulation.start_time",
+            s.start_time,
+            &format!("must be at most 2^53 ticks ({:e} s)", max_ticks * s.tick),
         )?;
         for (v, f) in [
             (s.velocity_divider, "simulation.velocity_divider"),

@@ -2,9 +2,11 @@
 //! emulated Cortex-M4F, fed by the host simulator over UART0 one frame per control tick
 //! (`servo-sim run --pil`).
 //!
-//! Protocol ([`servo_link`]): the host sends a `Setup`, the drive builds its stack and answers
-//! a `SetupReply`; then for each tick `k` the host sends `MeasurementFrame { seq: k }` and the
-//! drive runs one tick and answers `CommandFrame { seq: k }`. A retransmitted `k − 1` gets the
+//! Protocol ([`servo_link`]): the host sends a `Setup`, the drive builds its stack at the
+//! uptime it names and answers a `SetupReply`; then for each tick `k` (the stack's tick since
+//! power-up, mod 2^32: from `uptime + 1`, wrapping from 2^32 − 1 to 0) the host sends
+//! `MeasurementFrame { seq: k }` and the drive runs one tick and answers
+//! `CommandFrame { seq: k }`. A retransmitted `k − 1` gets the
 //! stored answer again; any other sequence is counted late and refused; frames with bad
 //! framing, CRC or payload are counted and dropped (the decoder resynchronises). If no valid
 //! measurement arrives for [`WATCHDOG_S`] once ticks have started, both axes trip
@@ -68,14 +70,25 @@ impl Clock {
 
 struct Session {
     servo: Option<ArmServo>,
-    /// Sequence number the next tick must carry.
+    /// The stack's uptime at the setup, ticks.
+    uptime: u64,
+    /// Sequence number the next tick must carry (mod 2^32).
     expected: u32,
+    /// Whether a tick has run since the setup (the watchdog watches from then on).
+    ticking: bool,
     last: Option<CommandFrame>,
     late: u32,
     malformed: u32,
     /// Counts since the last valid measurement, once ticking.
     silence: u32,
     tripped: bool,
+}
+
+/// Ticks the stack ran since the setup.
+fn ticks_done(s: &Session) -> i64 {
+    s.servo
+        .as_ref()
+        .map_or(0, |v| v.ticks().wrapping_sub(s.uptime) as i64)
 }
 
 #[entry]
@@ -86,7 +99,9 @@ fn main() -> ! {
     let mut out = [0u8; MAX_FRAME];
     let mut s = Session {
         servo: None,
+        uptime: 0,
         expected: 1,
+        ticking: false,
         last: None,
         late: 0,
         malformed: 0,
@@ -99,7 +114,7 @@ fn main() -> ! {
         .emit();
     loop {
         let lap = clock.as_mut().map_or(0, Clock::lap);
-        if s.expected > 1 && !s.tripped {
+        if s.ticking && !s.tripped {
             s.silence = s.silence.saturating_add(lap);
             if s.silence > WATCHDOG_COUNTS {
                 if let Some(servo) = &mut s.servo {
@@ -108,7 +123,7 @@ fn main() -> ! {
                 s.tripped = true;
                 line()
                     .text("PIL watchdog: silent after tick ")
-                    .int(i64::from(s.expected) - 1)
+                    .int(ticks_done(&s))
                     .emit();
             }
         }
@@ -119,10 +134,16 @@ fn main() -> ! {
         let reply = match kind {
             Kind::Setup => match decode::<Setup>(payload) {
                 Ok(setup) => {
-                    let built = setup.servo().map_err(SetupError::from);
+                    let built = setup
+                        .design
+                        .servo_at(setup.uptime)
+                        .map_err(SetupError::from);
                     let result = built.as_ref().map(|_| ()).map_err(|e| *e);
                     s.servo = built.ok();
-                    s.expected = 1;
+                    s.uptime = setup.uptime;
+                    // the sequence is the tick since power-up, mod 2^32
+                    s.expected = (setup.uptime as u32).wrapping_add(1);
+                    s.ticking = false;
                     s.last = None;
                     s.silence = 0;
                     s.tripped = false;
@@ -140,6 +161,7 @@ fn main() -> ! {
                         CommandFrame::from_outputs(m.seq, &o, decoder.stats(), s.late, s.malformed);
                     s.last = Some(c);
                     s.expected = s.expected.wrapping_add(1);
+                    s.ticking = true;
                     s.silence = 0;
                     encode(Kind::Command, &c, &mut out).ok()
                 }
@@ -161,7 +183,7 @@ fn main() -> ! {
                 let st = decoder.stats();
                 line()
                     .text("PIL stop: ticks ")
-                    .int(i64::from(s.expected) - 1)
+                    .int(ticks_done(&s))
                     .text(" frames ")
                     .int(st.frames.into())
                     .text(" skipped ")
