@@ -199,7 +199,9 @@ impl CascadeConfig {
 
     /// The SPEC motor on a bare joint at 20 kHz with [`Tuning::spec_default`] and faults at
     /// 30 A trip, 16 A sustained for 1 s, 0.5 rad following error, 7.5 rad/s, 20..60 V and
-    /// ±1000 rad.
+    /// ±50 rad (inside the 64 rad below which f32 resolves one count of the SPEC encoder,
+    /// 16384 counts per motor revolution behind N = 100:
+    /// [`resolved_angle`](crate::estimate::resolved_angle)).
     pub fn spec_default() -> Self {
         let motor = MotorParams::SPEC_DEFAULT;
         let faults = FaultConfig {
@@ -209,7 +211,7 @@ impl CascadeConfig {
             following_error: 0.5,
             overspeed: 7.5,
             bus_voltage: (20.0, 60.0),
-            position_limits: (-1000.0, 1000.0),
+            position_limits: (-50.0, 50.0),
         };
         Self::tuned(&motor, &Tuning::spec_default(&motor), 50e-6, faults)
     }

@@ -18,6 +18,7 @@
 //! | loop gains | [`CascadeConfig::tuned`] from the bandwidths, then the overrides ([`IdealGains`]) |
 //! | static compensation | the LuGre set's Stribeck curve plus `sigma2 v`, linear within ±[`STATIC_BAND`] |
 //! | computed-torque gains | `Kp = ω²`, `Kv = 2ω` |
+//! | position limits | `ulp(max(|min|, |max|)) <= 2π / (counts N)`: the f32 joint angle resolves one encoder count everywhere inside them ([`resolved_angle`]: below 64 rad for 16384 counts and N = 100) |
 //!
 //! ```
 //! use firmware_core::design::ArmDesign;
@@ -33,7 +34,9 @@
 use crate::arm::Arm;
 use crate::cascade::{Cascade, CascadeConfig, Tuning};
 use crate::error::{ConfigError, check};
-use crate::estimate::{Encoder, EncoderConfig, PllConfig, TrackingPll};
+#[cfg(doc)]
+use crate::estimate::resolved_angle;
+use crate::estimate::{Encoder, EncoderConfig, PllConfig, TrackingPll, ulp};
 use crate::fault::FaultConfig;
 use crate::friction::StaticFriction;
 use crate::friction::adaptation::{LevelAdaptation, LevelAdaptationConfig};
@@ -188,7 +191,9 @@ pub struct JointDesign {
     pub gains: LoopGains,
     /// Position-mode following-error trip, rad, `> 0`.
     pub following_error: f32,
-    /// Soft joint limits `(min, max)`, rad.
+    /// Soft joint limits `(min, max)`, rad, `min <= max`, with
+    /// `ulp(max(|min|, |max|)) <= 2π / (encoder_counts · N)`: inside them the f32 joint angle
+    /// resolves one encoder count or better ([`resolved_angle`]; `OutOfRange` otherwise).
     pub position_limits: (f32, f32),
     /// Encoder counts per motor revolution (quadrature edges), `>= 1`.
     pub encoder_counts: u32,
@@ -512,6 +517,16 @@ impl ArmDesign {
             let drive = self.drive(d, *j.of(&inertia), h, nv, np);
             Cascade::new(&drive).map_err(at(Part::Drive))?;
             let encoder = self.encoder(d).map_err(at(Part::EncoderCounts))?;
+            // no configuration silently loses counts: at the widest limit the spacing of f32
+            // angles is at most one count, ulp(max |limit|) <= rad per count
+            let (lo, hi) = d.position_limits;
+            let widest = if crate::math::abs(lo) > crate::math::abs(hi) {
+                lo
+            } else {
+                hi
+            };
+            check::require(ulp(widest) <= encoder.rad_per_count(), "position_limits")
+                .map_err(at(Part::PositionLimits))?;
             Ok((drive, encoder, self.arm_friction(d)))
         };
         let (d0, e0, f0) = joint(Joint::Shoulder)?;

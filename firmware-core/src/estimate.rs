@@ -142,17 +142,59 @@ pub struct EncoderConfig {
     pub sample_time: f32,
 }
 
+impl EncoderConfig {
+    /// Output radians per count as the decoder uses them, `2π / (cpr · ratio)` in f32.
+    pub fn rad_per_count(&self) -> f32 {
+        core::f32::consts::TAU / (self.counts_per_rev as f32 * self.ratio)
+    }
+}
+
+/// The spacing of f32 values at `|x|`: `next_up(|x|) - |x|` (`ulp(1) = 2^-23`; infinite or NaN
+/// for a non-finite `x` or `f32::MAX`).
+///
+/// ```
+/// use firmware_core::estimate::ulp;
+/// assert_eq!(ulp(1000.0), 6.103_515_6e-5); // 2^-14: 16 counts of 3.8e-6 rad
+/// assert_eq!(ulp(-10.0), 9.536_743e-7); // 2^-20
+/// ```
+pub fn ulp(x: f32) -> f32 {
+    let a = crate::math::abs(x);
+    if !a.is_finite() {
+        return f32::NAN;
+    }
+    f32::from_bits(a.to_bits() + 1) - a
+}
+
+/// The bound `B` (rad) below which f32 resolves an angle to `rad_per_count` (`> 0`) or
+/// better: `ulp(θ) <= rad_per_count` exactly when `|θ| < B`, `B = 2^(floor(log2 rpc) + 24)`
+/// (64 rad for 16384 counts per motor revolution behind a 100:1 gear, 3.83e-6 rad per count).
+///
+/// ```
+/// use firmware_core::estimate::{resolved_angle, ulp};
+/// let rpc = core::f32::consts::TAU / (16384.0 * 100.0);
+/// assert_eq!(resolved_angle(rpc), 64.0);
+/// assert!(ulp(63.999_996) <= rpc && ulp(64.0) > rpc);
+/// ```
+pub fn resolved_angle(rad_per_count: f32) -> f32 {
+    // rpc = m 2^e with m in [0.5, 1): floor(log2 rpc) = e - 1
+    let (_, e) = libm::frexpf(rad_per_count);
+    libm::ldexpf(1.0, e + 23)
+}
+
 /// Output angle and speed from an [`Encoder`] update.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct EncoderEstimate {
-    /// Quantised output angle of the accumulated count, rad.
+    /// Quantised output angle of the accumulated count, `counts · rad_per_count`, rad (f32:
+    /// one count or finer while `|position| <` [`resolved_angle`]; [`EncoderEstimate::counts`]
+    /// is exact at any angle).
     pub position: f32,
     /// PLL-estimated output angle, rad (smooth, sub-count).
     pub position_estimate: f32,
     /// PLL-estimated output speed, rad/s.
     pub velocity: f32,
-    /// Accumulated count since construction (multi-turn).
+    /// Accumulated count since construction (multi-turn): the exact angle, `counts` times
+    /// [`EncoderConfig::rad_per_count`] from the first reading.
     pub counts: i64,
 }
 
@@ -178,13 +220,12 @@ impl Encoder {
     pub fn new(cfg: &EncoderConfig) -> Result<Self, ConfigError> {
         check::nonzero(cfg.counts_per_rev, "counts_per_rev")?;
         check::require((1..=32).contains(&cfg.counter_bits), "counter_bits")?;
-        let ratio = check::positive(cfg.ratio, "ratio")?;
+        check::positive(cfg.ratio, "ratio")?;
         let pll = TrackingPll::new(&PllConfig {
             bandwidth: cfg.bandwidth,
             sample_time: cfg.sample_time,
         })?;
-        let rad_per_count = core::f32::consts::TAU / (cfg.counts_per_rev as f32 * ratio);
-        check::positive(rad_per_count, "ratio")?;
+        let rad_per_count = check::positive(cfg.rad_per_count(), "ratio")?;
         Ok(Self {
             rad_per_count,
             shift: 32 - cfg.counter_bits,

@@ -5,12 +5,14 @@ use firmware_core::design::{
     ArmDesign, Compensation, DesignError, IdealGains, JointDesign, Loop, Part,
 };
 use firmware_core::error::ErrorKind;
+use firmware_core::estimate::{resolved_angle, ulp};
 use firmware_core::friction::compensation::CompensationConfig;
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::joint::Joint;
 use firmware_core::pid::{AntiWindup, Gains};
 use firmware_core::servo::{ArmFriction, ArmServo, ServoInputs, Structure};
 use proptest::prelude::*;
+use std::f32::consts::TAU;
 
 fn rel(a: f32, b: f32) -> f32 {
     ((a - b) / b).abs()
@@ -222,6 +224,55 @@ fn compensation_goes_where_the_structure_applies_it() {
 }
 
 /// A joint design and whether it carries a value the design must refuse.
+/// The limits must keep the f32 joint angle at one encoder count or finer:
+/// `ulp(max |limit|) <= 2π / (counts N)`. SPEC joint: 2π / (16384 x 100) = 3.835e-6 rad per
+/// count, and f32 spacing is 2^-18 = 3.815e-6 rad below 64 rad, 2^-17 from 64 rad: ±63.99 rad
+/// pass, 64 rad is refused (at the former ±1000 rad of `CascadeConfig::spec_default` one f32
+/// step is 6.1e-5 rad, 16 counts). The check counts each joint's own encoder and gear.
+#[test]
+fn position_limits_are_refused_where_f32_loses_encoder_counts() {
+    let rpc = TAU / (16384.0 * 100.0);
+    assert!((rpc - 3.835e-6).abs() < 1e-9);
+    assert_eq!(resolved_angle(rpc), 64.0);
+    assert_eq!(ulp(1000.0) / rpc, 15.915_494);
+    // the bare SPEC joint's defaults keep to the rule too (±50 rad)
+    let (lo, hi) = firmware_core::cascade::CascadeConfig::spec_default()
+        .faults
+        .position_limits;
+    assert!(ulp(lo) <= rpc && ulp(hi) <= rpc && hi >= 50.0, "{lo} {hi}");
+    let mut d = ArmDesign::spec_default();
+    d.joints[0].position_limits = (-63.99, 63.99);
+    d.joints[1].position_limits = (-1.0, 63.999_996);
+    assert!(d.config().is_ok());
+    for limits in [(-64.0, 10.0), (-10.0, 64.0), (-1000.0, 1000.0)] {
+        d.joints[0].position_limits = limits;
+        let e = d.config().unwrap_err();
+        assert_eq!(
+            (e.joint, e.part, e.error.kind, e.error.field),
+            (
+                Some(Joint::Shoulder),
+                Part::PositionLimits,
+                ErrorKind::OutOfRange,
+                "position_limits"
+            ),
+            "{limits:?}"
+        );
+    }
+    // an elbow with 65536 counts behind N = 160: 5.99e-7 rad per count, f32 resolves it below
+    // 8 rad only, so the SPEC ±10 rad are refused there and ±7.9 rad accepted
+    let mut d = ArmDesign::spec_default();
+    d.joints[1].encoder_counts = 65536;
+    d.joints[1].motor.gear_ratio = 160.0;
+    assert_eq!(resolved_angle(TAU / (65536.0 * 160.0)), 8.0);
+    let e = d.config().unwrap_err();
+    assert_eq!(
+        (e.joint, e.part),
+        (Some(Joint::Elbow), Part::PositionLimits)
+    );
+    d.joints[1].position_limits = (-7.9, 7.9);
+    assert!(d.config().is_ok());
+}
+
 fn joint_design() -> impl Strategy<Value = (JointDesign, bool)> {
     (
         (0.05f32..5.0, 1e-4f32..1e-2, 0.01f32..0.5, 1e-6f32..1e-3),
@@ -277,6 +328,9 @@ proptest! {
             prop_assert_eq!((e.part, e.error.field), (Part::Motor, "inductance"));
             prop_assert_eq!(e.joint, Some(if bad0 { Joint::Shoulder } else { Joint::Elbow }));
         } else if let Ok(cfg) = accepted {
+            for j in &d.joints {
+                prop_assert!(ulp(10.0) <= TAU / (j.encoder_counts as f32 * j.motor.gear_ratio));
+            }
             let mut s = ArmServo::new(&cfg).expect("config() promises an accepted stack");
             for _ in 0..25 {
                 let o = s.tick(&ServoInputs { encoder: raw, current, bus_voltage: bus });
@@ -285,9 +339,15 @@ proptest! {
                 }
             }
         } else {
-            // refused for a loop the bandwidths cannot realise (e.g. ωc <= R/L): named so
+            // refused for a loop the bandwidths cannot realise (e.g. ωc <= R/L), or for limits
+            // (±10 rad) at which f32 cannot resolve a count of a fine encoder: named so
             let e = accepted.unwrap_err();
-            prop_assert!(matches!(e.part, Part::Drive), "{e}");
+            prop_assert!(matches!(e.part, Part::Drive | Part::PositionLimits), "{e}");
+            if e.part == Part::PositionLimits {
+                let j = e.joint.expect("a joint's limits").of(&d.joints);
+                let rpc = TAU / (j.encoder_counts as f32 * j.motor.gear_ratio);
+                prop_assert!(ulp(10.0) > rpc, "{e}: {rpc}");
+            }
         }
     }
 }

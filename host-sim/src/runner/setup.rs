@@ -9,7 +9,7 @@ use firmware_core::design::{
     LoopGains, Part,
 };
 use firmware_core::error::ErrorKind;
-use firmware_core::estimate::TrackingPll;
+use firmware_core::estimate::{TrackingPll, resolved_angle};
 use firmware_core::friction::adaptation::LevelAdaptationConfig;
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::joint::Joint;
@@ -307,6 +307,23 @@ fn describe(e: &DesignError, sc: &Scenario) -> String {
             "control.following_error".into(),
             Some(c.following_error.to_string()),
         ),
+        Part::PositionLimits if e.error.kind == ErrorKind::OutOfRange => {
+            let j = e.joint.unwrap_or(Joint::Shoulder);
+            let rpc = std::f32::consts::TAU
+                / (sc.sensors.encoder_counts.get(j) as f32 * sc.motor.gear_ratio.get(j) as f32);
+            let value =
+                value_of(c, "position_limit").unwrap_or_else(|| c.position_limit.to_string());
+            let joint = if value.starts_with('[') {
+                format!(" ({j})")
+            } else {
+                String::new()
+            };
+            return format!(
+                "control.position_limit = {value}{joint}: must be below {} rad, where the f32 \
+                 joint angle still resolves one encoder count ({rpc:.3e} rad)",
+                resolved_angle(rpc)
+            );
+        }
         Part::PositionLimits => (
             "control.position_limit".into(),
             Some(c.position_limit.to_string()),
@@ -413,6 +430,19 @@ mod tests {
             "radius = 0.25",
             "radius = 0.9",
             "trajectory.radius = 0.9: is out of range (the circle must stay 2 cm inside the workspace)",
+        );
+        // f32 resolves one count of 16384 x 100 (3.835e-6 rad) below 64 rad only
+        refused(
+            "[control]\n",
+            "[control]\nposition_limit = 64.0\n",
+            "control.position_limit = 64.0: must be below 64 rad, where the f32 joint angle \
+             still resolves one encoder count (3.835e-6 rad)",
+        );
+        refused(
+            "[control]\n",
+            "[control]\nposition_limit = [10.0, 100.0]\n",
+            "control.position_limit = [10.0, 100.0] (elbow): must be below 64 rad, where the f32 \
+             joint angle still resolves one encoder count (3.835e-6 rad)",
         );
         refused(
             "lambda = 30.0",
