@@ -43,7 +43,7 @@ fn lugre_compensation_cuts_the_task_error_on_the_default_scenario() {
         FrictionSet::Stiff,
         CompensationKind::Lugre,
     ));
-    // measured 0.382 / 0.0357 mm = 10.7x: a bound of 8x fails once the compensated error grows
+    // measured 0.382 / 0.0358 mm = 10.7x: a bound of 8x fails once the compensated error grows
     // by a third
     assert!(
         none.rms_task_error_mm > 8.0 * lugre.rms_task_error_mm,
@@ -51,7 +51,7 @@ fn lugre_compensation_cuts_the_task_error_on_the_default_scenario() {
         none.rms_task_error_mm,
         lugre.rms_task_error_mm
     );
-    // absolute bounds 20 % above the measured 0.0357 mm RMS and 0.0858 mm peak (0.25 m circle)
+    // absolute bounds 20 % above the measured 0.0358 mm RMS and 0.0861 mm peak (0.25 m circle)
     assert!(
         lugre.rms_task_error_mm < 0.043 && lugre.max_task_error_mm < 0.103,
         "{lugre:?}"
@@ -295,7 +295,7 @@ fn a_different_elbow_motor_and_gear_tracks_the_default_circle() {
         assert!(mixed.faults.is_empty(), "{structure}: {:?}", mixed.faults);
         // each joint within its own current limit (the elbow's is 12 A)
         assert!(mixed.peak_current_a[1] < 12.0 && mixed.peak_current_a[0] < 20.0);
-        // 10 s runs measured 0.0357 mm (computed torque) and 0.0101 mm (cascade) for both
+        // 10 s runs measured 0.0358 mm (computed torque) and 0.0101 mm (cascade) for both
         // elbows; a drive sending the elbow the shoulder's current per N m would leave 13 % of
         // its torque to the loops
         assert!(
