@@ -419,15 +419,15 @@ impl<T: ArmScalar> Reference<T> {
 /// let (a, b) = (r.joint(49_152), r.joint(49_152 + 81_920 * 1_000_000));
 /// assert!((a.q - b.q).norm() < 1e-6 && (a.qd - b.qd).norm() < 1e-6);
 /// ```
+///
+/// (No `defmt::Format`: nalgebra's vectors in the step and minimum-jerk references have none.)
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct TickReference {
     sampled: Sampled,
 }
 
 /// Each reference with its tick boundaries.
 #[derive(Debug, Clone, Copy, PartialEq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 enum Sampled {
     Circle {
         circle: Circle<f32>,
