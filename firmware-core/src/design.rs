@@ -26,6 +26,7 @@
 //! | loop gains | [`CascadeConfig::tuned`] from the bandwidths, then the overrides ([`IdealGains`]) |
 //! | static compensation | the LuGre set's Stribeck curve plus `sigma2 v`, linear within ±[`STATIC_BAND`] |
 //! | computed-torque gains | `Kp = ω²`, `Kv = 2ω` |
+//! | position limits | `ulp(max(|min|, |max|)) <= 2π / (counts N)`: the f32 joint angle resolves one encoder count everywhere inside them ([`resolved_angle`]: below 64 rad for 16384 counts and N = 100) |
 //!
 //! ```
 //! use firmware_core::design::ArmDesign;
@@ -41,7 +42,9 @@
 use crate::arm::Arm;
 use crate::cascade::{Cascade, CascadeConfig, Tuning};
 use crate::error::{ConfigError, check};
-use crate::estimate::{Encoder, EncoderConfig, PllConfig, TrackingPll};
+#[cfg(doc)]
+use crate::estimate::resolved_angle;
+use crate::estimate::{Encoder, EncoderConfig, PllConfig, TrackingPll, ulp};
 use crate::fault::{FaultConfig, ResidualConfig};
 use crate::friction::StaticFriction;
 use crate::friction::adaptation::{LevelAdaptation, LevelAdaptationConfig};
@@ -216,7 +219,9 @@ pub struct JointDesign {
     pub gains: LoopGains,
     /// Position-mode following-error trip, rad, `> 0`.
     pub following_error: f32,
-    /// Soft joint limits `(min, max)`, rad.
+    /// Soft joint limits `(min, max)`, rad, `min <= max`, with
+    /// `ulp(max(|min|, |max|)) <= 2π / (encoder_counts · N)`: inside them the f32 joint angle
+    /// resolves one encoder count or better ([`resolved_angle`]; `OutOfRange` otherwise).
     pub position_limits: (f32, f32),
     /// Encoder counts per motor revolution (quadrature edges), `>= 1`.
     pub encoder_counts: u32,
@@ -553,6 +558,16 @@ impl ArmDesign {
             let drive = self.drive(d, *j.of(&inertia), h, nv, np);
             Cascade::new(&drive).map_err(at(Part::Drive))?;
             let encoder = self.encoder(d).map_err(at(Part::EncoderCounts))?;
+            // no configuration silently loses counts: at the widest limit the spacing of f32
+            // angles is at most one count, ulp(max |limit|) <= rad per count
+            let (lo, hi) = d.position_limits;
+            let widest = if crate::math::abs(lo) > crate::math::abs(hi) {
+                lo
+            } else {
+                hi
+            };
+            check::require(ulp(widest) <= encoder.rad_per_count(), "position_limits")
+                .map_err(at(Part::PositionLimits))?;
             Ok((drive, encoder, self.arm_friction(d)))
         };
         let (d0, e0, f0) = joint(Joint::Shoulder)?;
@@ -584,7 +599,13 @@ impl ArmDesign {
     /// [`ArmDesign::config`], then the stack built from it, with every axis enabled in the
     /// structure's mode (see [`ArmServo::new`]).
     pub fn servo(&self) -> Result<ArmServo, DesignError> {
-        ArmServo::new(&self.config()?).map_err(|error| DesignError {
+        self.servo_at(0)
+    }
+
+    /// [`ArmDesign::servo`] with the stack's tick counter at `uptime` (ticks since power-up;
+    /// see [`ArmServo::starting_at`]).
+    pub fn servo_at(&self, uptime: u64) -> Result<ArmServo, DesignError> {
+        ArmServo::starting_at(&self.config()?, uptime).map_err(|error| DesignError {
             joint: None,
             part: Part::Stack,
             error,
