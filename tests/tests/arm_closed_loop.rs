@@ -229,6 +229,29 @@ fn injected_faults_are_detected_and_every_axis_reacts_at_once() {
     }
 }
 
+/// The fault lifecycle end to end, host commands in the measurement frames as over PIL: the
+/// bus drops to 20 V at 2 s (under-voltage, both axes brake), the fault reset at 2.5 s is
+/// refused on both joints naming under-voltage (code 7), the bus returns at 3 s, the reset at
+/// 3.2 s is accepted and both axes end switch on disabled, braking: no joint falls.
+#[test]
+fn a_fault_reset_is_refused_while_the_cause_holds_and_accepted_after() {
+    let sc = scenario("fault-reset.toml");
+    let (_, m) = run(&sc);
+    assert_eq!(format!("{:?}", m.faults[0].fault), "UnderVoltage");
+    assert_eq!(m.commands.len(), 2, "{:?}", m.commands);
+    let uv = firmware_core::fault::Fault::UnderVoltage.code();
+    assert_eq!(m.commands[0].refused, [Some(uv); 2]);
+    assert_eq!(m.commands[1].refused, [None; 2]);
+    assert!((m.commands[1].t - 3.2).abs() < 1e-9);
+    assert_eq!(
+        m.final_states,
+        [Some(firmware_core::drive_state::DriveState::SwitchOnDisabled); 2]
+    );
+    for w in m.peak_speed_after_fault {
+        assert!(w < 0.6, "{w} rad/s");
+    }
+}
+
 #[test]
 fn same_scenario_and_seed_give_a_byte_identical_trace() {
     let mut sc = Scenario::default_scenario();

@@ -15,7 +15,7 @@ fn rel(a: f32, b: f32) -> f64 {
 /// vs +3.7 / +2.9 %, sigma0 -22 / -18 % (presliding at Fs/2 is softer than the bristle
 /// stiffness; the linear fit reads the secant). sigma1 is poorly observable (+15 / +77 %) and
 /// not asserted. With the identified sets the LuGre compensation of the default scenario keeps
-/// the task error within 5 % of the true sets' (measured +1.3 %: 0.0362 against 0.0358 mm with
+/// the task error within 5 % of the true sets' (measured +1.3 %: 0.0362 against 0.0357 mm with
 /// the default friction-level adaptation; +12 %, 0.0544 against 0.0487 mm, without it).
 #[test]
 fn identification_recovers_the_stiff_set_and_compensates_as_well() {

@@ -6,7 +6,7 @@ use host_sim::runner::Runner;
 use host_sim::scenario::Scenario;
 
 /// RMS task-space error (mm) at `start_time` = 0, 86 400 s and 10^6 s: the criterion is
-/// agreement within 1 %. Measured: 0.035790 mm at all three, bit for bit: the stack samples its
+/// agreement within 1 %. Measured: 0.035692 mm at all three, bit for bit: the stack samples its
 /// reference at the ticks since the motion started (a circle's phase as a 64-bit fixed-point
 /// turn), and its uptime never enters the f32 arithmetic, so the traces are identical too
 /// (asserted: any dependence on the uptime, however small, shows there first). With the former
@@ -32,7 +32,7 @@ fn the_default_scenario_tracks_the_same_a_day_and_a_million_seconds_after_power_
         runs.push((start_time, rows, m));
     }
     let (_, rows0, m0) = &runs[0];
-    // still the default scenario's steady circling (0.0358 mm RMS, README)
+    // still the default scenario's steady circling (0.0357 mm RMS, README)
     assert!(
         (0.030..0.043).contains(&m0.rms_task_error_mm),
         "{}",

@@ -1,6 +1,7 @@
 //! What a run measures: the errors against the true reference on the recorded ticks, the
 //! peak currents on every tick, and each drive's first fault.
 
+use firmware_core::drive_state::{Control, DriveState};
 use firmware_core::fault::Fault;
 use firmware_core::joint::Joint;
 
@@ -15,6 +16,18 @@ pub struct FaultEvent {
     pub t: f64,
     /// Duty that drive applied in the tick that latched it.
     pub duty: f64,
+}
+
+/// A host command and what the drives answered.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandEvent {
+    /// Time it was sent, s.
+    pub t: f64,
+    /// The command.
+    pub control: Control,
+    /// Per joint, its refusal in the wire form (`Some(0)` not allowed in the state, `Some(f)` a
+    /// fault reset refused while fault `f`'s cause remains).
+    pub refused: [Option<u8>; 2],
 }
 
 /// Run metrics.
@@ -37,6 +50,10 @@ pub struct Metrics {
     pub peak_speed_after_fault: [f64; 2],
     /// The first time a hard stop was in contact, s.
     pub contact: Option<f64>,
+    /// The host commands sent, with the drives' answers.
+    pub commands: Vec<CommandEvent>,
+    /// Each drive's state at the end of the run.
+    pub final_states: [Option<DriveState>; 2],
     /// Simulated time, s.
     pub sim_seconds: f64,
     /// Ticks simulated.
@@ -89,6 +106,20 @@ impl MetricsAccumulator {
         if contact && m.contact.is_none() {
             m.contact = Some(t);
         }
+    }
+
+    /// A host command sent at `t` (s) and its refusals.
+    pub fn command(&mut self, t: f64, control: Control, refused: [Option<u8>; 2]) {
+        self.metrics.commands.push(CommandEvent {
+            t,
+            control,
+            refused,
+        });
+    }
+
+    /// The drives' states after a tick.
+    pub fn states(&mut self, states: [Option<DriveState>; 2]) {
+        self.metrics.final_states = states;
     }
 
     /// Joint `j`'s drive reports `fault` at `t` with duty `duty`: kept if it is that drive's

@@ -29,7 +29,7 @@ use servo_link::message::{CommandFrame, MeasurementFrame, Setup as LinkSetup};
 
 use crate::plant::arm_plant::ArmPlant;
 use crate::plant::bridge;
-use crate::scenario::{FaultInjection, LoopKind, Scenario};
+use crate::scenario::{FaultInjection, HostCommand, LoopKind, Scenario};
 use crate::sensors::Sensors;
 pub use experiment::{Excitation, StepExperiment};
 use firmware_core::bridge::Bridge;
@@ -181,6 +181,8 @@ pub struct Runner {
     experiment: Option<Excitation>,
     /// A host silence due before the next measurement, s.
     silence: Option<f64>,
+    /// The host commands still to send, in time order.
+    commands: Vec<HostCommand>,
     last_measured: [[f64; 3]; 2],
     configs: [CascadeConfig; 2],
     truth_friction: [Option<LugreParams>; 2],
@@ -219,6 +221,8 @@ impl Runner {
                 servo.set_mode(j, mode).map_err(|f| format!("{f:?}"))?;
             }
         }
+        let mut commands = sc.commands.clone();
+        commands.sort_by(|a, b| a.at.total_cmp(&b.at));
         let mut pending = sc.faults.clone();
         pending.sort_by(|a, b| a.at().total_cmp(&b.at()));
         Ok(Self {
@@ -240,6 +244,7 @@ impl Runner {
             bridge: [Bridge::Off; 2],
             experiment,
             silence: None,
+            commands,
             last_measured: [[0.0; 3]; 2],
             configs: setup.config.drives,
             truth_friction: setup.truth_friction,
@@ -321,13 +326,24 @@ impl Runner {
             // the in-process stack cannot fail to be silent
             let _ = Drive::silence(&mut self.servo, s);
         }
+        let refused = match frame.command() {
+            Ok(Some(c)) => self
+                .servo
+                .control(c)
+                .err()
+                .map(|r| CommandFrame::refusal_codes(&r)),
+            _ => None,
+        };
         let x = ServoInputs::from(&frame);
         let out = if self.experiment.is_some() {
             self.servo.tick_with(&x, &self.setpoints)
         } else {
             self.servo.tick(&x)
         };
-        let cmd = in_process_answer(&frame, &out);
+        let cmd = CommandFrame {
+            refused: refused.unwrap_or([None; 2]),
+            ..in_process_answer(&frame, &out)
+        };
         let [c0, c1] = &out.commands;
         self.apply(
             t,
@@ -387,7 +403,13 @@ impl Runner {
         self.tick += 1;
         self.inject(t);
         let bus = self.sensors.bus(self.bus);
+        // the first host command due, one per tick
+        let control = match self.commands.first() {
+            Some(c) if c.at <= t => Some(self.commands.remove(0).command.control().code()),
+            _ => None,
+        };
         let mut frame = MeasurementFrame {
+            control,
             // the drive's tick since power-up, mod 2^32 (it wraps after 2.5 days at 20 kHz)
             seq: self.start_tick.wrapping_add(self.tick) as u32,
             bus_voltage: bus,
@@ -428,10 +450,14 @@ impl Runner {
             self.metrics.fault(j, *j.of(&faults), t, duty);
         }
         self.bridge = bridges;
+        if let Ok(Some(c)) = frame.command() {
+            self.metrics.command(t, c, cmd.refused);
+        }
         let speed = Joint::ALL.map(|j| self.plant.joint(j).w);
         let enabled = Joint::ALL.map(|j| cmd.state(j) == Ok(DriveState::OperationEnabled));
         let contact = Joint::ALL.into_iter().any(|j| self.plant.in_contact(j));
         self.metrics.after_tick(t, speed, enabled, contact);
+        self.metrics.states(Joint::ALL.map(|j| cmd.state(j).ok()));
         self.friction_estimate = cmd.friction;
         self.account(t, cmd)
     }

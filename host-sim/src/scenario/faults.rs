@@ -1,5 +1,6 @@
 //! The `[[faults]]` entries: faults injected into the plant and sensors at given times.
 
+use firmware_core::drive_state::Control;
 use firmware_core::joint::Joint;
 use serde::{Deserialize, Serialize};
 
@@ -64,6 +65,46 @@ impl FaultInjection {
             | Self::HardStop { at, .. }
             | Self::LinkLoss { at, .. }
             | Self::BusUndervoltage { at, .. } => at,
+        }
+    }
+}
+
+/// A `[[commands]]` entry: a host command to both drives at a given time (sent with that
+/// tick's measurement, as over the PIL link).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct HostCommand {
+    /// Time, s.
+    pub at: f64,
+    /// The command.
+    pub command: CommandName,
+}
+
+/// The CiA 402 commands by name (`firmware_core::drive_state::Control`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+#[allow(missing_docs)]
+pub enum CommandName {
+    Shutdown,
+    SwitchOn,
+    EnableOperation,
+    DisableOperation,
+    DisableVoltage,
+    QuickStop,
+    FaultReset,
+}
+
+impl CommandName {
+    /// The firmware's command.
+    pub const fn control(self) -> Control {
+        match self {
+            Self::Shutdown => Control::Shutdown,
+            Self::SwitchOn => Control::SwitchOn,
+            Self::EnableOperation => Control::EnableOperation,
+            Self::DisableOperation => Control::DisableOperation,
+            Self::DisableVoltage => Control::DisableVoltage,
+            Self::QuickStop => Control::QuickStop,
+            Self::FaultReset => Control::FaultReset,
         }
     }
 }

@@ -17,7 +17,7 @@ use firmware_core::design::JointDesign;
 use firmware_core::joint::Joint;
 use serde::{Deserialize, Serialize};
 
-pub use faults::FaultInjection;
+pub use faults::{CommandName, FaultInjection, HostCommand};
 pub use friction::{Adaptation, CompensationKind, Friction, FrictionSet, IdentifiedFriction};
 pub use motor::Motor;
 pub use per_joint::{PerJoint, joint_index};
@@ -56,6 +56,9 @@ pub struct Scenario {
     /// Injected faults.
     #[serde(default)]
     pub faults: Vec<FaultInjection>,
+    /// Host commands to the drives (CiA 402: enable, disable, quick stop, fault reset).
+    #[serde(default)]
+    pub commands: Vec<HostCommand>,
     /// Hand-set (or tuned) gains replacing the bandwidth-derived ones of one loop.
     #[serde(default)]
     pub gains: Vec<GainOverride>,
@@ -328,6 +331,14 @@ impl Scenario {
             positive(t.capacitance, "motor.thermal.capacitance")?;
             finite(t.ambient, "motor.thermal.ambient")?;
             finite(t.alpha, "motor.thermal.alpha")?;
+        }
+        for (k, c) in self.commands.iter().enumerate() {
+            check(
+                c.at.is_finite() && c.at >= 0.0,
+                &format!("commands[{k}].at"),
+                c.at,
+                "must be finite and >= 0",
+            )?;
         }
         for (k, f) in self.faults.iter().enumerate() {
             finite(f.at(), &format!("faults[{k}].at"))?;
