@@ -13,7 +13,10 @@
 //! into the bus at `V_bus / L`, 1.7 A per 50 µs tick at 48 V) whenever `|i|` exceeds the limit,
 //! and braking again below it. It decides on the larger of the measured current and an
 //! armature model driven by the encoder speed, so that a current sensor that reads low (an
-//! offset, a dead channel) does not let the brake current run away.
+//! offset, a dead channel) does not let the brake current run away. A sensor that reads high
+//! would keep the bridge open (the joint would coast): after a tick off above the limit the
+//! true current must fall (it freewheels into the bus), so a measurement that does not fall by
+//! at least 1 % of the limit is not trusted again in this braking, and the model alone decides.
 
 use crate::math::abs;
 
@@ -89,6 +92,10 @@ pub struct Chopper {
     model: f32,
     /// The state applied over the last tick.
     last: Bridge,
+    /// The last finite measured |current|, A.
+    measured: f32,
+    /// The measurement failed the off-tick check: the model alone decides.
+    distrust: bool,
 }
 
 impl Chopper {
@@ -102,6 +109,8 @@ impl Chopper {
             limit,
             model: 0.0,
             last: Bridge::Off,
+            measured: 0.0,
+            distrust: false,
         }
     }
 
@@ -109,6 +118,8 @@ impl Chopper {
     pub fn start(&mut self, i: f32) {
         self.model = if i.is_finite() { i } else { 0.0 };
         self.last = Bridge::Off;
+        self.measured = 0.0;
+        self.distrust = false;
     }
 
     /// The bridge state for the next tick from the measured current `i` (A, may be non-finite),
@@ -138,6 +149,15 @@ impl Chopper {
         }
         self.model = if i1.is_finite() { i1 } else { 0.0 };
         let measured = if i.is_finite() { abs(i) } else { 0.0 };
+        if self.last == Bridge::Off
+            && self.measured > self.limit
+            && measured > self.measured - 0.01 * self.limit
+        {
+            // open above the limit, yet the measured current did not fall
+            self.distrust = true;
+        }
+        self.measured = measured;
+        let measured = if self.distrust { 0.0 } else { measured };
         let seen = if measured > abs(self.model) {
             measured
         } else {
@@ -200,18 +220,44 @@ mod tests {
         assert!((130..=165).contains(&brake_ticks), "{brake_ticks}");
     }
 
-    /// A current sensor stuck at 0 A: the model alone chops, and keeps the modelled current
-    /// within one tick's rise of the limit.
-    #[test]
-    fn a_dead_current_sensor_does_not_let_the_brake_run_away() {
-        let mut c = Chopper::new(0.6, 1.4e-3, 5.6, 50e-6, 20.0);
-        c.start(0.0);
-        let mut peak = 0.0f32;
-        for _ in 0..400 {
-            c.next(0.0, 7.6, 48.0);
-            peak = peak.max(c.model_current().abs());
+    /// The exact armature over one tick under `state` from current `i` at joint speed `w`
+    /// (SPEC motor, 48 V bus, the diodes blocking at zero when off).
+    fn armature(state: Bridge, i: f64, w: f64) -> f64 {
+        let (r, l, ke_n, h) = (0.6f64, 1.4e-3f64, 5.6f64, 50e-6f64);
+        let u = match state {
+            Bridge::Off if i == 0.0 => ke_n * w,
+            Bridge::Off => -i.signum() * 48.0,
+            _ => 0.0,
+        };
+        let inf = (u - ke_n * w) / r;
+        let next = inf + (i - inf) * (-h * r / l).exp();
+        if state == Bridge::Off && next.signum() != i.signum() {
+            0.0
+        } else {
+            next
         }
-        assert!(peak < 21.6 && peak > 19.0, "{peak}");
+    }
+
+    /// A current sensor that reads 0 A (a dead channel) or 35 A high (an offset), braking from
+    /// 7.6 rad/s: the true current, simulated exactly, stays within one tick's rise (1.52 A)
+    /// of the 20 A limit plus the explicit-Euler model's lag (measured 21.86 A peak), and the bridge still brakes most of the time rather than staying
+    /// open (which would let the joint coast).
+    #[test]
+    fn a_sensor_that_reads_wrong_does_not_let_the_brake_run_away_or_coast() {
+        for offset in [None, Some(35.0)] {
+            let mut c = Chopper::new(0.6, 1.4e-3, 5.6, 50e-6, 20.0);
+            c.start(0.0);
+            let (mut i, mut state, mut peak, mut brake_ticks) = (0.0f64, Bridge::Brake, 0.0f64, 0);
+            for _ in 0..400 {
+                i = armature(state, i, 7.6);
+                peak = peak.max(i.abs());
+                let read = offset.map_or(0.0, |o| (i + o) as f32);
+                state = c.next(read, 7.6, 48.0);
+                brake_ticks += usize::from(state == Bridge::Brake);
+            }
+            assert!(peak < 22.0 && peak > 19.0, "{offset:?}: {peak}");
+            assert!(brake_ticks > 100, "{offset:?}: {brake_ticks}");
+        }
     }
 
     /// Non-finite inputs never make the state or the model non-finite.

@@ -577,3 +577,39 @@ proptest! {
         }
     }
 }
+
+/// A fault reset is refused while the residual monitors still see the cause: a current
+/// sensor reading 3 A high trips the electrical residual (R δ = 1.8 V against 0.48 V) and, while
+/// the axis brakes at rest with the offset still there, the filtered residual stays at -1.8 V:
+/// the reset is refused naming it; once the offset is gone and the filter has decayed it is
+/// accepted.
+#[test]
+fn a_fault_reset_waits_for_the_residual_to_clear() {
+    let mut cfg = CascadeConfig::spec_default();
+    cfg.faults.armature_residual = Some(firmware_core::fault::ResidualConfig {
+        threshold: 0.48,
+        time_constant: 2e-3,
+    });
+    let mut c = Cascade::new(&cfg).unwrap();
+    c.set_mode(Mode::Current).unwrap();
+    for _ in 0..10 {
+        c.tick(&M0, &Setpoint::default());
+    }
+    let offset = Measurement { current: 3.0, ..M0 };
+    let cmd = c.tick(&offset, &Setpoint::default());
+    assert_eq!(cmd.fault, Some(Fault::ArmatureResidual));
+    for _ in 0..400 {
+        c.tick(&offset, &Setpoint::default());
+    }
+    assert_eq!(c.phase(), Phase::Brake);
+    let (r, _) = c.residuals();
+    assert!((r.unwrap() + 1.8).abs() < 0.01, "{r:?}");
+    assert_eq!(
+        c.clear_fault(&offset, &Setpoint::default()),
+        Err(Fault::ArmatureResidual)
+    );
+    for _ in 0..400 {
+        c.tick(&M0, &Setpoint::default());
+    }
+    assert_eq!(c.clear_fault(&M0, &Setpoint::default()), Ok(()));
+}

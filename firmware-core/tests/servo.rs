@@ -282,3 +282,54 @@ fn power_up_waits_for_the_bus_and_fault_reset_waits_for_the_cause() {
         })
     );
 }
+
+/// An axis still driving in a fault's reaction keeps checking: holding after a watchdog trip,
+/// a further fault (100 A: over-current, which opens the bridge; a bus at 70 V: over-voltage,
+/// which brakes) ends the hold at once, and the first fault stays the one reported. Enabling
+/// is refused while an axis is faulted (one axis alone cannot carry the arm).
+#[test]
+fn a_reaction_escalates_on_a_further_fault_and_no_axis_enables_beside_a_fault() {
+    for (bad, bridge) in [
+        (
+            ServoInputs {
+                current: [100.0, 0.0],
+                ..REST
+            },
+            Bridge::Off,
+        ),
+        (
+            ServoInputs {
+                bus_voltage: 70.0,
+                ..REST
+            },
+            Bridge::Brake,
+        ),
+    ] {
+        let mut s = ArmServo::new(&config(Structure::Cascade)).unwrap();
+        s.tick(&REST);
+        s.trip(Fault::Watchdog);
+        for _ in 0..3 {
+            s.tick(&REST);
+        }
+        assert_eq!(s.drive(Joint::Shoulder).phase(), Phase::Hold);
+        let o = s.tick(&bad);
+        assert_eq!(o.commands[0].bridge, bridge, "{bad:?}");
+        assert_eq!(o.commands[0].duty, 0.0);
+        assert_eq!(o.commands[0].fault, Some(Fault::Watchdog));
+    }
+
+    let mut s = ArmServo::new(&config(Structure::Cascade)).unwrap();
+    s.tick(&REST);
+    s.tick(&ServoInputs {
+        current: [0.0, 100.0],
+        ..REST
+    });
+    assert_eq!(s.states(), [DriveState::QuickStopActive, DriveState::Fault]);
+    assert_eq!(
+        s.control_axis(Joint::Shoulder, Control::EnableOperation),
+        Err(Refused::NotAllowed {
+            state: DriveState::Fault,
+            control: Control::EnableOperation
+        })
+    );
+}

@@ -38,7 +38,7 @@ pub use stop::Phase;
 use crate::bridge::{Bridge, Chopper};
 use crate::error::{ConfigError, check};
 use crate::estimate::{PllConfig, TrackingPll};
-use crate::fault::{Fault, FaultInputs, FaultMonitor, ResidualFilter};
+use crate::fault::{Fault, FaultInputs, FaultMonitor, Reaction, ResidualFilter};
 use crate::friction::compensation::{CompensationInputs, Compensator};
 use crate::friction::observer::ObserverState;
 use crate::math::clamp;
@@ -354,6 +354,10 @@ impl Cascade {
         x.following_error = Some(sp.position - m.position);
         // re-armed to drive again: the bus must be within its window
         x.driving = true;
+        if let Some(f) = self.residual_above() {
+            // the monitors still see it (e.g. a current-sensor offset while braking)
+            return Err(f);
+        }
         self.faults.clear(&x)?;
         self.stop = Stop::Run;
         self.disable();
@@ -477,10 +481,25 @@ impl Cascade {
         self.last = Some(*m);
         self.speed = w;
         let mut fault = None;
-        if armed && let Some(f) = self.faults.check(&x).or(residual) {
-            self.faults.latch(f);
-            self.react(f.reaction());
-            fault = Some(f);
+        if armed {
+            if let Some(f) = self.faults.check(&x).or(residual) {
+                self.faults.latch(f);
+                self.react(f.reaction());
+                fault = Some(f);
+            }
+        } else if matches!(self.stop, Stop::Ramp { .. } | Stop::Hold { .. }) {
+            // still driving in a reaction: a further fault (not the latched one's own cause,
+            // which a quick stop from over-speed or beyond a limit still shows) ends it in the
+            // brake, or off where braking is unsafe; the first fault stays the one reported
+            let latched = self.faults.fault();
+            if let Some(f) = self.faults.condition(&x).or(residual)
+                && Some(f) != latched
+            {
+                self.react(match f.reaction() {
+                    Reaction::Off => Reaction::Off,
+                    _ => Reaction::Brake,
+                });
+            }
         }
         Sensed { w, w_pll, fault }
     }

@@ -236,6 +236,17 @@ impl Cascade {
         trip
     }
 
+    /// The residual monitor whose filtered value is above its threshold, if any.
+    pub(super) fn residual_above(&self) -> Option<Fault> {
+        if self.armature.is_some_and(|f| f.above()) {
+            Some(Fault::ArmatureResidual)
+        } else if self.tracking.is_some_and(|f| f.above()) {
+            Some(Fault::CurrentTracking)
+        } else {
+            None
+        }
+    }
+
     /// The filtered electrical residual (V) and current-tracking error (A), where monitored.
     pub fn residuals(&self) -> (Option<f32>, Option<f32>) {
         (

@@ -263,9 +263,9 @@ impl FaultMonitor {
         self.latched
     }
 
-    /// The instantaneous conditions (every check but the sustained counter, which is reported
-    /// as the plain `|i| > current_sustained`).
-    fn condition(&self, x: &FaultInputs) -> Option<Fault> {
+    /// The instantaneous conditions (every check but the sustained counter) for `x`, latched
+    /// or not: what an axis still driving in a fault's reaction keeps checking.
+    pub fn condition(&self, x: &FaultInputs) -> Option<Fault> {
         let c = &self.cfg;
         if !x.measurement_finite {
             Some(Fault::NonFiniteMeasurement)

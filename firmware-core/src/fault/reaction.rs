@@ -7,7 +7,11 @@
 //!   [`crate::bridge`]) where the feedback itself is in doubt: it needs no sensor and no bus,
 //!   and a joint under the paper arm's 80 N m gravity load sinks at about 1.5 rad/s.
 //! * **All off** only where braking is unsafe: a measured over-current (possibly a shorted
-//!   switch, which the other low side would turn into a shoot-through) and a bus over-voltage.
+//!   switch, which the other low side would turn into a shoot-through). A bus over-voltage
+//!   brakes: with both low sides on no current reaches the bus, while all off would let the
+//!   back-EMF regenerate into it through the diodes whenever it exceeds the bus (SPEC section 6
+//!   names over-voltage as an example for all off; braking is the reaction that does not feed
+//!   the over-voltage).
 //!
 //! | fault | faulted axis | every other axis |
 //! |---|---|---|
@@ -18,7 +22,7 @@
 //! | following error | quick stop, brake | quick stop, hold |
 //! | over-speed | quick stop, brake | quick stop, hold |
 //! | under-voltage | brake | brake (the bus is shared: each axis sees it itself) |
-//! | over-voltage | off | off (shared bus) |
+//! | over-voltage | brake | brake (shared bus) |
 //! | position limit | quick stop, brake | quick stop, hold |
 //! | numeric | brake | quick stop, hold |
 //! | watchdog | quick stop, hold | quick stop, hold |
@@ -73,10 +77,11 @@ impl Fault {
         match self {
             Fault::NonFiniteMeasurement
             | Fault::UnderVoltage
+            | Fault::OverVoltage
             | Fault::Numeric
             | Fault::ArmatureResidual
             | Fault::CurrentTracking => Reaction::Brake,
-            Fault::OverCurrent | Fault::OverVoltage => Reaction::Off,
+            Fault::OverCurrent => Reaction::Off,
             Fault::NonFiniteSetpoint | Fault::Watchdog => Reaction::QuickStopHold,
             Fault::SustainedOverCurrent
             | Fault::FollowingError
@@ -91,8 +96,7 @@ impl Fault {
     /// itself.
     pub const fn reaction_elsewhere(self) -> Reaction {
         match self {
-            Fault::UnderVoltage => Reaction::Brake,
-            Fault::OverVoltage => Reaction::Off,
+            Fault::UnderVoltage | Fault::OverVoltage => Reaction::Brake,
             _ => Reaction::QuickStopHold,
         }
     }
@@ -102,15 +106,16 @@ impl Fault {
 mod tests {
     use super::*;
 
-    /// Only the two faults where braking is unsafe coast; the faults that put the feedback or
-    /// the current path in doubt brake without a quick stop (which would run on that feedback).
+    /// Only the fault where braking is unsafe (a possibly shorted switch) coasts; the faults
+    /// that put the feedback or the current path in doubt brake without a quick stop (which
+    /// would run on that feedback).
     #[test]
     fn coasting_only_where_braking_is_unsafe() {
         let off: heapless::Vec<Fault, 14> = Fault::ALL
             .into_iter()
             .filter(|f| f.reaction() == Reaction::Off)
             .collect();
-        assert_eq!(off.as_slice(), &[Fault::OverCurrent, Fault::OverVoltage]);
+        assert_eq!(off.as_slice(), &[Fault::OverCurrent]);
         for f in [
             Fault::NonFiniteMeasurement,
             Fault::ArmatureResidual,

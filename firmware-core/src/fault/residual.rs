@@ -71,8 +71,16 @@ impl ResidualFilter {
     /// ```
     pub fn update(&mut self, r: f32) -> bool {
         if r.is_finite() {
+            // bounded so that the filter cannot overflow to ±∞ (and then NaN, which would
+            // never trip again): 1e6 is far above any threshold
+            let r = crate::math::clamp(r, -1e6, 1e6);
             self.y += self.a * (r - self.y);
         }
+        self.above()
+    }
+
+    /// Whether the filtered magnitude is above the threshold.
+    pub fn above(&self) -> bool {
         abs(self.y) > self.threshold
     }
 

@@ -356,6 +356,11 @@ impl ArmServo {
     pub fn control_axis(&mut self, j: Joint, c: Control) -> Result<DriveState, Refused> {
         let s = self.state(j);
         let mode = self.mode;
+        // one axis alone cannot carry the arm: none is enabled while another is faulted
+        let faulted = Joint::ALL
+            .into_iter()
+            .map(|k| self.state(k))
+            .find(|k| matches!(k, DriveState::Fault | DriveState::FaultReactionActive));
         let d = j.of_mut(&mut self.drives);
         let stage = j.of_mut(&mut self.stage);
         if c == Control::FaultReset {
@@ -374,6 +379,11 @@ impl ArmServo {
             state: s,
             control: c,
         })?;
+        if let (DriveState::OperationEnabled, Some(state)) = (next, faulted)
+            && s != DriveState::OperationEnabled
+        {
+            return Err(Refused::NotAllowed { state, control: c });
+        }
         match next {
             DriveState::OperationEnabled => {
                 // the axis' requested mode, or the structure's if none was requested
