@@ -42,7 +42,10 @@
 //! | 16 | quick stop active | enable operation | operation enabled |
 //!
 //! Leaving operation enabled by a command (5, 8, 9) is a quick stop followed by dynamic
-//! braking, never a coast: the joint does not fall when the host disables it. In every state
+//! braking, never a coast: the joint does not fall when the host disables it. Entering it
+//! again (4, 16) after the motion was interrupted restarts the stack's reference from its
+//! start, and is refused ([`Refused::OffReference`]) while a joint is farther from that start
+//! than its following-error limit; no axis is enabled while another is faulted. In every state
 //! below operation enabled an axis drives no torque; one that was driving keeps braking.
 
 use crate::fault::Fault;
@@ -107,6 +110,10 @@ pub enum Refused {
     },
     /// A fault reset while the fault's cause still holds (the condition named).
     CauseRemains(Fault),
+    /// Enabling operation again after the motion was interrupted restarts the reference from
+    /// its start; refused while the joint is farther from it than its following-error limit
+    /// (the arm would lurch to it).
+    OffReference,
 }
 
 impl DriveState {

@@ -333,3 +333,60 @@ fn a_reaction_escalates_on_a_further_fault_and_no_axis_enables_beside_a_fault() 
         })
     );
 }
+
+/// Enabling again after an interruption restarts the reference from its start (it does not
+/// chase the reference that kept running) and is refused while a joint is farther from that
+/// start than its following-error limit (0.5 rad here).
+#[test]
+fn re_enabling_restarts_the_reference_and_refuses_off_it() {
+    let cfg = config(Structure::Cascade);
+    let ReferenceConfig::Step(step) = cfg.reference else {
+        unreachable!()
+    };
+    let enable = |s: &mut ArmServo| {
+        s.fault_reset().unwrap();
+        s.control(Control::Shutdown).unwrap();
+        s.control(Control::SwitchOn).unwrap();
+        s.control(Control::EnableOperation)
+    };
+    // at rest on the step's start; the step (at 0.01 s) has happened by 0.02 s
+    let mut s = ArmServo::new(&cfg).unwrap();
+    let mut o = s.tick(&REST);
+    for _ in 0..400 {
+        o = s.tick(&REST);
+    }
+    assert_eq!(o.reference.q, step.to);
+    s.trip(Fault::Watchdog);
+    for _ in 0..10 {
+        s.tick(&REST);
+    }
+    assert_eq!(enable(&mut s), Ok(()));
+    let o = s.tick(&REST);
+    assert_eq!(o.states, [DriveState::OperationEnabled; 2]);
+    assert_eq!(o.reference.q, step.from, "the reference restarted");
+    for _ in 0..400 {
+        s.tick(&REST);
+    }
+    assert_eq!(s.tick(&REST).reference.q, step.to);
+
+    // the shoulder moved 0.6 rad (by hand, braking) while faulted: enabling is refused there
+    let mut s = ArmServo::new(&cfg).unwrap();
+    s.tick(&REST);
+    s.trip(Fault::Watchdog);
+    let counts = (0.6 * 16384.0 * 100.0 / core::f64::consts::TAU) as u32;
+    for k in 1..=10u32 {
+        s.tick(&ServoInputs {
+            encoder: [counts * k / 10, 0],
+            ..REST
+        });
+    }
+    let moved = ServoInputs {
+        encoder: [counts, 0],
+        ..REST
+    };
+    // the speed estimate settles (a fault reset checks over-speed on it)
+    for _ in 0..400 {
+        s.tick(&moved);
+    }
+    assert_eq!(enable(&mut s), Err([Some(Refused::OffReference), None]));
+}

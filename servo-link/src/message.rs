@@ -103,8 +103,9 @@ pub struct CommandFrame {
     /// [`DriveState::code`] per axis, after this tick.
     pub state: [u8; 2],
     /// The measurement's command refused, per axis: `Some(0)` not allowed in the axis' state,
-    /// `Some(f)` a fault reset refused while [`Fault`] `f`'s cause remains; `None` accepted
-    /// (or no command).
+    /// `Some(f)` a fault reset refused while [`Fault`] `f`'s cause remains,
+    /// `Some(`[`OFF_REFERENCE`]`)` an enable refused with the joint off the reference's start;
+    /// `None` accepted (or no command).
     pub refused: [Option<u8>; 2],
     /// [`Fault::code`] of the latched fault per axis, if any.
     pub fault: [Option<u8>; 2],
@@ -183,6 +184,7 @@ impl CommandFrame {
             r.map(|r| match r {
                 Refused::NotAllowed { .. } => 0,
                 Refused::CauseRemains(f) => f.code(),
+                Refused::OffReference => OFF_REFERENCE,
             })
         })
     }
@@ -198,6 +200,9 @@ impl CommandFrame {
         }
     }
 }
+
+/// [`CommandFrame::refused`]'s code for [`Refused::OffReference`].
+pub const OFF_REFERENCE: u8 = 255;
 
 impl MeasurementFrame {
     /// The host's command, `Err(code)` for an unknown code.

@@ -328,6 +328,16 @@ impl Cascade {
         self.faults.fault()
     }
 
+    /// The last tick's measured position, rad (`None` before the first tick).
+    pub fn last_position(&self) -> Option<f32> {
+        self.last.map(|m| m.position)
+    }
+
+    /// The configured following-error limit, rad.
+    pub const fn following_error_limit(&self) -> f32 {
+        self.faults.config().following_error
+    }
+
     /// Whether `v` (V) is within the configured bus window.
     pub fn bus_ok(&self, v: f32) -> bool {
         self.faults.bus_ok(v)

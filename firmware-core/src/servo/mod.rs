@@ -237,6 +237,8 @@ pub struct ArmServo {
     enable_at_power_up: bool,
     /// The power-up enable was done (it is done once).
     started: bool,
+    /// The axes have not been operating since the reference started (an enable restarts it).
+    interrupted: bool,
     supervisor: Supervisor,
 }
 
@@ -316,6 +318,7 @@ impl ArmServo {
             mode,
             enable_at_power_up: cfg.enable_at_power_up,
             started: false,
+            interrupted: true,
             supervisor,
         };
         me.setpoints = [now.q.x, now.q.y].map(|q| Setpoint {
@@ -361,9 +364,9 @@ impl ArmServo {
             .into_iter()
             .map(|k| self.state(k))
             .find(|k| matches!(k, DriveState::Fault | DriveState::FaultReactionActive));
-        let d = j.of_mut(&mut self.drives);
-        let stage = j.of_mut(&mut self.stage);
         if c == Control::FaultReset {
+            let d = j.of_mut(&mut self.drives);
+            let stage = j.of_mut(&mut self.stage);
             return match s {
                 DriveState::Fault | DriveState::FaultReactionActive => {
                     d.fault_reset().map_err(Refused::CauseRemains)?;
@@ -384,6 +387,21 @@ impl ArmServo {
         {
             return Err(Refused::NotAllowed { state, control: c });
         }
+        if next == DriveState::OperationEnabled && s != next && self.interrupted {
+            // the reference restarts from its start: refused while the joint is not near it
+            let start = self.reference.joint(0);
+            let d = j.of(&self.drives);
+            let near = d.last_position().is_some_and(|q| {
+                crate::math::abs(q - start.q[j.index()]) <= d.following_error_limit()
+            });
+            if !near {
+                return Err(Refused::OffReference);
+            }
+            self.reference_start = self.tick;
+            self.countdown = 0;
+        }
+        let d = j.of_mut(&mut self.drives);
+        let stage = j.of_mut(&mut self.stage);
         match next {
             DriveState::OperationEnabled => {
                 // the axis' requested mode, or the structure's if none was requested
@@ -399,6 +417,9 @@ impl ArmServo {
             _ => {}
         }
         *stage = next;
+        if self.stage == [DriveState::OperationEnabled; 2] {
+            self.interrupted = false;
+        }
         Ok(next)
     }
 
@@ -534,12 +555,16 @@ impl ArmServo {
         if self.structure == Structure::Cascade {
             self.friction = commands.map(|c| c.friction);
         }
+        let states = self.states();
+        if self.started && states.iter().any(|s| *s != DriveState::OperationEnabled) {
+            self.interrupted = true;
+        }
         ServoOutputs {
             commands,
             measurements: meas,
             friction: self.friction,
             reference: self.now,
-            states: self.states(),
+            states,
         }
     }
 
@@ -566,6 +591,10 @@ impl ArmServo {
             && self.stage == [DriveState::SwitchOnDisabled; 2]
         {
             self.started = true;
+            // the reference starts with this tick (its first sample is k = 1, as the arm task
+            // sees it); the arm holds the reference's start at power-up, so no pose check
+            self.interrupted = false;
+            self.reference_start = self.tick.wrapping_sub(1);
             for c in [
                 Control::Shutdown,
                 Control::SwitchOn,
