@@ -54,6 +54,21 @@ pub struct CircleParams<T> {
     pub margin: T,
 }
 
+impl CircleParams<f32> {
+    /// The first seed's circle, as in the default scenario: centre (1.2, 0.4) m, radius 0.25 m,
+    /// period 5 s from phase 0, a 1 s ramp-in, elbow positive, 0.02 m margin
+    /// ([`crate::design::CIRCLE_MARGIN`]).
+    pub const SEED: Self = Self {
+        centre: [1.2, 0.4],
+        radius: 0.25,
+        period: 5.0,
+        start_phase: 0.0,
+        ramp_time: 1.0,
+        elbow: Elbow::Positive,
+        margin: crate::design::CIRCLE_MARGIN,
+    };
+}
+
 /// A circle validated against an arm's workspace.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]

@@ -4,7 +4,6 @@
 //! minimum-jerk references at any count.
 
 use firmware_core::arm::Arm;
-use firmware_core::arm::kinematics::Elbow;
 use firmware_core::trajectory::{
     Circle, CircleParams, MinimumJerk, ReferenceConfig, Step, TickReference,
 };
@@ -12,15 +11,7 @@ use nalgebra::Vector2;
 
 /// The default scenario's circle (centre (1.2, 0.4) m, radius 0.25 m, period 5 s, 1 s ramp).
 fn params() -> CircleParams<f32> {
-    CircleParams {
-        centre: [1.2, 0.4],
-        radius: 0.25,
-        period: 5.0,
-        start_phase: 0.0,
-        ramp_time: 1.0,
-        elbow: Elbow::Positive,
-        margin: 0.02,
-    }
+    CircleParams::SEED
 }
 
 /// The same circle in f64, from the f32 values the drive holds.

@@ -17,7 +17,6 @@
 
 use firmware_core::arm::Arm;
 use firmware_core::arm::computed_torque::{ComputedTorque, JointReference};
-use firmware_core::arm::kinematics::Elbow;
 use firmware_core::cascade::{Cascade, CascadeConfig, Command, Measurement, Mode, Setpoint};
 use firmware_core::fault::{FaultInputs, FaultMonitor};
 use firmware_core::friction::compensation::CompensationConfig;
@@ -117,15 +116,7 @@ impl Bench {
         let ct =
             ComputedTorque::new(Arm::<f32>::paper(), [987.0; 2], [62.8; 2]).map_err(|_| 4u32)?;
         let monitor = FaultMonitor::new(&cfg.faults).map_err(|_| 5u32)?;
-        let circle = ReferenceConfig::Circle(CircleParams {
-            centre: [1.2, 0.4],
-            radius: 0.25,
-            period: 5.0,
-            start_phase: 0.0,
-            ramp_time: 1.0,
-            elbow: Elbow::Positive,
-            margin: 0.02,
-        });
+        let circle = ReferenceConfig::Circle(CircleParams::SEED);
         let reference =
             TickReference::new(&circle, &Arm::paper(), REFERENCE_TICK).map_err(|_| 6u32)?;
         Ok(Self {

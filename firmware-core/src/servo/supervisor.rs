@@ -128,7 +128,7 @@ impl Supervisor {
             }
         }
         let m = self.momentum?;
-        let [f0, f1] = m.friction.map(|f| f);
+        let [f0, f1] = m.friction;
         let friction = Vector2::new(
             f0.map_or(0.0, |f| f.force(qd.x)),
             f1.map_or(0.0, |f| f.force(qd.y)),
