@@ -35,6 +35,14 @@ pub const MAX_CURRENT: f32 = 1e3;
 /// Most bins a table may have (the calibration's bin arithmetic stays in u64 below it).
 pub const MAX_BINS: usize = 65_536;
 
+/// Bins per motor revolution of the tables [`crate::servo::ArmServo`] holds (2 KiB per joint):
+/// linear interpolation between them is within `(2π/512)^2 / 8 Σ A_k P_k^2` of a cogging curve
+/// `Σ A_k sin(P_k θ_m + φ_k)`, 0.8 % of the amplitude for a 24-period harmonic.
+pub const STACK_BINS: usize = 512;
+
+/// The table [`crate::servo::ArmServo`] holds per joint.
+pub type StackTable = CoggingTable<STACK_BINS>;
+
 /// A validated cogging table: `N` currents (A) at equally spaced motor angles.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -86,6 +94,11 @@ impl<const N: usize> CoggingTable<N> {
     /// The table's currents, A.
     pub const fn amps(&self) -> &[f32; N] {
         &self.amps
+    }
+
+    /// Encoder counts per motor revolution the table spans.
+    pub const fn counts_per_rev(&self) -> u32 {
+        self.counts_per_rev
     }
 }
 

@@ -431,6 +431,7 @@ fn any_setpoint() -> impl Strategy<Value = Setpoint> {
             velocity,
             torque,
             current,
+            current_feedforward: 0.0,
         },
     )
 }

@@ -51,6 +51,7 @@ fn closed_loop(c: &mut Criterion) {
         velocity: 0.1,
         torque: 1.0,
         current: 0.0,
+        current_feedforward: 0.0,
     };
     c.bench_function("firmware cascade tick (host, f32)", |b| {
         b.iter(|| black_box(axis.tick(black_box(&m), black_box(&sp))));

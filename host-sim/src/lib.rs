@@ -16,6 +16,7 @@
 //! | [`output`] | output committed as a whole, nothing partial left on failure or signal |
 //! | [`interrupt`] | SIGINT, SIGTERM, SIGHUP: wind down, remove partial output, exit 128 + N |
 
+pub mod anticogging;
 pub mod cli;
 pub mod friction_lab;
 pub mod friction_params;

@@ -329,6 +329,13 @@ pub fn compare_streaming(
     mut progress: impl FnMut(f64),
     mut sink: impl FnMut(&TraceRow) -> Result<(), String>,
 ) -> Result<(Metrics, PilReport), String> {
+    if !scenario.anticogging.is_empty() {
+        return Err(
+            "anticogging: the PIL link does not carry anticogging tables; run the \
+                    scenario without PIL or remove its [anticogging] section"
+                .into(),
+        );
+    }
     let mut host = Runner::new(scenario)?;
     let mut drive = QemuDrive::start(qemu, firmware, &host.link_setup())?;
     let mut pil = Runner::new(scenario)?;

@@ -81,6 +81,7 @@ pub fn measurement(case: u32) -> (Measurement, Setpoint) {
                 velocity: 0.5,
                 torque: 10.0,
                 current: 0.0,
+                current_feedforward: 0.0,
             },
         ),
         2 => (
@@ -90,6 +91,7 @@ pub fn measurement(case: u32) -> (Measurement, Setpoint) {
                 velocity: 5.0,
                 torque: 100.0,
                 current: 0.0,
+                current_feedforward: 0.0,
             },
         ),
         _ => (

@@ -24,7 +24,7 @@
 //!
 //! | covered | entries |
 //! |---|---|
-//! | [`ArmServo`] | `new`, `starting_at`, `tick`, `tick_with`, `control`, `control_axis`, `fault_reset`, `trip`, `set_mode`, `state`, `states`, `drive`, `motion_residual`, `friction_level`, `ticks`, `trip_axis` |
+//! | [`ArmServo`] | `new`, `starting_at`, `tick`, `tick_with`, `control`, `control_axis`, `fault_reset`, `trip`, `set_mode`, `set_anticogging`, `anticogging`, `state`, `states`, `drive`, `motion_residual`, `friction_level`, `ticks`, `trip_axis` |
 //! | [`ArmDesign`], [`JointDesign`], [`LoopGains`] | `spec_default`, `config`, `servo`, `servo_at`, `arm_with_rotors`, `joint_inertia`; `top_speed`, `current_trip`, `hardware_trip`, `faults`; `get`, `get_mut`; [`static_model`] |
 //! | [`Cascade`] | `new`, `tick`, `sense`, `act`, `current_loop`, `set_mode`, `clear_fault`, `fault_reset`, `trip`, `quick_stop`, `stop_and_brake`, `brake`, `resume`, `mode`, `fault`, `phase`, `last_position`, `following_error_limit`, `bus_ok`, `residuals`; [`CascadeConfig::tuned`], [`CascadeConfig::spec_default`], [`Tuning::spec_default`] |
 //! | PID | [`PidCoefficients`] `new`, `update`, `update_limited`, `preload`, `sample_time`, `output_limits`; [`PidState`] `new`, `integral`, `derivative`, `reset`; [`Gains::parallel`], [`PidConfig::new`] |
@@ -61,7 +61,7 @@ use firmware_core::arm::kinematics::Elbow;
 use firmware_core::arm::{Arm, ArmScalar, PhysicalParams, Trig};
 use firmware_core::bridge::{Bridge, Chopper};
 use firmware_core::cascade::{Cascade, CascadeConfig, Measurement, Mode, Setpoint, Tuning};
-use firmware_core::cogging::{CoggingCalibration, CoggingTable};
+use firmware_core::cogging::{CoggingCalibration, CoggingTable, STACK_BINS};
 use firmware_core::design::{
     ArmDesign, Compensation, IdealGains, JointDesign, Loop, LoopGains, static_model,
 };
@@ -360,6 +360,7 @@ fn setpoint(o: &mut Opaque, position: f32) -> Setpoint {
         velocity: o.f32(0.5),
         torque: o.f32(5.0),
         current: o.f32(3.0),
+        current_feedforward: o.f32(1.0),
     })
 }
 
@@ -713,6 +714,17 @@ impl Harness {
         }
         if o.one_in(256) {
             keep(servo.set_mode(o.joint(), o.mode()));
+        }
+        if o.one_in(256) {
+            // a table of any counts per revolution (most are refused), or none
+            let mut amps = [0.0f32; STACK_BINS];
+            for a in amps.iter_mut().step_by(61) {
+                *a = o.f32(2.0);
+            }
+            let cpr = if o.one_in(2) { 16_384 } else { o.u32() };
+            let table = CoggingTable::new(amps, cpr).ok().filter(|_| !o.one_in(4));
+            keep(servo.set_anticogging(o.joint(), table));
+            keep(servo.anticogging(o.joint()).map(|t| t.counts_per_rev()));
         }
         // the arm at rest: counters creeping by a count now and then, a small current noise
         for c in counters.iter_mut() {

@@ -117,6 +117,10 @@ pub struct Setpoint {
     pub torque: f32,
     /// Current reference, A (current mode).
     pub current: f32,
+    /// Current feedforward, A, added to the current reference of every mode that runs the
+    /// loops (also in a quick stop and a hold) and limited with it: the anticogging table's
+    /// output at this tick's rotor angle ([`crate::cogging`]), 0 without one.
+    pub current_feedforward: f32,
 }
 
 /// What one tick produced: the duty to apply and the internal references, for telemetry.
@@ -222,7 +226,10 @@ pub struct Cascade {
     /// Ticks until the velocity / position loop is next due.
     velocity_countdown: Countdown,
     position_countdown: Countdown,
-    /// Held references (the outputs of the slower loops between their updates).
+    /// Held references (the outputs of the slower loops between their updates): the velocity
+    /// loop's output (or the current mode's reference), A, and the current reference the
+    /// current loop tracks, that plus the tick's feedforward, limited, A.
+    loop_current: f32,
     current_ref: f32,
     velocity_ref: f32,
     voltage: f32,
@@ -317,6 +324,7 @@ impl Cascade {
             active: Mode::Disabled,
             velocity_countdown: Countdown::at(cfg.phases.velocity),
             position_countdown: Countdown::at(cfg.phases.position),
+            loop_current: 0.0,
             current_ref: 0.0,
             velocity_ref: 0.0,
             voltage: 0.0,
@@ -448,7 +456,8 @@ impl Cascade {
             setpoint_finite: sp.position.is_finite()
                 && sp.velocity.is_finite()
                 && sp.torque.is_finite()
-                && sp.current.is_finite(),
+                && sp.current.is_finite()
+                && sp.current_feedforward.is_finite(),
             current: m.current,
             velocity: w,
             position: m.position,
@@ -469,6 +478,7 @@ impl Cascade {
         self.current.reset();
         self.velocity.reset();
         self.position.reset();
+        self.loop_current = 0.0;
         self.current_ref = 0.0;
         self.velocity_ref = 0.0;
         self.voltage = 0.0;
@@ -642,7 +652,7 @@ impl Cascade {
                     },
                 );
                 torque_ff = clamp((sp.torque + self.friction) * c.amps_per_nm, i_lo, i_hi);
-                self.current_ref = c.velocity.update_limited(
+                self.loop_current = c.velocity.update_limited(
                     &mut self.velocity,
                     self.velocity_ref,
                     w,
@@ -650,9 +660,11 @@ impl Cascade {
                     (i_lo, i_hi),
                 );
             }
-            Mode::Current => self.current_ref = clamp(sp.current, i_lo, i_hi),
+            Mode::Current => self.loop_current = clamp(sp.current, i_lo, i_hi),
             _ => {}
         }
+        // i_ref = clamp(i_loop + i_ff): the feedforward every tick, not held with the loop
+        self.current_ref = clamp(self.loop_current + sp.current_feedforward, i_lo, i_hi);
         let duty = self.current_loop(m, w);
         if !duty.is_finite() {
             // never applied: the axis brakes, whatever it was doing
@@ -736,7 +748,7 @@ impl Cascade {
             self.current.reset();
             self.velocity.reset();
             self.position.reset();
-            self.current_ref = if matches!(mode, Mode::Position | Mode::Velocity) {
+            self.loop_current = if matches!(mode, Mode::Position | Mode::Velocity) {
                 torque_ff
             } else {
                 0.0
@@ -757,7 +769,7 @@ impl Cascade {
                 self.velocity_ref
             };
             c.velocity
-                .preload(&mut self.velocity, r, w, torque_ff, self.current_ref);
+                .preload(&mut self.velocity, r, w, torque_ff, self.loop_current);
         }
         if brings_position {
             c.position.preload(

@@ -175,8 +175,14 @@ impl Cascade {
     /// ramp's or the hold's (with the torque feedforward held from the last running tick)
     /// while stopping.
     pub(super) fn effective(&self, sp: &Setpoint) -> (Mode, Setpoint) {
+        // the anticogging feedforward is the rotor's, not the motion's: it goes on in a stop
         let held = Setpoint {
             torque: self.held_torque,
+            current_feedforward: if sp.current_feedforward.is_finite() {
+                sp.current_feedforward
+            } else {
+                0.0
+            },
             ..Setpoint::default()
         };
         match self.stop {

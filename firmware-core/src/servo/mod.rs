@@ -33,6 +33,7 @@ use nalgebra::Vector2;
 use crate::arm::Arm;
 use crate::arm::computed_torque::{ComputedTorque, JointReference};
 use crate::cascade::{Cascade, CascadeConfig, Command, Measurement, Mode, Phase, Setpoint};
+use crate::cogging::{CoggingTable, STACK_BINS};
 use crate::drive_state::{Control, DriveState, Refused};
 use crate::error::{ConfigError, ErrorKind, check};
 use crate::estimate::{Encoder, EncoderConfig};
@@ -253,6 +254,10 @@ pub struct ArmServo {
     /// The axes have not been operating since the reference started (an enable restarts it).
     interrupted: bool,
     supervisor: Supervisor,
+    /// Per joint, the anticogging table, if one is loaded ([`ArmServo::set_anticogging`]).
+    anticogging: [Option<CoggingTable<STACK_BINS>>; 2],
+    /// Per joint, the counter's mask `2^bits - 1` and the counts per motor revolution.
+    rotor: [(u32, u32); 2],
 }
 
 /// A refused [`ArmServo::fault_reset`]: per joint, the fault condition that still holds in the
@@ -336,11 +341,54 @@ impl ArmServo {
             started: false,
             interrupted: true,
             supervisor,
+            anticogging: [None; 2],
+            rotor: cfg
+                .encoders
+                .map(|e| (u32::MAX >> (32 - e.counter_bits), e.counts_per_rev)),
         };
         let ff = me.ct.feedforward(&now);
         me.start = me.setpoints_for(&now, &ff);
         me.setpoints = me.start;
         Ok(me)
+    }
+
+    /// Load (or, with `None`, remove) joint `j`'s anticogging table ([`crate::cogging`]): from
+    /// the next tick its current at the rotor's angle, `i_ff(c mod cpr)` with `c` the encoder's
+    /// counter register, is added to the axis' current reference in every mode that runs the
+    /// loops, on top of any feedforward an external setpoint carries.
+    ///
+    /// The counter must tell the angle within the revolution, so it must wrap at whole
+    /// revolutions (`2^counter_bits` a multiple of `counts_per_rev`) and be zeroed on the
+    /// motor's index or be absolute; the table must span the encoder's `counts_per_rev`.
+    ///
+    /// Errors: `OutOfRange("anticogging.counts_per_rev")` for either, and
+    /// `OutOfRange("anticogging")` while the axis is in operation (a new table would step its
+    /// current): load it before enabling.
+    pub fn set_anticogging(
+        &mut self,
+        j: Joint,
+        table: Option<CoggingTable<STACK_BINS>>,
+    ) -> Result<(), ConfigError> {
+        if self.state(j) == DriveState::OperationEnabled {
+            return Err(ConfigError::new(ErrorKind::OutOfRange, "anticogging"));
+        }
+        let (mask, cpr) = *j.of(&self.rotor);
+        if let Some(t) = &table {
+            let wraps = (u64::from(mask) + 1).is_multiple_of(u64::from(cpr));
+            if t.counts_per_rev() != cpr || !wraps {
+                return Err(ConfigError::new(
+                    ErrorKind::OutOfRange,
+                    "anticogging.counts_per_rev",
+                ));
+            }
+        }
+        *j.of_mut(&mut self.anticogging) = table;
+        Ok(())
+    }
+
+    /// Joint `j`'s anticogging table, if one is loaded.
+    pub const fn anticogging(&self, j: Joint) -> Option<&CoggingTable<STACK_BINS>> {
+        j.of(&self.anticogging).as_ref()
     }
 
     /// Joint `j`'s drive.
@@ -565,7 +613,17 @@ impl ArmServo {
             None if due => self.arm_task(&meas),
             None => {}
         }
-        let [s0, s1] = self.setpoints;
+        let mut setpoints = self.setpoints;
+        for ((sp, table), ((mask, _), raw)) in setpoints
+            .iter_mut()
+            .zip(&self.anticogging)
+            .zip(self.rotor.into_iter().zip(x.encoder))
+        {
+            if let Some(t) = table {
+                sp.current_feedforward += t.current_at(raw & mask);
+            }
+        }
+        let [s0, s1] = setpoints;
         let sensed = [
             self.drives[0].sense(&m0, &s0),
             self.drives[1].sense(&m1, &s1),
@@ -699,6 +757,7 @@ impl ArmServo {
                     velocity,
                     torque,
                     current: 0.0,
+                    current_feedforward: 0.0,
                 },
                 Structure::ComputedTorque => Setpoint {
                     position,

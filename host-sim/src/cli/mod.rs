@@ -9,6 +9,7 @@
 //! | [`compare`] | the compensations side by side on the friction plant |
 //! | [`tune`] | tune one loop's gains by gradient descent |
 //! | [`identify`] | identify a joint's LuGre friction through the drive |
+//! | [`cogging`] | calibrate a joint's anticogging table through the drive |
 //! | [`step`] | step response of one joint |
 //! | [`friction`] | the classic LuGre experiments on a unit mass |
 
@@ -19,6 +20,7 @@ use clap::{Parser, Subcommand};
 
 use crate::interrupt::{self, Interrupted};
 
+pub mod cogging;
 mod common;
 pub mod compare;
 pub mod friction;
@@ -27,6 +29,7 @@ pub mod run;
 pub mod step;
 pub mod tune;
 
+pub use cogging::CalibrateCoggingArgs;
 pub use compare::CompareArgs;
 pub use friction::FrictionArgs;
 pub use identify::IdentifyArgs;
@@ -58,6 +61,8 @@ pub enum Command {
     Tune(TuneArgs),
     /// Identify a joint's LuGre friction (Stribeck curve, sigma0, sigma1) through the drive.
     Identify(IdentifyArgs),
+    /// Calibrate a joint's anticogging table through the drive (written as a scenario block).
+    CalibrateCogging(CalibrateCoggingArgs),
     /// Step response of one joint (SPEC motor, default cascade tuning).
     Step(StepArgs),
     /// The classic LuGre experiments (1995 paper) on a unit mass with firmware-core's discrete
@@ -146,6 +151,7 @@ pub fn dispatch(cli: Cli) -> Result<(), Failure> {
         Some(Command::Compare(a)) => compare::compare(&a),
         Some(Command::Tune(a)) => tune::tune(&a),
         Some(Command::Identify(a)) => identify::identify(&a),
+        Some(Command::CalibrateCogging(a)) => cogging::calibrate_cogging(&a),
         Some(Command::Step(a)) => step::step(&a).map(drop).map_err(Failure::from),
         Some(Command::Friction(a)) => friction::friction(&a).map(drop),
         None => compare::compare(&CompareArgs::default()),

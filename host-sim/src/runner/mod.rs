@@ -74,6 +74,8 @@ pub struct TraceRow {
     /// Per joint, what the drive measured: encoder angle (rad), PLL speed (rad/s), ADC
     /// current (A). Not part of trace.csv.
     pub measured: [[f64; 3]; 2],
+    /// Per joint, the encoder's counter register as the drive read it. Not part of trace.csv.
+    pub encoder: [u16; 2],
 }
 
 /// The drive side of a simulation: each control tick, the raw samples a drive measures
@@ -194,6 +196,7 @@ pub struct Runner {
     /// The host commands still to send, in time order.
     commands: Vec<HostCommand>,
     last_measured: [[f64; 3]; 2],
+    last_encoder: [u16; 2],
     configs: [CascadeConfig; 2],
     truth_friction: [Option<LugreParams>; 2],
     /// The physical bounds a run stops outside of.
@@ -226,6 +229,11 @@ impl Runner {
                 sc.simulation.position_divider
             )
         })?;
+        for (j, t) in Joint::ALL.into_iter().zip(sc.anticogging_tables()?) {
+            servo
+                .set_anticogging(j, t)
+                .map_err(|e| format!("anticogging.{j}: {e}"))?;
+        }
         // start at rest on the reference
         let r0 = setup.reference.joint(0.0);
         plant.set_state([r0.q.x, r0.q.y], [0.0; 2]);
@@ -269,6 +277,7 @@ impl Runner {
             silence: None,
             commands,
             last_measured: [[0.0; 3]; 2],
+            last_encoder: [0; 2],
             configs: setup.config.drives,
             truth_friction: setup.truth_friction,
             bounds: Bounds::of(sc),
@@ -485,6 +494,7 @@ impl Runner {
                 f64::from(frame.current[j]),
             ]
         });
+        self.last_encoder = frame.encoder;
         self.duty = cmd.duty;
         for j in Joint::ALL {
             let duty = f64::from(*j.of(&cmd.duty));
@@ -541,6 +551,7 @@ impl Runner {
             temperature: self.winding_temperatures(),
             temperature_estimate: self.winding_estimate.map(|e| e.map(f64::from)),
             measured: self.last_measured,
+            encoder: self.last_encoder,
         })
     }
 

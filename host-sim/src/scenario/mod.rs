@@ -7,6 +7,7 @@
 //! simulator's own fields here, the drive's by firmware-core's design
 //! ([`crate::runner::setup`]).
 
+mod anticogging;
 mod faults;
 mod friction;
 mod motor;
@@ -18,6 +19,7 @@ use firmware_core::design::JointDesign;
 use firmware_core::joint::Joint;
 use serde::{Deserialize, Serialize};
 
+pub use anticogging::Anticogging;
 pub use faults::{CommandName, FaultInjection, HostCommand};
 pub use friction::{Adaptation, CompensationKind, Friction, FrictionSet, IdentifiedFriction};
 pub use motor::Motor;
@@ -65,6 +67,9 @@ pub struct Scenario {
     /// Hand-set (or tuned) gains replacing the bandwidth-derived ones of one loop.
     #[serde(default)]
     pub gains: Vec<GainOverride>,
+    /// The drives' anticogging tables (`servo-sim calibrate-cogging`); none by default.
+    #[serde(default, skip_serializing_if = "Anticogging::is_empty")]
+    pub anticogging: Anticogging,
 }
 
 /// One of a drive's loops.
@@ -358,7 +363,16 @@ impl Scenario {
     pub fn validate(&self) -> Result<(), String> {
         self.validate_simulator()?;
         crate::runner::setup::Setup::new(self)?;
+        self.anticogging_tables()?;
         Ok(())
+    }
+
+    /// The drives' anticogging tables, checked against the encoders.
+    pub fn anticogging_tables(
+        &self,
+    ) -> Result<[Option<firmware_core::cogging::StackTable>; 2], String> {
+        self.anticogging
+            .tables(Joint::ALL.map(|j| self.sensors.encoder_counts.get(j)))
     }
 
     /// Check the simulator's own fields only (timing, plant effects, indices, injected faults).

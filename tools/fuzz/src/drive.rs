@@ -133,6 +133,7 @@ pub fn cascade(seed: u64, runs: u64, ticks: u64) -> Outcome {
                 velocity: v(&mut rng, 5.0, 0.0),
                 torque: v(&mut rng, 50.0, 0.0),
                 current: v(&mut rng, 20.0, 1.0),
+                current_feedforward: 0.0,
             };
             match catch_unwind(AssertUnwindSafe(|| c.tick(&m, &sp))) {
                 Err(_) => violations.push(format!("run {run} tick {k}: panic on {m:?} {sp:?}")),

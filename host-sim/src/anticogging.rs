@@ -1,0 +1,294 @@
+//! Anticogging calibration through the drive's own measurements, and the two experiments that
+//! show what the table does.
+//!
+//! **Calibration.** One joint in velocity mode turns its motor at a constant slow speed
+//! `w_m` (the other joint holds), [`REVOLUTIONS`] motor revolutions out and as many back. At
+//! constant speed the current the loops need is
+//!
+//! ```text
+//! i(θ_m) = τ_cog(θ_m) / Kt + (F(±w) + g_j(q)) / (N Kt) + J q̈ / (N Kt)
+//! ```
+//!
+//! the cogging, the friction and gravity, and the inertia of what the velocity loop leaves of
+//! the ripple (small while the cogging's frequency `P w_m / 2π` is far below the loop's
+//! bandwidth: 1.9 Hz for a 24-period harmonic at the default 0.5 rad/s, against 50 Hz).
+//! Gravity is removed with the arm model at the measured angle; the friction is constant in
+//! each direction and goes with the table's mean; the loop's lag shifts the two directions'
+//! curves opposite ways, and their average cancels it to first order. Each sample, the ADC
+//! current less gravity, goes into the bin of the encoder's counter register
+//! ([`CoggingCalibration`], firmware-core's, as a board would run it); the first revolution
+//! each way is let go (the start transient).
+//!
+//! **Velocity ripple**: the joint in velocity mode at [`RIPPLE_SPEED`]; the RMS of the true
+//! joint speed's deviation from its mean over whole motor revolutions.
+//!
+//! **Position hold**: the joint in position mode, its reference stepped by 1/32 of a motor
+//! revolution every 0.2 s through one revolution; the RMS of the true angle's error over the
+//! second half of each dwell.
+
+use firmware_core::cogging::{CoggingCalibration, STACK_BINS, StackTable};
+use firmware_core::joint::Joint;
+use nalgebra::Vector2;
+
+use crate::cli::Failure;
+use crate::runner::{Excitation, Runner, TraceRow};
+use crate::scenario::{Anticogging, LoopKind, Scenario};
+
+/// Motor revolutions each way of a calibration (the first of each is not recorded).
+pub const REVOLUTIONS: f64 = 2.0;
+
+/// Joint speed of the velocity-ripple experiment, rad/s.
+pub const RIPPLE_SPEED: f64 = 0.05;
+
+/// A calibration's result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibrated {
+    /// The table (forward and backward averaged), A per bin.
+    pub table: StackTable,
+    /// Motor speed of the runs, rad/s.
+    pub motor_speed: f64,
+    /// Simulated time of the runs, s.
+    pub duration: f64,
+}
+
+/// Run the experiment `e` for `duration` s, each row handed to `row` as it is made (memory does
+/// not grow with the run: a calibration is 1.5 million ticks).
+fn run(
+    sc: &Scenario,
+    e: Excitation,
+    duration: f64,
+    mut row: impl FnMut(&TraceRow),
+) -> Result<(), Failure> {
+    let mut sc = sc.clone();
+    sc.simulation.duration = duration;
+    sc.simulation.trace_decimation = 1;
+    sc.faults.clear();
+    sc.commands.clear();
+    let mut r = Runner::with_excitation(&sc, e)?;
+    let m = r
+        .run_streaming(
+            |_| {},
+            |x| {
+                row(x);
+                Ok::<(), ()>(())
+            },
+        )
+        .unwrap_or_else(|()| unreachable!("the sink does not fail"));
+    crate::interrupt::check().map_err(Failure::Interrupted)?;
+    if let Some(d) = &m.diverged {
+        return Err(Failure::Diverged(format!("the anticogging run: {d}")));
+    }
+    if let Some(f) = m.faults.first() {
+        return Err(Failure::Refused(format!(
+            "anticogging run faulted: {} {:?} at {:.3} s",
+            f.joint, f.fault, f.t
+        )));
+    }
+    Ok(())
+}
+
+/// Calibrate joint `joint`'s table at motor speed `motor_speed` (rad/s, > 0) on `sc` (its own
+/// `[anticogging]` tables removed first).
+pub fn calibrate(sc: &Scenario, joint: Joint, motor_speed: f64) -> Result<Calibrated, Failure> {
+    if !(motor_speed.is_finite() && motor_speed > 0.0) {
+        return Err(Failure::Refused(format!(
+            "--motor-speed {motor_speed}: must be finite and > 0 rad/s"
+        )));
+    }
+    let mut sc = sc.clone();
+    sc.anticogging = Anticogging::default();
+    let cpr = sc.sensors.encoder_counts.get(joint);
+    let n = sc.motor.gear_ratio.get(joint);
+    let kt = sc.motor.joint_torque_constant(joint);
+    let w = motor_speed / n;
+    let t_rev = std::f64::consts::TAU / motor_speed;
+    let t_leg = REVOLUTIONS * t_rev;
+    let arm = *Runner::new(&sc)?.plant().arm();
+    let refused = |e: firmware_core::ConfigError| {
+        Failure::Refused(format!(
+            "anticogging.{joint}: {e} (sensors.encoder_counts = {cpr})"
+        ))
+    };
+    let mut legs = [
+        CoggingCalibration::<STACK_BINS>::new(cpr).map_err(refused)?,
+        CoggingCalibration::<STACK_BINS>::new(cpr).map_err(refused)?,
+    ];
+    let j = joint.index();
+    run(
+        &sc,
+        Excitation {
+            joint,
+            loop_kind: LoopKind::Velocity,
+            signal: Box::new(move |t| if t < t_leg { w } else { -w }),
+        },
+        2.0 * t_leg,
+        |r| {
+            let leg = if r.t >= t_rev && r.t < t_leg {
+                0
+            } else if r.t >= t_leg + t_rev {
+                1
+            } else {
+                return;
+            };
+            let q = Vector2::new(r.measured[0][0], r.measured[1][0]);
+            let i = r.measured[j][2] - arm.gravity(&q)[j] / kt;
+            legs[leg].record(u32::from(r.encoder[j]), i as f32);
+        },
+    )?;
+    let [Some(fwd), Some(bwd)] = legs.map(|l| l.table()) else {
+        return Err(Failure::Refused(format!(
+            "anticogging.{joint}: a bin got no sample (sensors.encoder_counts = {cpr} must be \
+             at least {STACK_BINS})"
+        )));
+    };
+    let mut amps = [0.0f32; STACK_BINS];
+    for ((a, f), b) in amps.iter_mut().zip(fwd.amps()).zip(bwd.amps()) {
+        *a = 0.5 * (f + b);
+    }
+    let table = StackTable::new(amps, cpr).map_err(refused)?;
+    Ok(Calibrated {
+        table,
+        motor_speed,
+        duration: 2.0 * t_leg,
+    })
+}
+
+/// The plant's true cogging of joint `joint` as the current that cancels it, A, at each bin's
+/// centre (`τ_cog(θ_m) / Kt`, `θ_m = 2π k / STACK_BINS`); `None` if the plant has none.
+pub fn true_table(sc: &Scenario, joint: Joint) -> Option<Vec<f64>> {
+    let c = sc.motor.cogging?.get(joint);
+    let kt = sc.motor.torque_constant.get(joint);
+    Some(
+        (0..STACK_BINS)
+            .map(|k| c.torque(std::f64::consts::TAU * k as f64 / STACK_BINS as f64) / kt)
+            .collect(),
+    )
+}
+
+/// RMS and peak of `table - truth`, and the peak of `truth`, A.
+pub fn residual(table: &StackTable, truth: &[f64]) -> (f64, f64, f64) {
+    let d: Vec<f64> = table
+        .amps()
+        .iter()
+        .zip(truth)
+        .map(|(a, t)| f64::from(*a) - t)
+        .collect();
+    let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len().max(1) as f64).sqrt();
+    let peak = d.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let size = truth.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    (rms, peak, size)
+}
+
+/// `sc` with joint `joint`'s table set to `table` (`None` removes it).
+pub fn with_table(sc: &Scenario, joint: Joint, table: Option<&StackTable>) -> Scenario {
+    let mut sc = sc.clone();
+    let v = table.map(|t| t.amps().iter().map(|a| f64::from(*a)).collect());
+    match joint {
+        Joint::Shoulder => sc.anticogging.shoulder = v,
+        Joint::Elbow => sc.anticogging.elbow = v,
+    }
+    sc
+}
+
+/// The velocity ripple of joint `joint` at [`RIPPLE_SPEED`] on `sc` (its tables as they are):
+/// the RMS of the true joint speed less its mean over whole motor revolutions after the first,
+/// rad/s.
+pub fn velocity_ripple(sc: &Scenario, joint: Joint) -> Result<f64, Failure> {
+    let n = sc.motor.gear_ratio.get(joint);
+    let t_rev = std::f64::consts::TAU / (RIPPLE_SPEED * n);
+    let revs = 3.0;
+    let j = joint.index();
+    let mut w = Moments::default();
+    run(
+        sc,
+        Excitation {
+            joint,
+            loop_kind: LoopKind::Velocity,
+            signal: Box::new(|_| RIPPLE_SPEED),
+        },
+        (revs + 1.0) * t_rev,
+        |r| {
+            if r.t >= t_rev {
+                w.add(r.qd[j]);
+            }
+        },
+    )?;
+    Ok(w.deviation())
+}
+
+/// Dwells of the position-hold experiment over one motor revolution.
+pub const HOLD_STEPS: usize = 32;
+
+/// Dwell at each hold angle, s.
+pub const HOLD_DWELL: f64 = 0.2;
+
+/// The position-hold error of joint `joint` on `sc`: the reference stepped by `1/HOLD_STEPS`
+/// of a motor revolution every [`HOLD_DWELL`] through one revolution; the RMS of the true
+/// angle's error over the second half of each dwell, rad.
+pub fn hold_error(sc: &Scenario, joint: Joint) -> Result<f64, Failure> {
+    let n = sc.motor.gear_ratio.get(joint);
+    let step = std::f64::consts::TAU / (n * HOLD_STEPS as f64);
+    let reference = move |t: f64| (t / HOLD_DWELL).floor().min(HOLD_STEPS as f64 - 1.0) * step;
+    // the experiment's references are relative to the start, where the plant begins at rest
+    let q0 = Runner::new(sc)?.plant().joints()[joint.index()].q;
+    let j = joint.index();
+    let mut e = Moments::default();
+    run(
+        sc,
+        Excitation {
+            joint,
+            loop_kind: LoopKind::Position,
+            signal: Box::new(reference),
+        },
+        HOLD_STEPS as f64 * HOLD_DWELL,
+        |r| {
+            if (r.t / HOLD_DWELL).fract() >= 0.5 {
+                e.add(r.q[j] - q0 - reference(r.t));
+            }
+        },
+    )?;
+    Ok(e.rms())
+}
+
+/// Running sums for an RMS and a standard deviation.
+#[derive(Debug, Default)]
+struct Moments {
+    n: f64,
+    sum: f64,
+    squares: f64,
+}
+
+impl Moments {
+    fn add(&mut self, x: f64) {
+        self.n += 1.0;
+        self.sum += x;
+        self.squares += x * x;
+    }
+
+    /// `sqrt(Σx² / n)`.
+    fn rms(&self) -> f64 {
+        (self.squares / self.n.max(1.0)).sqrt()
+    }
+
+    /// `sqrt(Σx² / n - (Σx / n)²)`.
+    fn deviation(&self) -> f64 {
+        let n = self.n.max(1.0);
+        (self.squares / n - (self.sum / n).powi(2)).max(0.0).sqrt()
+    }
+}
+
+/// The `[anticogging]` block of the tables `tables` (per joint, `None` left out), as a
+/// scenario takes it.
+pub fn toml_block(tables: [Option<&StackTable>; 2]) -> String {
+    let mut s = String::from(
+        "# servo-sim calibrate-cogging: current per bin, A, over one motor revolution\n\
+         [anticogging]\n",
+    );
+    for (j, t) in Joint::ALL.into_iter().zip(tables) {
+        if let Some(t) = t {
+            let v: Vec<String> = t.amps().iter().map(|a| format!("{a:e}")).collect();
+            s.push_str(&format!("{j} = [{}]\n", v.join(", ")));
+        }
+    }
+    s
+}
