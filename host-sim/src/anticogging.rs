@@ -22,9 +22,10 @@
 //! **Velocity ripple**: the joint in velocity mode at [`RIPPLE_SPEED`]; the RMS of the true
 //! joint speed's deviation from its mean over whole motor revolutions.
 //!
-//! **Position hold**: the joint in position mode, its reference stepped by 1/32 of a motor
-//! revolution every 0.2 s through one revolution; the RMS of the true angle's error over the
-//! second half of each dwell.
+//! **Position hold**: the arm in the scenario's own structure (computed torque by default,
+//! whose PD has no integrator: the cogging pushes the arm off until `D Kp e` balances it) holds
+//! 16 poses a sixteenth of a motor revolution apart, each from rest; the RMS of the true
+//! angle's error over the second half of each hold.
 
 use firmware_core::cogging::{CoggingCalibration, STACK_BINS, StackTable};
 use firmware_core::joint::Joint;
@@ -32,7 +33,7 @@ use nalgebra::Vector2;
 
 use crate::cli::Failure;
 use crate::runner::{Excitation, Runner, TraceRow};
-use crate::scenario::{Anticogging, LoopKind, Scenario};
+use crate::scenario::{LoopKind, Scenario, Trajectory};
 
 /// Motor revolutions each way of a calibration (the first of each is not recorded).
 pub const REVOLUTIONS: f64 = 2.0;
@@ -51,20 +52,22 @@ pub struct Calibrated {
     pub duration: f64,
 }
 
-/// Run the experiment `e` for `duration` s, each row handed to `row` as it is made (memory does
+/// Run the experiment `e` (the scenario's own reference with `None`) for `duration` s, each row handed to `row` as it is made (memory does
 /// not grow with the run: a calibration is 1.5 million ticks).
 fn run(
-    sc: &Scenario,
-    e: Excitation,
+    mut sc: Scenario,
+    e: Option<Excitation>,
     duration: f64,
     mut row: impl FnMut(&TraceRow),
 ) -> Result<(), Failure> {
-    let mut sc = sc.clone();
     sc.simulation.duration = duration;
     sc.simulation.trace_decimation = 1;
     sc.faults.clear();
     sc.commands.clear();
-    let mut r = Runner::with_excitation(&sc, e)?;
+    let mut r = match e {
+        Some(e) => Runner::with_excitation(&sc, e)?,
+        None => Runner::new(&sc)?,
+    };
     let m = r
         .run_streaming(
             |_| {},
@@ -87,16 +90,15 @@ fn run(
     Ok(())
 }
 
-/// Calibrate joint `joint`'s table at motor speed `motor_speed` (rad/s, > 0) on `sc` (its own
-/// `[anticogging]` tables removed first).
+/// Calibrate joint `joint`'s table at motor speed `motor_speed` (rad/s, > 0) on `sc` (the
+/// joint's own `[anticogging]` table removed first; the other joint's, if any, holds with it).
 pub fn calibrate(sc: &Scenario, joint: Joint, motor_speed: f64) -> Result<Calibrated, Failure> {
     if !(motor_speed.is_finite() && motor_speed > 0.0) {
         return Err(Failure::Refused(format!(
             "--motor-speed {motor_speed}: must be finite and > 0 rad/s"
         )));
     }
-    let mut sc = sc.clone();
-    sc.anticogging = Anticogging::default();
+    let sc = with_table(sc, joint, None);
     let cpr = sc.sensors.encoder_counts.get(joint);
     let n = sc.motor.gear_ratio.get(joint);
     let kt = sc.motor.joint_torque_constant(joint);
@@ -115,12 +117,12 @@ pub fn calibrate(sc: &Scenario, joint: Joint, motor_speed: f64) -> Result<Calibr
     ];
     let j = joint.index();
     run(
-        &sc,
-        Excitation {
+        sc.clone(),
+        Some(Excitation {
             joint,
             loop_kind: LoopKind::Velocity,
             signal: Box::new(move |t| if t < t_leg { w } else { -w }),
-        },
+        }),
         2.0 * t_leg,
         |r| {
             let leg = if r.t >= t_rev && r.t < t_leg {
@@ -200,12 +202,12 @@ pub fn velocity_ripple(sc: &Scenario, joint: Joint) -> Result<f64, Failure> {
     let j = joint.index();
     let mut w = Moments::default();
     run(
-        sc,
-        Excitation {
+        sc.clone(),
+        Some(Excitation {
             joint,
             loop_kind: LoopKind::Velocity,
             signal: Box::new(|_| RIPPLE_SPEED),
-        },
+        }),
         (revs + 1.0) * t_rev,
         |r| {
             if r.t >= t_rev {
@@ -216,37 +218,36 @@ pub fn velocity_ripple(sc: &Scenario, joint: Joint) -> Result<f64, Failure> {
     Ok(w.deviation())
 }
 
-/// Dwells of the position-hold experiment over one motor revolution.
-pub const HOLD_STEPS: usize = 32;
+/// Poses of the position-hold experiment over one motor revolution.
+pub const HOLD_POSES: usize = 16;
 
-/// Dwell at each hold angle, s.
-pub const HOLD_DWELL: f64 = 0.2;
+/// Length of each hold, s (the error is taken over its second half).
+pub const HOLD_TIME: f64 = 0.6;
 
-/// The position-hold error of joint `joint` on `sc`: the reference stepped by `1/HOLD_STEPS`
-/// of a motor revolution every [`HOLD_DWELL`] through one revolution; the RMS of the true
-/// angle's error over the second half of each dwell, rad.
+/// The position-hold error of joint `joint` on `sc` in its own control structure: the arm
+/// holds [`HOLD_POSES`] poses, the scenario's start with joint `joint` moved by `k/HOLD_POSES`
+/// of a motor revolution, each from rest for [`HOLD_TIME`]; the RMS of the true angle's error
+/// over the second half of every hold, rad.
 pub fn hold_error(sc: &Scenario, joint: Joint) -> Result<f64, Failure> {
     let n = sc.motor.gear_ratio.get(joint);
-    let step = std::f64::consts::TAU / (n * HOLD_STEPS as f64);
-    let reference = move |t: f64| (t / HOLD_DWELL).floor().min(HOLD_STEPS as f64 - 1.0) * step;
-    // the experiment's references are relative to the start, where the plant begins at rest
-    let q0 = Runner::new(sc)?.plant().joints()[joint.index()].q;
-    let j = joint.index();
+    let start = Runner::new(sc)?.plant().joints().map(|s| s.q);
     let mut e = Moments::default();
-    run(
-        sc,
-        Excitation {
-            joint,
-            loop_kind: LoopKind::Position,
-            signal: Box::new(reference),
-        },
-        HOLD_STEPS as f64 * HOLD_DWELL,
-        |r| {
-            if (r.t / HOLD_DWELL).fract() >= 0.5 {
-                e.add(r.q[j] - q0 - reference(r.t));
+    for k in 0..HOLD_POSES {
+        let mut pose = start;
+        pose[joint.index()] += std::f64::consts::TAU * k as f64 / (n * HOLD_POSES as f64);
+        let mut sc = sc.clone();
+        sc.trajectory = Trajectory::Step {
+            from: pose,
+            to: pose,
+            at: HOLD_TIME,
+        };
+        let j = joint.index();
+        run(sc, None, HOLD_TIME, |r| {
+            if r.t >= 0.5 * HOLD_TIME {
+                e.add(r.q[j] - r.q_d[j]);
             }
-        },
-    )?;
+        })?;
+    }
     Ok(e.rms())
 }
 

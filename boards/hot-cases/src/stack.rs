@@ -7,11 +7,14 @@
 //! armature, `L di/dt = u - R i - Ke N q̇`, both by one semi-implicit Euler step of the tick
 //! with the drive's last voltages; then it sets the encoders (16-bit counters) and currents
 //! from it. So the stack runs closed-loop as on a real arm (tracking, in motion, no fault) and
-//! nothing but [`StackBench::tick`] is in the counted call.
+//! nothing but [`StackBench::tick`] is in the counted call. Both joints have anticogging
+//! tables loaded, so every tick counts their lookups.
 
 use firmware_core::arm::Arm;
+use firmware_core::cogging::{CoggingTable, STACK_BINS};
 use firmware_core::design::{ArmDesign, Compensation};
 use firmware_core::friction::lugre::LugreParams;
+use firmware_core::joint::Joint;
 use firmware_core::motor::MotorParams;
 use firmware_core::servo::{ArmServo, ServoInputs, Structure};
 use firmware_core::trajectory::{CircleParams, ReferenceConfig, TickReference};
@@ -78,7 +81,17 @@ impl StackBench {
         if d.position_divider != SCHEDULE_PERIOD || !WARM_UP_TICKS.is_multiple_of(SCHEDULE_PERIOD) {
             return Err(24);
         }
-        let servo = d.servo().map_err(|_| 23u32)?;
+        let mut servo = d.servo().map_err(|_| 23u32)?;
+        // each tick looks up both joints' anticogging tables, as a drive with them does: a
+        // small sawtooth (±25 mA, 12 periods a revolution) the loops take in their stride
+        for (j, jd) in Joint::ALL.into_iter().zip(&d.joints) {
+            let mut amps = [0.0f32; STACK_BINS];
+            for (k, a) in amps.iter_mut().enumerate() {
+                *a = 0.05 * ((k % 43) as f32 / 43.0 - 0.5);
+            }
+            let table = CoggingTable::new(amps, jd.encoder_counts).map_err(|_| 25u32)?;
+            servo.set_anticogging(j, Some(table)).map_err(|_| 25u32)?;
+        }
         let arm = d.arm_with_rotors().map_err(|_| 21u32)?;
         let counts_per_rad = d
             .joints

@@ -1,7 +1,8 @@
 //! `servo-sim calibrate-cogging`: measure a joint's anticogging table through the drive
 //! ([`crate::anticogging`]), print its residual against the plant's true cogging and the
 //! velocity ripple at 0.05 rad/s with and without it, and write DIR/anticogging.toml (the
-//! `[anticogging]` block a scenario takes as is), DIR/anticogging.json and DIR/cogging.png.
+//! `[anticogging]` block a scenario takes as is: this joint's new table and the other joint's
+//! from the scenario, if it has one), DIR/anticogging.json and DIR/cogging.png.
 
 use std::path::PathBuf;
 
@@ -73,7 +74,9 @@ pub fn calibrate_cogging(a: &CalibrateCoggingArgs) -> Result<(), Failure> {
         ripple[1],
         ripple[0] / ripple[1]
     );
-    let mut tables = [None, None];
+    // the scenario's other table, if it has one, goes on in the block
+    let other = sc.anticogging_tables()?;
+    let mut tables = other.each_ref().map(Option::as_ref);
     *joint.of_mut(&mut tables) = Some(&c.table);
     write_file(
         &mut staging,
