@@ -19,6 +19,7 @@ pub mod friction;
 pub mod joint;
 pub mod math;
 pub mod motor;
+pub mod motor_id;
 pub mod pid;
 pub mod pwm;
 pub mod schedule;

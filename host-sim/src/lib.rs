@@ -23,6 +23,7 @@ pub mod identify;
 pub mod interrupt;
 pub mod joint;
 pub mod metrics;
+pub mod motor_id;
 pub mod output;
 pub mod pil;
 pub mod plant;

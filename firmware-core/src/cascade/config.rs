@@ -117,11 +117,12 @@ impl CascadeConfig {
                 (-lim, lim),
             )
         };
-        let kp_i = motor.inductance * t.current_bandwidth;
-        let current_loop = PidConfig {
-            setpoint_weight: 1.0 - motor.resistance / kp_i,
-            ..pi(kp_i, motor.inductance / motor.resistance, t.voltage_limit)
-        };
+        let current_loop = Self::current_loop_design(
+            motor.resistance,
+            motor.inductance,
+            t.current_bandwidth,
+            t.voltage_limit,
+        );
         let velocity_loop = pi(
             t.joint_inertia * t.velocity_bandwidth / motor.joint_torque_constant(),
             4.0 / t.velocity_bandwidth,
@@ -149,6 +150,43 @@ impl CascadeConfig {
             faults,
             friction: CompensationConfig::None,
             thermal: None,
+        }
+    }
+
+    /// The current PI of [`CascadeConfig::tuned`] for an armature of resistance `R` (ohm) and
+    /// inductance `L` (H) at crossover `ωc` (rad/s), output limited to `±voltage_limit` (V):
+    /// `kp = L ωc`, `Ti = L/R` (so `ki = R ωc`), setpoint weight `b = 1 - R/(L ωc)`,
+    /// back-calculation anti-windup with `Tt = Ti`. The one formula both the design and motor
+    /// identification ([`crate::motor_id`]) derive the current loop with.
+    ///
+    /// ```
+    /// use firmware_core::cascade::CascadeConfig;
+    /// use firmware_core::pid::Gains;
+    /// let c = CascadeConfig::current_loop_design(0.6, 1.4e-3, 6283.185, 48.0);
+    /// let Gains::Ideal { kp, ti, .. } = c.gains else { panic!() };
+    /// assert!((kp - 8.796_459).abs() < 1e-4); // 1.4e-3 H * 2π 1 kHz
+    /// assert!((ti.unwrap() - 2.333_333e-3).abs() < 1e-8); // L/R
+    /// assert!((c.setpoint_weight - (1.0 - 0.6 / 8.796_459)).abs() < 1e-6);
+    /// ```
+    pub fn current_loop_design(
+        resistance: f32,
+        inductance: f32,
+        bandwidth: f32,
+        voltage_limit: f32,
+    ) -> PidConfig {
+        let kp = inductance * bandwidth;
+        let ti = inductance / resistance;
+        PidConfig {
+            setpoint_weight: 1.0 - resistance / kp,
+            anti_windup: AntiWindup::BackCalculation { tracking_time: ti },
+            ..PidConfig::new(
+                Gains::Ideal {
+                    kp,
+                    ti: Some(ti),
+                    td: 0.0,
+                },
+                (-voltage_limit, voltage_limit),
+            )
         }
     }
 

@@ -11,6 +11,7 @@
 #![allow(clippy::needless_range_loop)] // per-joint arrays side by side read best by index
 
 pub mod accuracy;
+pub mod commissioning;
 pub mod divergence;
 pub mod experiment;
 pub mod metrics;

@@ -130,6 +130,11 @@ impl Setup {
             .map_err(|error| describe(&at(Part::Arm, error), sc))?;
         let reference = Reference::new(&reference64, &plant_arm)
             .map_err(|error| describe(&at(Part::Reference, error), sc))?;
+        // the drive's motors as identified, where the scenario gives them (the plant and the
+        // friction sets keep the true ones)
+        for j in Joint::ALL {
+            j.of_mut(&mut design.joints).motor = sc.motor.drive_params(j);
+        }
         let r0 = reference.joint(0.0);
         design.origin = [r0.q.x as f32, r0.q.y as f32];
         let config = design.config().map_err(|e| describe(&e, sc))?;
@@ -279,7 +284,13 @@ fn describe(e: &DesignError, sc: &Scenario) -> String {
             "simulation.position_divider".into(),
             Some(s.position_divider.to_string()),
         ),
-        Part::Motor => (format!("motor.{field}"), value_of(&sc.motor, field)),
+        Part::Motor => match e.joint.and_then(|j| sc.motor.identified.get(j).map(|m| (j, m))) {
+            Some((j, m)) => (
+                format!("motor.identified.{j}.{field}"),
+                value_of(&m, field),
+            ),
+            None => (format!("motor.{field}"), value_of(&sc.motor, field)),
+        },
         Part::BusVoltage => (
             "motor.bus_voltage".into(),
             Some(sc.motor.bus_voltage.to_string()),

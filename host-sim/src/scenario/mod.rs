@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 
 pub use faults::{CommandName, FaultInjection, HostCommand};
 pub use friction::{Adaptation, CompensationKind, Friction, FrictionSet, IdentifiedFriction};
-pub use motor::Motor;
+pub use motor::{IdentifiedMotor, IdentifiedMotors, Motor};
 pub use per_joint::{PerJoint, joint_index};
 pub use protection::ThermalProtection;
 pub use trajectory::{ElbowArg, Trajectory};

@@ -1,0 +1,817 @@
+//! Motor identification: the excitation sequence a drive runs on one joint, and the least
+//! squares that turn its own measurements (encoder angle, speed estimate, ADC current, applied
+//! voltage) into the motor's R, L, Ke, Kt, the joint's inertia and damping.
+//!
+//! The sequence, one state after the other, each a fixed number of ticks:
+//!
+//! ```text
+//! Settle      position mode, hold the angle of the first tick                settle_time
+//! Resistance  current mode, i_ref = g/(N Kt0) ± ΔI alternating every          2 step_pairs step_time
+//!             step_time: voltage steps at (near) standstill, both directions
+//! Motion      velocity mode, per speed v in `speeds`: 0 → +v at `acceleration`, hold run_time,
+//!             +v → -v, hold run_time, -v → 0 (constant-speed runs, acceleration and
+//!             deceleration; the net displacement is zero)
+//! Done        position mode, hold the starting angle; the estimate is ready
+//! ```
+//!
+//! (`g` is the model's gravity torque at the measured pose, passed in every tick; `Kt0` the
+//! nominal torque constant). Everything is fitted in windows of `K` ticks from running sums, in
+//! the integral form of the equations, so that no measurement is differentiated:
+//!
+//! * electrical, `u = R i + L di/dt + Ke N ω`, over a window of length `T = K h`:
+//!   `ū = R ī + L Δi/T + Ke N Δq/T + c` (`ū` the mean applied voltage, `ī` the trapezoidal mean
+//!   current, `Δi`, `Δq` the window's changes; `c = -R i_off` takes out the ADC offset
+//!   `i_off`). The Resistance state fits `(R, L, k, c)`; the Motion state then fits
+//!   `ū - R ī - L Δi/T = Ke N ω̄ + c'` for the back-EMF constant;
+//! * mechanical, `J ω̇ = N Kt i - g(q) - Fc sgn ω - b ω` above `min_speed` (no reversal inside
+//!   the window): `N (ī - i_off) = (J Δω/T + b ω̄ + Fc sgn ω + ḡ) / Kt`, linear in
+//!   `(J/Kt, b/Kt, Fc/Kt, 1/Kt)`: the model gravity is the known torque that scales Kt.
+//!
+//! Each window adds one row `x` and target `y` to the normal equations `Σ x xᵀ θ = Σ x y`
+//! (regressors scaled by the nominal motor so that every column is of order one in f32), solved
+//! by Cholesky when a state ends. A tick is O(1): a few sums, a row update every `K` ticks, a
+//! 4×4 solve at the two state changes.
+//!
+//! **Winding temperature.** R is fitted from the Resistance state alone (0.4 s by default,
+//! which at the rated current heats a winding by a fraction of a kelvin), so it is the
+//! resistance at the temperature of that moment; with a drive's winding estimate in the inputs
+//! and [`MotorIdConfig::thermal`] set, it is also referred to the thermal model's reference
+//! temperature, `R_ref = R / (1 + α (T̄ - T_ref))` (`T̄` the estimate's mean over the state).
+//!
+//! ```
+//! use firmware_core::motor_id::{MotorId, MotorIdConfig, MotorIdInputs, Phase};
+//! use firmware_core::motor::MotorParams;
+//! // an exact armature held still (the rotor cannot turn): i follows u through 1/(L s + R)
+//! let cfg = MotorIdConfig { settle_time: 0.01, ..MotorIdConfig::spec_default(1.0) };
+//! let id = MotorId::new(&cfg).unwrap();
+//! let mut st = id.start();
+//! let (r, l, h) = (0.6f32, 1.4e-3f32, 50e-6f32);
+//! let a = (-h * r / l).exp();
+//! let (mut i, mut u) = (0.0f32, 0.0f32);
+//! while st.phase() != Phase::Motion {
+//!     i = a * i + (1.0 - a) * u / r; // exact zero-order-hold step of the armature
+//!     let x = MotorIdInputs { current: i, voltage: u, ..MotorIdInputs::at_rest(0.0) };
+//!     let c = id.step(&mut st, &x);
+//!     u = 20.0 * (c.setpoint.current - i) + r * c.setpoint.current; // a current PI's P part
+//! }
+//! let e = st.electrical().unwrap();
+//! assert!((e.resistance - 0.6).abs() < 1e-3 * 0.6);
+//! assert!((e.inductance - 1.4e-3).abs() < 1e-2 * 1.4e-3);
+//! ```
+
+use crate::cascade::{CascadeConfig, Mode, Setpoint};
+use crate::error::{ConfigError, check};
+use crate::motor::MotorParams;
+use crate::pid::PidConfig;
+
+/// How the fitted R is referred to a reference temperature.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct ResistanceReference {
+    /// Temperature coefficient α, 1/K, in `[0, 0.01]`.
+    pub alpha: f32,
+    /// Reference temperature `T_ref`, °C, in `[-60, 150]`.
+    pub reference_temperature: f32,
+}
+
+/// The identification's parameters (immutable; validated by [`MotorId::new`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct MotorIdConfig {
+    /// Control tick `h`, s, `> 0`.
+    pub tick_period: f32,
+    /// The motor's nominal parameters: the hold current `g/(N Kt0)` and the scales of the
+    /// regressors (validated as [`MotorParams::validate`]).
+    pub nominal: MotorParams,
+    /// Nominal joint inertia `J0`, kg m^2, `> 0` (a regressor scale only).
+    pub joint_inertia: f32,
+    /// Current limit, A, `> 0`: every current reference is within `±current_limit`.
+    pub current_limit: f32,
+    /// Position hold before the excitation, s, `> 0`.
+    pub settle_time: f32,
+    /// Current step `ΔI` of the Resistance state, A, in `(0, current_limit]`.
+    pub step_current: f32,
+    /// Duration of each current step, s, `> 0`.
+    pub step_time: f32,
+    /// Number of `+ΔI, -ΔI` pairs, `>= 2`.
+    pub step_pairs: u32,
+    /// The constant speeds of the Motion state, rad/s, each `> min_speed`.
+    pub speeds: [f32; 2],
+    /// Acceleration of the speed ramps, rad/s^2, `> 0`.
+    pub acceleration: f32,
+    /// Time at each constant speed, s, `> 0`.
+    pub run_time: f32,
+    /// Speed below which a window is left out of the mechanical fit, rad/s, `> 0`.
+    pub min_speed: f32,
+    /// Ticks per electrical window, `>= 2`.
+    pub electrical_window: u32,
+    /// Ticks per mechanical window, `>= 2`.
+    pub mechanical_window: u32,
+    /// Refer R to a reference temperature with the drive's winding estimate; `None` reports
+    /// R at the winding's temperature only.
+    pub thermal: Option<ResistanceReference>,
+}
+
+impl MotorIdConfig {
+    /// The SPEC motor on a joint of inertia `joint_inertia` (kg m^2) at 20 kHz: 20 A, hold
+    /// 0.2 s, 20 pairs of ±5 A steps of 10 ms, runs at 0.3 and 0.8 rad/s for 0.5 s each with
+    /// ramps at `0.25 N Kt I_max / J0` (at most 30 rad/s^2), windows of 1 ms (electrical)
+    /// and 10 ms (mechanical), fit above 0.05 rad/s, no temperature reference.
+    pub fn spec_default(joint_inertia: f32) -> Self {
+        let nominal = MotorParams::SPEC_DEFAULT;
+        let a = 0.25 * nominal.joint_torque_constant() * 20.0 / joint_inertia;
+        Self {
+            tick_period: 50e-6,
+            nominal,
+            joint_inertia,
+            current_limit: 20.0,
+            settle_time: 0.2,
+            step_current: 5.0,
+            step_time: 0.01,
+            step_pairs: 20,
+            speeds: [0.3, 0.8],
+            acceleration: if a < 30.0 { a } else { 30.0 },
+            run_time: 0.5,
+            min_speed: 0.05,
+            electrical_window: 20,
+            mechanical_window: 200,
+            thermal: None,
+        }
+    }
+}
+
+/// The state the sequence is in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum Phase {
+    /// Position hold before the excitation.
+    Settle,
+    /// Current steps at standstill.
+    Resistance,
+    /// Speed runs and ramps.
+    Motion,
+    /// Finished: the estimate is ready; holding the starting angle.
+    Done,
+    /// Stopped: holding the starting angle, no estimate.
+    Failed(MotorIdFault),
+}
+
+/// Why the sequence stopped without an estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum MotorIdFault {
+    /// A measurement was NaN or infinite.
+    NonFiniteInput,
+    /// The electrical fit was singular or gave a non-positive R or L.
+    Electrical,
+    /// The back-EMF fit was singular or gave a non-positive Ke.
+    BackEmf,
+    /// The mechanical fit was singular or gave a non-positive Kt or J.
+    Mechanical,
+}
+
+/// One tick's measurements.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct MotorIdInputs {
+    /// Joint angle (encoder), rad.
+    pub position: f32,
+    /// Joint speed (the drive's estimate), rad/s.
+    pub velocity: f32,
+    /// Armature current (ADC), A.
+    pub current: f32,
+    /// The armature voltage applied since the last tick, V (`d_{k-1} V_bus`).
+    pub voltage: f32,
+    /// The model's gravity torque at the measured pose, N m (0 without a load model).
+    pub gravity: f32,
+    /// The drive's winding-temperature estimate, °C, if it has one.
+    pub temperature: Option<f32>,
+}
+
+impl MotorIdInputs {
+    /// At rest at `position`: no speed, current, voltage, gravity or temperature.
+    pub const fn at_rest(position: f32) -> Self {
+        Self {
+            position,
+            velocity: 0.0,
+            current: 0.0,
+            voltage: 0.0,
+            gravity: 0.0,
+            temperature: None,
+        }
+    }
+}
+
+/// What the axis is to do this tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct MotorIdCommand {
+    /// The cascade's mode.
+    pub mode: Mode,
+    /// Its setpoint (current within `±current_limit`, speed within `±max(speeds)`).
+    pub setpoint: Setpoint,
+    /// The state after this tick.
+    pub phase: Phase,
+}
+
+/// The Resistance state's fit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct ElectricalEstimate {
+    /// Armature resistance at the winding's temperature during the steps, ohm.
+    pub resistance: f32,
+    /// Armature inductance, H.
+    pub inductance: f32,
+    /// The current sensor's offset, A (measured minus true).
+    pub current_offset: f32,
+    /// The drive's mean winding estimate over the steps, °C, if it gave one.
+    pub temperature: Option<f32>,
+    /// R referred to [`ResistanceReference::reference_temperature`], ohm, if configured and
+    /// the temperature was given.
+    pub reference_resistance: Option<f32>,
+}
+
+/// The whole estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct MotorEstimate {
+    /// The electrical part.
+    pub electrical: ElectricalEstimate,
+    /// Back-EMF constant Ke (motor side), V s/rad.
+    pub back_emf_constant: f32,
+    /// Torque constant Kt, N m/A.
+    pub torque_constant: f32,
+    /// Inertia at the joint (links and reflected rotor, the other joint held), kg m^2.
+    pub joint_inertia: f32,
+    /// Viscous damping at the joint, N m s/rad.
+    pub damping: f32,
+    /// Coulomb friction at the joint, N m.
+    pub coulomb: f32,
+}
+
+impl MotorEstimate {
+    /// The current PI for crossover `bandwidth` (rad/s) and `±voltage_limit` (V), by
+    /// [`CascadeConfig::current_loop_design`] from the identified R and L.
+    pub fn current_loop(&self, bandwidth: f32, voltage_limit: f32) -> PidConfig {
+        CascadeConfig::current_loop_design(
+            self.electrical.resistance,
+            self.electrical.inductance,
+            bandwidth,
+            voltage_limit,
+        )
+    }
+}
+
+/// Normal equations `A θ = b` of a least-squares fit with `P` parameters, in running sums.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LeastSquares<const P: usize> {
+    a: [[f32; P]; P],
+    b: [f32; P],
+}
+
+impl<const P: usize> LeastSquares<P> {
+    const EMPTY: Self = Self {
+        a: [[0.0; P]; P],
+        b: [0.0; P],
+    };
+
+    /// Add row `x` with target `y` (the caller passes finite values).
+    fn add(&mut self, x: &[f32; P], y: f32) {
+        for (i, xi) in x.iter().enumerate() {
+            for (aij, xj) in self.a[i].iter_mut().zip(x.iter()) {
+                *aij += xi * xj;
+            }
+            self.b[i] += xi * y;
+        }
+    }
+
+    /// θ by Cholesky; `None` when a pivot is not positive (relative to its diagonal) or a
+    /// result is not finite.
+    fn solve(&self) -> Option<[f32; P]> {
+        let mut l = [[0.0f32; P]; P];
+        for i in 0..P {
+            for j in 0..=i {
+                let mut s = self.a[i][j];
+                for k in 0..j {
+                    s -= l[i][k] * l[j][k];
+                }
+                if i == j {
+                    if !(s > 1e-6 * self.a[i][i]) {
+                        return None;
+                    }
+                    l[i][i] = libm::sqrtf(s);
+                } else {
+                    l[i][j] = s / l[j][j];
+                }
+            }
+        }
+        let mut z = [0.0f32; P];
+        for i in 0..P {
+            let mut s = self.b[i];
+            for k in 0..i {
+                s -= l[i][k] * z[k];
+            }
+            z[i] = s / l[i][i];
+        }
+        let mut x = [0.0f32; P];
+        for i in (0..P).rev() {
+            let mut s = z[i];
+            for k in i + 1..P {
+                s -= l[k][i] * x[k];
+            }
+            x[i] = s / l[i][i];
+        }
+        x.iter().all(|v| v.is_finite()).then_some(x)
+    }
+}
+
+/// One window's running sums.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Window {
+    ticks: u32,
+    voltage: f32,
+    current: f32,
+    gravity: f32,
+    start_current: f32,
+    start_position: f32,
+    start_velocity: f32,
+    /// `None` until a tick's speed is seen; `Some(false)` after a tick below `min_speed` or a
+    /// reversal.
+    sign: Option<f32>,
+    moving: bool,
+}
+
+/// A closed window, as the fits use it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Closed {
+    /// Mean voltage, V.
+    voltage: f32,
+    /// Mean current, A.
+    current: f32,
+    /// Mean gravity, N m.
+    gravity: f32,
+    /// Current change over the window divided by its length, A/s.
+    current_rate: f32,
+    /// Mean speed `Δq/T`, rad/s.
+    speed: f32,
+    /// Speed change over its length, rad/s^2.
+    acceleration: f32,
+    /// Sign of the speed where every tick was above `min_speed` in one direction.
+    sign: Option<f32>,
+}
+
+impl Window {
+    const fn at(x: &MotorIdInputs) -> Self {
+        Self {
+            ticks: 0,
+            voltage: 0.0,
+            current: 0.0,
+            gravity: 0.0,
+            start_current: x.current,
+            start_position: x.position,
+            start_velocity: x.velocity,
+            sign: None,
+            moving: true,
+        }
+    }
+
+    /// Add the interval ending at `x` (previous current `i0`); the closed window after `len`
+    /// ticks (then restarted at `x`).
+    fn add(&mut self, x: &MotorIdInputs, i0: f32, len: u32, h: f32, min: f32) -> Option<Closed> {
+        self.ticks += 1;
+        self.voltage += x.voltage;
+        self.current += 0.5 * (i0 + x.current);
+        self.gravity += x.gravity;
+        let s = if x.velocity >= 0.0 { 1.0 } else { -1.0 };
+        if x.velocity.abs() < min || self.sign.is_some_and(|p| p != s) {
+            self.moving = false;
+        }
+        self.sign = Some(s);
+        if self.ticks < len {
+            return None;
+        }
+        let n = self.ticks as f32;
+        let t = n * h;
+        let c = Closed {
+            voltage: self.voltage / n,
+            current: self.current / n,
+            gravity: self.gravity / n,
+            current_rate: (x.current - self.start_current) / t,
+            speed: (x.position - self.start_position) / t,
+            acceleration: (x.velocity - self.start_velocity) / t,
+            sign: if self.moving { self.sign } else { None },
+        };
+        *self = Self::at(x);
+        Some(c)
+    }
+}
+
+/// The validated identification: configuration and the tick counts derived from it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotorId {
+    cfg: MotorIdConfig,
+    settle_ticks: u32,
+    step_ticks: u32,
+    resistance_ticks: u32,
+    /// Per speed: ramp ticks `v/(a h)` and the ticks of the whole level.
+    ramp_ticks: [u32; 2],
+    level_ticks: [u32; 2],
+    run_ticks: u32,
+}
+
+/// Ticks in `t` seconds at tick `h`, rounded; `None` outside `[1, 2^24]` (the f32 profile is
+/// exact up to there).
+fn ticks(t: f32, h: f32) -> Option<u32> {
+    let n = libm::roundf(t / h);
+    (n >= 1.0 && n <= 16_777_216.0).then_some(n as u32)
+}
+
+impl MotorId {
+    /// Validate `cfg` (every field as documented; the whole sequence within 2^24 ticks).
+    pub fn new(cfg: &MotorIdConfig) -> Result<Self, ConfigError> {
+        let h = check::positive(cfg.tick_period, "tick_period")?;
+        cfg.nominal.validate().map_err(|e| e.within("nominal"))?;
+        check::positive(cfg.joint_inertia, "joint_inertia")?;
+        let limit = check::positive(cfg.current_limit, "current_limit")?;
+        let step = check::positive(cfg.step_current, "step_current")?;
+        check::require(step <= limit, "step_current")?;
+        check::positive(cfg.acceleration, "acceleration")?;
+        let min = check::positive(cfg.min_speed, "min_speed")?;
+        for v in cfg.speeds {
+            check::positive(v, "speeds")?;
+            check::require(v > min, "speeds")?;
+        }
+        let n = |t: f32, name| {
+            check::positive(t, name)?;
+            ticks(t, h).ok_or(ConfigError::new(crate::ErrorKind::OutOfRange, name))
+        };
+        let settle_ticks = n(cfg.settle_time, "settle_time")?;
+        let step_ticks = n(cfg.step_time, "step_time")?;
+        let run_ticks = n(cfg.run_time, "run_time")?;
+        check::require(
+            cfg.step_pairs >= 2 && cfg.step_pairs <= 1 << 16,
+            "step_pairs",
+        )?;
+        let resistance_ticks = step_ticks
+            .checked_mul(2 * cfg.step_pairs)
+            .filter(|&t| t <= 1 << 24)
+            .ok_or(ConfigError::new(crate::ErrorKind::OutOfRange, "step_pairs"))?;
+        check::require(
+            (2..=1 << 16).contains(&cfg.electrical_window),
+            "electrical_window",
+        )?;
+        check::require(
+            (2..=1 << 16).contains(&cfg.mechanical_window),
+            "mechanical_window",
+        )?;
+        if let Some(r) = cfg.thermal {
+            check::within(r.alpha, 0.0, 0.01, "alpha").map_err(|e| e.within("thermal"))?;
+            check::within(r.reference_temperature, -60.0, 150.0, "reference_temperature")
+                .map_err(|e| e.within("thermal"))?;
+        }
+        let ramp = |v: f32| ticks(v / cfg.acceleration, h).ok_or(ConfigError::new(crate::ErrorKind::OutOfRange, "acceleration"));
+        let ramp_ticks = [ramp(cfg.speeds[0])?, ramp(cfg.speeds[1])?];
+        let level = |r: u32| -> Option<u32> { r.checked_mul(4)?.checked_add(run_ticks.checked_mul(2)?) };
+        let level_ticks = [level(ramp_ticks[0]), level(ramp_ticks[1])];
+        let [Some(l0), Some(l1)] = level_ticks else {
+            return Err(ConfigError::new(crate::ErrorKind::OutOfRange, "run_time"));
+        };
+        let total = u64::from(settle_ticks) + u64::from(resistance_ticks) + u64::from(l0) + u64::from(l1);
+        check::require(total <= 1 << 24, "run_time")?;
+        Ok(Self {
+            cfg: *cfg,
+            settle_ticks,
+            step_ticks,
+            resistance_ticks,
+            ramp_ticks,
+            level_ticks: [l0, l1],
+            run_ticks,
+        })
+    }
+
+    /// The configuration.
+    pub const fn config(&self) -> &MotorIdConfig {
+        &self.cfg
+    }
+
+    /// Ticks from the start to [`Phase::Done`].
+    pub const fn total_ticks(&self) -> u32 {
+        self.settle_ticks + self.resistance_ticks + self.level_ticks[0] + self.level_ticks[1]
+    }
+
+    /// A new run, in [`Phase::Settle`].
+    pub const fn start(&self) -> MotorIdState {
+        MotorIdState {
+            phase: Phase::Settle,
+            tick: 0,
+            origin: None,
+            last_current: 0.0,
+            electrical_window: None,
+            mechanical_window: None,
+            electrical: LeastSquares::EMPTY,
+            back_emf: LeastSquares::EMPTY,
+            mechanical: LeastSquares::EMPTY,
+            temperature_sum: 0.0,
+            temperature_ticks: 0,
+            fit: None,
+            estimate: None,
+        }
+    }
+
+    /// The velocity reference `tick` ticks into the Motion state, rad/s (0 past its end).
+    ///
+    /// Per level `v` with ramp `r = v/(a h)` ticks and run `n` ticks: `a h τ` up to `r`, `v`
+    /// for `n`, `v - a h τ'` over `2r` (to `-v`), `-v` for `n`, `-v + a h τ''` over `r`.
+    pub fn speed_reference(&self, tick: u32) -> f32 {
+        let (mut t, mut k) = (tick, 0);
+        if t >= self.level_ticks[0] {
+            t -= self.level_ticks[0];
+            k = 1;
+            if t >= self.level_ticks[1] {
+                return 0.0;
+            }
+        }
+        let v = self.cfg.speeds[k];
+        let r = self.ramp_ticks[k];
+        let n = self.run_ticks;
+        let dv = v / r as f32; // per tick
+        if t < r {
+            dv * t as f32
+        } else if t < r + n {
+            v
+        } else if t < 3 * r + n {
+            v - dv * (t - r - n) as f32
+        } else if t < 3 * r + 2 * n {
+            -v
+        } else {
+            let x = -v + dv * (t - 3 * r - 2 * n) as f32;
+            if x > 0.0 { 0.0 } else { x }
+        }
+    }
+
+    fn hold_torque(&self, gravity: f32) -> f32 {
+        let lim = self.cfg.nominal.joint_torque_constant() * self.cfg.current_limit;
+        crate::math::clamp(gravity, -lim, lim)
+    }
+
+    /// One tick (O(1), no panic for any input): account `x`, advance the state, and say what
+    /// the axis is to do. A non-finite measurement ends the run in [`Phase::Failed`].
+    pub fn step(&self, st: &mut MotorIdState, x: &MotorIdInputs) -> MotorIdCommand {
+        let finite = x.position.is_finite()
+            && x.velocity.is_finite()
+            && x.current.is_finite()
+            && x.voltage.is_finite()
+            && x.gravity.is_finite()
+            && x.temperature.is_none_or(f32::is_finite);
+        let running = matches!(st.phase, Phase::Settle | Phase::Resistance | Phase::Motion);
+        if running && !finite {
+            st.phase = Phase::Failed(MotorIdFault::NonFiniteInput);
+        }
+        if st.origin.is_none() && x.position.is_finite() {
+            st.origin = Some(x.position);
+        }
+        if finite && running {
+            self.account(st, x);
+        }
+        let hold = Setpoint {
+            position: st.origin.unwrap_or(0.0),
+            torque: 0.0,
+            ..Setpoint::default()
+        };
+        let g = if x.gravity.is_finite() {
+            self.hold_torque(x.gravity)
+        } else {
+            0.0
+        };
+        let (mode, setpoint) = match st.phase {
+            Phase::Settle | Phase::Done | Phase::Failed(_) => (Mode::Position, hold),
+            Phase::Resistance => {
+                let up = (st.tick / self.step_ticks).is_multiple_of(2);
+                let step = if up {
+                    self.cfg.step_current
+                } else {
+                    -self.cfg.step_current
+                };
+                let i = g / self.cfg.nominal.joint_torque_constant() + step;
+                let lim = self.cfg.current_limit;
+                let current = crate::math::clamp(i, -lim, lim);
+                (
+                    Mode::Current,
+                    Setpoint {
+                        current,
+                        ..Setpoint::default()
+                    },
+                )
+            }
+            Phase::Motion => (
+                Mode::Velocity,
+                Setpoint {
+                    velocity: self.speed_reference(st.tick),
+                    torque: g,
+                    ..Setpoint::default()
+                },
+            ),
+        };
+        MotorIdCommand {
+            mode,
+            setpoint,
+            phase: st.phase,
+        }
+    }
+
+    /// Sums, window rows and state changes for a finite `x`.
+    fn account(&self, st: &mut MotorIdState, x: &MotorIdInputs) {
+        let h = self.cfg.tick_period;
+        let m = &self.cfg.nominal;
+        let r0 = m.resistance;
+        let ke_n = m.back_emf_constant * m.gear_ratio;
+        let nkt = m.joint_torque_constant();
+        let i0 = st.last_current;
+        st.last_current = x.current;
+        st.tick = st.tick.saturating_add(1);
+        match st.phase {
+            Phase::Settle => {
+                if st.tick >= self.settle_ticks {
+                    st.phase = Phase::Resistance;
+                    st.tick = 0;
+                    st.electrical_window = Some(Window::at(x));
+                }
+            }
+            Phase::Resistance => {
+                if let Some(t) = x.temperature {
+                    st.temperature_sum += t;
+                    st.temperature_ticks += 1;
+                }
+                let closed = st.electrical_window.as_mut().and_then(|w| {
+                    w.add(x, i0, self.cfg.electrical_window, h, self.cfg.min_speed)
+                });
+                if let Some(c) = closed {
+                    // ū = R ī + L Δi/T + k ω̄ + c, columns in amperes
+                    let row = [
+                        c.current,
+                        m.electrical_time_constant() * c.current_rate,
+                        ke_n / r0 * c.speed,
+                        1.0,
+                    ];
+                    st.electrical.add(&row, c.voltage);
+                }
+                if st.tick >= self.resistance_ticks {
+                    self.finish_resistance(st);
+                    st.tick = 0;
+                    st.electrical_window = Some(Window::at(x));
+                    st.mechanical_window = Some(Window::at(x));
+                }
+            }
+            Phase::Motion => {
+                let Some(fit) = st.fit else {
+                    st.phase = Phase::Failed(MotorIdFault::Electrical);
+                    return;
+                };
+                let min = self.cfg.min_speed;
+                let closed = st
+                    .electrical_window
+                    .as_mut()
+                    .and_then(|w| w.add(x, i0, self.cfg.electrical_window, h, min));
+                if let Some(c) = closed {
+                    let y = c.voltage - fit.resistance * c.current - fit.inductance * c.current_rate;
+                    st.back_emf.add(&[ke_n / r0 * c.speed, 1.0], y);
+                }
+                let closed = st
+                    .mechanical_window
+                    .as_mut()
+                    .and_then(|w| w.add(x, i0, self.cfg.mechanical_window, h, min));
+                if let Some(Closed {
+                    sign: Some(s),
+                    current,
+                    gravity,
+                    speed,
+                    acceleration,
+                    ..
+                }) = closed
+                {
+                    // ī - i_off = (J Δω/T + b ω̄ + Fc sgn + ḡ) / (N Kt), columns in amperes
+                    let j0 = self.cfg.joint_inertia;
+                    let row = [
+                        j0 * acceleration / nkt,
+                        speed / nkt,
+                        s / nkt,
+                        gravity / nkt,
+                    ];
+                    st.mechanical.add(&row, current - fit.current_offset);
+                }
+                let total = self.level_ticks[0] + self.level_ticks[1];
+                if st.tick >= total {
+                    self.finish_motion(st, fit);
+                }
+            }
+            Phase::Done | Phase::Failed(_) => {}
+        }
+    }
+
+    fn finish_resistance(&self, st: &mut MotorIdState) {
+        let m = &self.cfg.nominal;
+        let Some([r, l_scaled, _, c]) = st.electrical.solve() else {
+            st.phase = Phase::Failed(MotorIdFault::Electrical);
+            return;
+        };
+        let l = l_scaled * m.electrical_time_constant();
+        if !(r > 0.0 && l > 0.0) {
+            st.phase = Phase::Failed(MotorIdFault::Electrical);
+            return;
+        }
+        let temperature = (st.temperature_ticks > 0)
+            .then(|| st.temperature_sum / st.temperature_ticks as f32);
+        let reference_resistance = match (self.cfg.thermal, temperature) {
+            (Some(t), Some(tw)) => {
+                let k = 1.0 + t.alpha * (tw - t.reference_temperature);
+                (k > 0.0).then(|| r / k)
+            }
+            _ => None,
+        };
+        st.fit = Some(ElectricalEstimate {
+            resistance: r,
+            inductance: l,
+            current_offset: -c / r,
+            temperature,
+            reference_resistance,
+        });
+        st.phase = Phase::Motion;
+    }
+
+    fn finish_motion(&self, st: &mut MotorIdState, fit: ElectricalEstimate) {
+        let m = &self.cfg.nominal;
+        let Some([k_scaled, _]) = st.back_emf.solve() else {
+            st.phase = Phase::Failed(MotorIdFault::BackEmf);
+            return;
+        };
+        let ke = k_scaled * m.back_emf_constant / m.resistance;
+        if !(ke > 0.0) {
+            st.phase = Phase::Failed(MotorIdFault::BackEmf);
+            return;
+        }
+        let Some([a, b, f, g]) = st.mechanical.solve() else {
+            st.phase = Phase::Failed(MotorIdFault::Mechanical);
+            return;
+        };
+        // target (N Kt0 / N Kt) x θ: θ = Kt0/Kt [J/J0, b, Fc, 1]
+        let kt = m.torque_constant / g;
+        let j = a / g * self.cfg.joint_inertia;
+        if !(kt > 0.0 && j > 0.0 && kt.is_finite() && j.is_finite()) {
+            st.phase = Phase::Failed(MotorIdFault::Mechanical);
+            return;
+        }
+        st.estimate = Some(MotorEstimate {
+            electrical: fit,
+            back_emf_constant: ke,
+            torque_constant: kt,
+            joint_inertia: j,
+            damping: b / g,
+            coulomb: f / g,
+        });
+        st.phase = Phase::Done;
+    }
+}
+
+/// A run's mutable state (fixed size; [`MotorId::start`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotorIdState {
+    phase: Phase,
+    tick: u32,
+    origin: Option<f32>,
+    last_current: f32,
+    electrical_window: Option<Window>,
+    mechanical_window: Option<Window>,
+    electrical: LeastSquares<4>,
+    back_emf: LeastSquares<2>,
+    mechanical: LeastSquares<4>,
+    temperature_sum: f32,
+    temperature_ticks: u32,
+    fit: Option<ElectricalEstimate>,
+    estimate: Option<MotorEstimate>,
+}
+
+impl MotorIdState {
+    /// The state the run is in.
+    pub const fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// The electrical fit, once the Resistance state is over.
+    pub const fn electrical(&self) -> Option<ElectricalEstimate> {
+        self.fit
+    }
+
+    /// The estimate, once [`Phase::Done`].
+    pub const fn estimate(&self) -> Option<MotorEstimate> {
+        self.estimate
+    }
+
+    /// The angle the run holds (its first finite position), rad.
+    pub const fn origin(&self) -> Option<f32> {
+        self.origin
+    }
+}

@@ -1,0 +1,302 @@
+//! Motor identification on the simulated plant: firmware-core's state machine
+//! ([`firmware_core::motor_id`]) drives one joint's cascade tick by tick through
+//! [`Runner::step_commanded`] with the drive's own measurements (decoded encoder angle, PLL
+//! speed, ADC current, the duty it applied times the measured bus voltage) and the drive's
+//! gravity model at the measured pose, while the other joint holds its position. The result,
+//! against the plant's truth, and the current-loop gains the design derives from it
+//! ([`MotorEstimate::current_loop`], the same function [`CascadeConfig::tuned`] uses).
+//!
+//! [`CascadeConfig::tuned`]: firmware_core::cascade::CascadeConfig::tuned
+
+use firmware_core::joint::Joint;
+use firmware_core::motor::MotorParams;
+use firmware_core::motor_id::{
+    MotorEstimate, MotorId, MotorIdConfig, MotorIdInputs, Phase, ResistanceReference,
+};
+use firmware_core::pid::Gains;
+use nalgebra::Vector2;
+
+use crate::cli::Failure;
+use crate::runner::Runner;
+use crate::scenario::{IdentifiedMotor, Scenario};
+
+/// The plant's true values the identification is measured against.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct MotorTruth {
+    /// The plant's R at its winding temperature, averaged over the Resistance state, ohm.
+    pub resistance: f64,
+    /// H.
+    pub inductance: f64,
+    /// N m/A.
+    pub torque_constant: f64,
+    /// V s/rad.
+    pub back_emf_constant: f64,
+    /// `D_jj(q) + N² Jm` at the pose, kg m^2.
+    pub joint_inertia: f64,
+    /// `sigma2 + N² bm`, N m s/rad.
+    pub damping: f64,
+    /// Coulomb friction, N m (0 without friction).
+    pub coulomb: f64,
+    /// The plant's winding temperature, averaged over the Resistance state, °C (where it has
+    /// a thermal model).
+    pub temperature: Option<f64>,
+}
+
+/// Current-loop gains, ideal form.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct CurrentGains {
+    /// Crossover, Hz.
+    pub bandwidth_hz: f64,
+    /// V/A.
+    pub kp: f64,
+    /// s.
+    pub ti: f64,
+    /// Setpoint weight.
+    pub setpoint_weight: f64,
+}
+
+/// One sample of the run, for the plot.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Sample {
+    /// s.
+    pub t: f64,
+    /// Measured current, A.
+    pub current: f64,
+    /// Applied voltage, V.
+    pub voltage: f64,
+    /// Measured speed, rad/s.
+    pub speed: f64,
+}
+
+/// What `identify --motor` found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotorIdentified {
+    /// The joint.
+    pub joint: Joint,
+    /// The estimate.
+    pub estimate: MotorEstimate,
+    /// The plant's truth.
+    pub truth: MotorTruth,
+    /// The rotor inertia `(J - D_jj(q)) / N²` with the drive's link model, kg m^2.
+    pub rotor_inertia: f64,
+    /// The motor-side viscous friction `(b - sigma2_model) / N²` (the drive's friction model's
+    /// sigma2 taken out, at least 0), N m s/rad.
+    pub viscous_friction: f64,
+    /// The pose, rad.
+    pub pose: [f64; 2],
+    /// Current-loop gains from the identified R and L.
+    pub gains: CurrentGains,
+    /// The same gains from the plant's true R and L.
+    pub true_gains: CurrentGains,
+    /// Every 10th tick of the run.
+    pub samples: Vec<Sample>,
+    /// Duration of the run, s.
+    pub duration: f64,
+}
+
+impl MotorIdentified {
+    /// The identified motor as the scenario block `[motor.identified.<joint>]`.
+    pub fn block(&self) -> IdentifiedMotor {
+        let e = &self.estimate;
+        IdentifiedMotor {
+            resistance: f64::from(
+                e.electrical
+                    .reference_resistance
+                    .unwrap_or(e.electrical.resistance),
+            ),
+            inductance: f64::from(e.electrical.inductance),
+            torque_constant: f64::from(e.torque_constant),
+            back_emf_constant: f64::from(e.back_emf_constant),
+            rotor_inertia: self.rotor_inertia,
+            viscous_friction: self.viscous_friction,
+        }
+    }
+}
+
+/// The identification's configuration for `joint` of `sc`: the drive's nominal motor, its
+/// velocity-loop inertia as the scale, the ramps at a quarter of the torque limit over that
+/// inertia (at most 30 rad/s^2), the thermal model's reference where the drive has one.
+pub fn config(sc: &Scenario, joint: Joint, nominal: MotorParams) -> Result<MotorIdConfig, String> {
+    let probe = Runner::commanded(sc, joint)?;
+    let d = j_design(&probe, joint);
+    let arm = probe.design().arm;
+    let q = probe.design().origin;
+    let inertia = arm.inertia(&Vector2::new(q[0], q[1]))[(joint.index(), joint.index())]
+        + nominal.reflected_inertia();
+    let limit = d.current_limit;
+    let a = 0.25 * nominal.joint_torque_constant() * limit / inertia;
+    Ok(MotorIdConfig {
+        tick_period: sc.simulation.tick as f32,
+        nominal,
+        joint_inertia: inertia,
+        current_limit: limit,
+        step_current: 0.25 * limit,
+        acceleration: a.min(30.0),
+        thermal: d.thermal.map(|t| ResistanceReference {
+            alpha: t.alpha,
+            reference_temperature: t.reference_temperature,
+        }),
+        ..MotorIdConfig::spec_default(inertia)
+    })
+}
+
+fn j_design(r: &Runner, joint: Joint) -> firmware_core::design::JointDesign {
+    *joint.of(&r.design().joints)
+}
+
+fn gains(e: &firmware_core::pid::PidConfig, hz: f64) -> CurrentGains {
+    let (kp, ti) = match e.gains {
+        Gains::Ideal { kp, ti, .. } => (f64::from(kp), ti.map_or(f64::INFINITY, f64::from)),
+        Gains::Parallel { kp, ki, .. } => (f64::from(kp), f64::from(kp / ki)),
+    };
+    CurrentGains {
+        bandwidth_hz: hz,
+        kp,
+        ti,
+        setpoint_weight: f64::from(e.setpoint_weight),
+    }
+}
+
+/// Identify `joint`'s motor on `sc` (the scenario's faults dropped), with the drive's nominal
+/// motor `nominal` (the scenario's own if `None`), and derive the current loop for
+/// `bandwidth_hz`.
+pub fn identify(
+    sc: &Scenario,
+    joint: Joint,
+    nominal: Option<MotorParams>,
+    bandwidth_hz: f64,
+    mut progress: impl FnMut(f64),
+) -> Result<MotorIdentified, Failure> {
+    let mut sc = sc.clone();
+    sc.faults.clear();
+    sc.commands.clear();
+    let nominal = nominal.unwrap_or_else(|| sc.motor.params(joint));
+    let cfg = config(&sc, joint, nominal)?;
+    let id = MotorId::new(&cfg).map_err(|e| format!("motor identification: {e}"))?;
+    let h = sc.simulation.tick;
+    // the sequence, 0.1 s of hold after it
+    let duration = f64::from(id.total_ticks()) * h + 0.1;
+    sc.simulation.duration = duration;
+    let mut runner = Runner::commanded(&sc, joint)?;
+    let design = *runner.design();
+    let j = joint.index();
+    let mut st = id.start();
+    let mut cmd = id.step(&mut st, &MotorIdInputs::at_rest(design.origin[j]));
+    let mut prev_voltage = 0.0f32;
+    let (mut r_sum, mut t_sum, mut n_r) = (0.0, 0.0, 0u32);
+    let mut samples = Vec::new();
+    let total = id.total_ticks() + 2000;
+    let mut pose = [0.0; 2];
+    for k in 0..total {
+        if k % 1024 == 0 {
+            crate::interrupt::check().map_err(Failure::Interrupted)?;
+            progress(f64::from(k) / f64::from(total));
+        }
+        let (_, frame, out) = runner.step_commanded(joint, cmd.mode, cmd.setpoint)?;
+        if let Some(d) = &runner.metrics().diverged {
+            return Err(Failure::Diverged(format!("the motor identification run: {d}")));
+        }
+        if let Some(f) = runner.metrics().faults.first() {
+            return Err(Failure::Refused(format!(
+                "motor identification run faulted: {} {:?} at {:.3} s",
+                f.joint, f.fault, f.t
+            )));
+        }
+        let m = out.measurements;
+        let q = Vector2::new(m[0].position, m[1].position);
+        let x = MotorIdInputs {
+            position: m[j].position,
+            velocity: m[j].velocity.unwrap_or(0.0),
+            current: *joint.of(&frame.current),
+            voltage: prev_voltage,
+            gravity: design.arm.gravity(&q)[j],
+            temperature: out.commands[j].winding_temperature,
+        };
+        prev_voltage = out.commands[j].duty * frame.bus_voltage;
+        if st.phase() == Phase::Resistance {
+            let p = runner.plant();
+            let js = p.joint(joint);
+            let r0 = sc.motor.resistance.get(joint);
+            let r = match sc.motor.thermal.map(|t| t.get(joint)) {
+                Some(t) => r0 * (1.0 + t.alpha * (js.temperature - t.ambient)),
+                None => r0,
+            };
+            r_sum += r;
+            t_sum += js.temperature;
+            n_r += 1;
+            pose = [p.joint(Joint::Shoulder).q, p.joint(Joint::Elbow).q];
+        }
+        cmd = id.step(&mut st, &x);
+        if k % 10 == 0 {
+            samples.push(Sample {
+                t: f64::from(k) * h,
+                current: f64::from(x.current),
+                voltage: f64::from(x.voltage),
+                speed: f64::from(x.velocity),
+            });
+        }
+        if let Phase::Failed(f) = st.phase() {
+            return Err(Failure::Refused(format!(
+                "motor identification failed: {f:?}"
+            )));
+        }
+    }
+    let Some(estimate) = st.estimate() else {
+        return Err(Failure::Refused(format!(
+            "motor identification did not finish ({:?})",
+            st.phase()
+        )));
+    };
+    let plant = runner.plant();
+    let qv = Vector2::new(pose[0], pose[1]);
+    let jp = plant.joint(joint);
+    let _ = jp;
+    let motor = sc.motor.params(joint);
+    let n = f64::from(motor.gear_ratio);
+    let true_friction = runner.true_friction(joint);
+    let truth = MotorTruth {
+        resistance: r_sum / f64::from(n_r.max(1)),
+        inductance: sc.motor.inductance.get(joint),
+        torque_constant: sc.motor.torque_constant.get(joint),
+        back_emf_constant: sc.motor.back_emf_constant.get(joint),
+        joint_inertia: plant.arm().inertia(&qv)[(j, j)],
+        damping: true_friction.map_or(0.0, |f| f64::from(f.sigma2))
+            + n * n * sc.motor.viscous_friction.get(joint),
+        coulomb: true_friction.map_or(0.0, |f| f64::from(f.curve.coulomb)),
+        temperature: sc
+            .motor
+            .thermal
+            .is_some()
+            .then(|| t_sum / f64::from(n_r.max(1))),
+    };
+    let links = design.arm.inertia(&Vector2::new(pose[0] as f32, pose[1] as f32))[(j, j)];
+    let rotor_inertia = (f64::from(estimate.joint_inertia) - f64::from(links)) / (n * n);
+    let sigma2_model = j_design(&runner, joint)
+        .friction
+        .map_or(0.0, |f| f64::from(f.sigma2));
+    let viscous_friction = ((f64::from(estimate.damping) - sigma2_model) / (n * n)).max(0.0);
+    let wc = std::f64::consts::TAU * bandwidth_hz;
+    let vmax = j_design(&runner, joint).bus_voltage;
+    let ident_gains = gains(&estimate.current_loop(wc as f32, vmax), bandwidth_hz);
+    let true_gains = gains(
+        &firmware_core::cascade::CascadeConfig::current_loop_design(
+            truth.resistance as f32,
+            truth.inductance as f32,
+            wc as f32,
+            vmax,
+        ),
+        bandwidth_hz,
+    );
+    Ok(MotorIdentified {
+        joint,
+        estimate,
+        truth,
+        rotor_inertia,
+        viscous_friction,
+        pose,
+        gains: ident_gains,
+        true_gains,
+        samples,
+        duration,
+    })
+}
