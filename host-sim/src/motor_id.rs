@@ -18,7 +18,7 @@ use nalgebra::Vector2;
 
 use crate::cli::Failure;
 use crate::runner::Runner;
-use crate::scenario::{IdentifiedMotor, Scenario};
+use crate::scenario::{GainOverride, IdentifiedMotor, LoopKind, Scenario};
 
 /// The plant's true values the identification is measured against.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -300,3 +300,31 @@ pub fn identify(
         duration,
     })
 }
+
+/// The scenario text of `m`: `[motor.identified.<joint>]`, and a `[[gains]]` current-loop
+/// block when `bandwidth_hz` is not the scenario's (the design derives the gains itself at the
+/// scenario's bandwidth).
+pub fn toml_block(m: &MotorIdentified, sc: &Scenario) -> String {
+    let body = toml::to_string(&m.block()).unwrap_or_default();
+    let mut s = format!(
+        "# servo-sim identify --motor: {}, the {} (append to the scenario: the drive then designs \
+         its loops from these values, the plant keeps [motor])\n[motor.identified.{}]\n{body}",
+        sc.name, m.joint, m.joint
+    );
+    if m.gains.bandwidth_hz != sc.control.current_bandwidth_hz {
+        let g = GainOverride {
+            joint: m.joint,
+            loop_kind: LoopKind::Current,
+            kp: m.gains.kp,
+            ti: Some(m.gains.ti),
+            td: 0.0,
+        };
+        s.push_str(&format!(
+            "\n# the current loop at {} Hz (kp = L wc, Ti = L/R)\n[[gains]]\n{}",
+            m.gains.bandwidth_hz,
+            toml::to_string(&g).unwrap_or_default()
+        ));
+    }
+    s
+}
+

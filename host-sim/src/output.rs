@@ -185,6 +185,8 @@ fn is_output_name(name: &str) -> bool {
             "tune.json",
             "identified.toml",
             "identify.json",
+            "motor.toml",
+            "motor.json",
         ]
         .contains(&name)
 }

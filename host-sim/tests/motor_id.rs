@@ -1,23 +1,98 @@
-//! Motor identification (`servo-sim identify --motor`) against the plant's truth.
+//! Motor identification (`servo-sim identify --motor`) against the plant's truth, closed loop
+//! through the drive's measurements (decoded encoder, PLL speed, ADC current with the default
+//! scenario's 0.02 A noise and 9.8 mA steps, the applied duty times the measured bus).
 
 use firmware_core::joint::Joint;
-use host_sim::motor_id;
+use firmware_core::motor::MotorParams;
+use host_sim::motor_id::{self, MotorIdentified};
+use host_sim::runner::Runner;
 use host_sim::scenario::Scenario;
 
-#[test]
-fn print_figures() {
-    let sc = Scenario::default_scenario();
-    for j in Joint::ALL {
-        let r = motor_id::identify(&sc, j, None, 1000.0, |_| {}).unwrap();
-        let e = r.estimate;
-        let t = r.truth;
-        let pct = |a: f32, b: f64| (f64::from(a) / b - 1.0) * 100.0;
-        println!("{j}: R {} vs {} ({:+.3} %)", e.electrical.resistance, t.resistance, pct(e.electrical.resistance, t.resistance));
-        println!("{j}: L {} vs {} ({:+.3} %)", e.electrical.inductance, t.inductance, pct(e.electrical.inductance, t.inductance));
-        println!("{j}: Ke {} vs {} ({:+.3} %)", e.back_emf_constant, t.back_emf_constant, pct(e.back_emf_constant, t.back_emf_constant));
-        println!("{j}: Kt {} vs {} ({:+.3} %)", e.torque_constant, t.torque_constant, pct(e.torque_constant, t.torque_constant));
-        println!("{j}: J {} vs {} ({:+.3} %)", e.joint_inertia, t.joint_inertia, pct(e.joint_inertia, t.joint_inertia));
-        println!("{j}: b {} vs {} ; Fc {} vs {} ; offset {}", e.damping, t.damping, e.coulomb, t.coulomb, e.electrical.current_offset);
-        println!("{j}: Jm {} ; bm {} ; gains {:?} true {:?}", r.rotor_inertia, r.viscous_friction, r.gains, r.true_gains);
+fn rel(a: f32, b: f64) -> f64 {
+    f64::from(a) / b - 1.0
+}
+
+fn check(r: &MotorIdentified) {
+    let (e, t) = (&r.estimate, &r.truth);
+    let j = r.joint;
+    // the figures: R, L, Kt within 2 %, J within 5 % (measured: at most 0.16 % for
+    // R, L, Ke, Kt and 0.6 % for J; a fit that lost the ADC offset or the back-EMF term in
+    // the steps misses R by several %)
+    let cases = [
+        ("R", rel(e.electrical.resistance, t.resistance), 0.02),
+        ("L", rel(e.electrical.inductance, t.inductance), 0.02),
+        ("Ke", rel(e.back_emf_constant, t.back_emf_constant), 0.02),
+        ("Kt", rel(e.torque_constant, t.torque_constant), 0.02),
+        ("J", rel(e.joint_inertia, t.joint_inertia), 0.05),
+    ];
+    for (name, err, tol) in cases {
+        assert!(err.abs() < tol, "{j} {name}: {:+.3} %", 100.0 * err);
     }
+    // the gains are the design's formula of the identified R and L: within their errors
+    assert!((r.gains.kp / r.true_gains.kp - 1.0).abs() < 0.02);
+    assert!((r.gains.ti / r.true_gains.ti - 1.0).abs() < 0.04);
+}
+
+#[test]
+fn both_joints_within_the_figures_and_the_default_scenario_keeps_its_error() {
+    let sc = Scenario::default_scenario();
+    let mut text = include_str!("../scenarios/default.toml").to_string();
+    for j in Joint::ALL {
+        let r = motor_id::identify(&sc, j, None, sc.control.current_bandwidth_hz, |_| {}).unwrap();
+        check(&r);
+        text.push('\n');
+        text.push_str(&motor_id::toml_block(&r, &sc));
+    }
+    // the blocks taken as is
+    let identified = Scenario::from_toml(&text).unwrap();
+    assert!(identified.motor.identified.shoulder.is_some() && identified.motor.identified.elbow.is_some());
+    let rms = |s: &Scenario| {
+        let (_, m) = Runner::new(s).unwrap().run(|_| {});
+        assert!(m.faults.is_empty() && m.diverged.is_none());
+        m.rms_task_error_mm
+    };
+    let (truth, ident) = (rms(&sc), rms(&identified));
+    println!("default scenario: {truth:.4} mm with the true motors, {ident:.4} mm identified");
+    assert!((ident / truth - 1.0).abs() < 0.10, "{ident} vs {truth} mm");
+}
+
+/// The drive's nominal motor 20 % off (R, L, Kt, Ke, Jm): the sequence scales its regressors
+/// and its hold current from it, but the fit does not lean on it.
+#[test]
+fn a_wrong_nominal_motor_does_not_bias_the_fit() {
+    let sc = Scenario::default_scenario();
+    let m = sc.motor.params(Joint::Elbow);
+    let nominal = MotorParams {
+        resistance: 1.2 * m.resistance,
+        inductance: 0.8 * m.inductance,
+        torque_constant: 1.2 * m.torque_constant,
+        back_emf_constant: 0.8 * m.back_emf_constant,
+        rotor_inertia: 1.2 * m.rotor_inertia,
+        ..m
+    };
+    let r = motor_id::identify(&sc, Joint::Elbow, Some(nominal), 1000.0, |_| {}).unwrap();
+    check(&r);
+}
+
+/// A warm-running winding: the plant's thermal model on, the drive's estimate of it in the
+/// inputs. The fitted R is the winding's R during the steps (within 2 %), and referred to the
+/// model's reference temperature with the drive's estimate it is the plant's R0.
+#[test]
+fn resistance_with_the_winding_temperature() {
+    let mut text = include_str!("../scenarios/default.toml").replace(
+        "current_limit = 20.0\n",
+        "current_limit = 20.0\nthermal = { resistance = 0.6, capacitance = 10.0, ambient = 25.0 }\n",
+    );
+    text = text.replace(
+        "pll_bandwidth = 1000.0\n",
+        "pll_bandwidth = 1000.0\nthermal = { warning = 75.0, maximum = 90.0, derated_fraction = 0.3 }\n",
+    );
+    let sc = Scenario::from_toml(&text).unwrap();
+    let r = motor_id::identify(&sc, Joint::Shoulder, None, 1000.0, |_| {}).unwrap();
+    check(&r);
+    let e = r.estimate.electrical;
+    let tw = e.temperature.unwrap();
+    let r_ref = e.reference_resistance.unwrap();
+    println!("winding {:?} °C (estimate {tw}), R {} (true {}), at 25 °C {r_ref}", r.truth.temperature, e.resistance, r.truth.resistance);
+    assert!((f64::from(r_ref) / 0.6 - 1.0).abs() < 0.01, "{r_ref}");
 }

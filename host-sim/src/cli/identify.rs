@@ -19,9 +19,17 @@ pub struct IdentifyArgs {
     /// Joint index (0: shoulder, 1: elbow).
     #[arg(long)]
     joint: usize,
-    /// Output directory (identified.toml, identify.json, stribeck.png).
+    /// Output directory (identified.toml, identify.json, stribeck.png; with --motor
+    /// motor.toml, motor.json, motor.png).
     #[arg(long, default_value = "out")]
     out: PathBuf,
+    /// Identify the motor (R, L, Ke, Kt, joint inertia and damping) instead of the friction.
+    #[arg(long)]
+    pub(super) motor: bool,
+    /// With --motor: the current-loop crossover the gains are derived for, Hz (default the
+    /// scenario's control.current_bandwidth_hz).
+    #[arg(long)]
+    pub(super) current_bandwidth_hz: Option<f64>,
 }
 
 /// Run `servo-sim identify`: the friction identified, identified.toml, identify.json and
@@ -37,6 +45,14 @@ pub fn identify(a: &IdentifyArgs) -> Result<(), Failure> {
             a.joint
         )));
     };
+    if a.motor {
+        return super::motor_id::identify_motor(&sc, joint, a.current_bandwidth_hz, &a.out);
+    }
+    if let Some(b) = a.current_bandwidth_hz {
+        return Err(Failure::Refused(format!(
+            "--current-bandwidth-hz {b}: only with --motor"
+        )));
+    }
     let truth = Runner::new(&sc)?.true_friction(joint);
     let mut staging = Staging::new(&a.out)?;
     println!(

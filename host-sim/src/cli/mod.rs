@@ -23,6 +23,7 @@ mod common;
 pub mod compare;
 pub mod friction;
 pub mod identify;
+mod motor_id;
 pub mod run;
 pub mod step;
 pub mod tune;
