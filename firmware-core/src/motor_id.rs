@@ -291,6 +291,7 @@ impl<const P: usize> LeastSquares<P> {
 
     /// θ by Cholesky; `None` when a pivot is not positive (relative to its diagonal) or a
     /// result is not finite.
+    #[allow(clippy::needless_range_loop)] // the triangular loops read best by index
     fn solve(&self) -> Option<[f32; P]> {
         let mut l = [[0.0f32; P]; P];
         for i in 0..P {
@@ -300,7 +301,7 @@ impl<const P: usize> LeastSquares<P> {
                     s -= l[i][k] * l[j][k];
                 }
                 if i == j {
-                    if !(s > 1e-6 * self.a[i][i]) {
+                    if s.is_nan() || s <= 1e-6 * self.a[i][i] {
                         return None;
                     }
                     l[i][i] = libm::sqrtf(s);
@@ -427,7 +428,7 @@ pub struct MotorId {
 /// exact up to there).
 fn ticks(t: f32, h: f32) -> Option<u32> {
     let n = libm::roundf(t / h);
-    (n >= 1.0 && n <= 16_777_216.0).then_some(n as u32)
+    (1.0..=16_777_216.0).contains(&n).then_some(n as u32)
 }
 
 impl MotorId {
@@ -470,17 +471,29 @@ impl MotorId {
         )?;
         if let Some(r) = cfg.thermal {
             check::within(r.alpha, 0.0, 0.01, "alpha").map_err(|e| e.within("thermal"))?;
-            check::within(r.reference_temperature, -60.0, 150.0, "reference_temperature")
-                .map_err(|e| e.within("thermal"))?;
+            check::within(
+                r.reference_temperature,
+                -60.0,
+                150.0,
+                "reference_temperature",
+            )
+            .map_err(|e| e.within("thermal"))?;
         }
-        let ramp = |v: f32| ticks(v / cfg.acceleration, h).ok_or(ConfigError::new(crate::ErrorKind::OutOfRange, "acceleration"));
+        let ramp = |v: f32| {
+            ticks(v / cfg.acceleration, h).ok_or(ConfigError::new(
+                crate::ErrorKind::OutOfRange,
+                "acceleration",
+            ))
+        };
         let ramp_ticks = [ramp(cfg.speeds[0])?, ramp(cfg.speeds[1])?];
-        let level = |r: u32| -> Option<u32> { r.checked_mul(4)?.checked_add(run_ticks.checked_mul(2)?) };
+        let level =
+            |r: u32| -> Option<u32> { r.checked_mul(4)?.checked_add(run_ticks.checked_mul(2)?) };
         let level_ticks = [level(ramp_ticks[0]), level(ramp_ticks[1])];
         let [Some(l0), Some(l1)] = level_ticks else {
             return Err(ConfigError::new(crate::ErrorKind::OutOfRange, "run_time"));
         };
-        let total = u64::from(settle_ticks) + u64::from(resistance_ticks) + u64::from(l0) + u64::from(l1);
+        let total =
+            u64::from(settle_ticks) + u64::from(resistance_ticks) + u64::from(l0) + u64::from(l1);
         check::require(total <= 1 << 24, "run_time")?;
         Ok(Self {
             cfg: *cfg,
@@ -590,7 +603,11 @@ impl MotorId {
         let (mode, setpoint) = match st.phase {
             Phase::Settle | Phase::Done | Phase::Failed(_) => (Mode::Position, hold),
             Phase::Resistance => {
-                let up = (st.tick / self.step_ticks).is_multiple_of(2);
+                // step_ticks >= 1 (validated); checked_div keeps the divide-by-zero path out of the link
+                let up = st
+                    .tick
+                    .checked_div(self.step_ticks)
+                    .is_none_or(|n| n.is_multiple_of(2));
                 let step = if up {
                     self.cfg.step_current
                 } else {
@@ -646,9 +663,10 @@ impl MotorId {
                     st.temperature_sum += t;
                     st.temperature_ticks += 1;
                 }
-                let closed = st.electrical_window.as_mut().and_then(|w| {
-                    w.add(x, i0, self.cfg.electrical_window, h, self.cfg.min_speed)
-                });
+                let closed = st
+                    .electrical_window
+                    .as_mut()
+                    .and_then(|w| w.add(x, i0, self.cfg.electrical_window, h, self.cfg.min_speed));
                 if let Some(c) = closed {
                     // ū = R ī + L Δi/T + k ω̄ + c, columns in amperes
                     let row = [
@@ -677,7 +695,8 @@ impl MotorId {
                     .as_mut()
                     .and_then(|w| w.add(x, i0, self.cfg.electrical_window, h, min));
                 if let Some(c) = closed {
-                    let y = c.voltage - fit.resistance * c.current - fit.inductance * c.current_rate;
+                    let y =
+                        c.voltage - fit.resistance * c.current - fit.inductance * c.current_rate;
                     st.back_emf.add(&[ke_n / r0 * c.speed, 1.0], y);
                 }
                 let closed = st
@@ -695,12 +714,7 @@ impl MotorId {
                 {
                     // ī - i_off = (J Δω/T + b ω̄ + Fc sgn + ḡ) / (N Kt), columns in amperes
                     let j0 = self.cfg.joint_inertia;
-                    let row = [
-                        j0 * acceleration / nkt,
-                        speed / nkt,
-                        s / nkt,
-                        gravity / nkt,
-                    ];
+                    let row = [j0 * acceleration / nkt, speed / nkt, s / nkt, gravity / nkt];
                     st.mechanical.add(&row, current - fit.current_offset);
                 }
                 let total = self.level_ticks[0] + self.level_ticks[1];
@@ -719,12 +733,12 @@ impl MotorId {
             return;
         };
         let l = l_scaled * m.electrical_time_constant();
-        if !(r > 0.0 && l > 0.0) {
+        if r.is_nan() || l.is_nan() || r <= 0.0 || l <= 0.0 {
             st.phase = Phase::Failed(MotorIdFault::Electrical);
             return;
         }
-        let temperature = (st.temperature_ticks > 0)
-            .then(|| st.temperature_sum / st.temperature_ticks as f32);
+        let temperature =
+            (st.temperature_ticks > 0).then(|| st.temperature_sum / st.temperature_ticks as f32);
         let reference_resistance = match (self.cfg.thermal, temperature) {
             (Some(t), Some(tw)) => {
                 let k = 1.0 + t.alpha * (tw - t.reference_temperature);
@@ -749,7 +763,7 @@ impl MotorId {
             return;
         };
         let ke = k_scaled * m.back_emf_constant / m.resistance;
-        if !(ke > 0.0) {
+        if ke.is_nan() || ke <= 0.0 {
             st.phase = Phase::Failed(MotorIdFault::BackEmf);
             return;
         }
@@ -813,5 +827,154 @@ impl MotorIdState {
     /// The angle the run holds (its first finite position), rad.
     pub const fn origin(&self) -> Option<f32> {
         self.origin
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ErrorKind;
+    use proptest::prelude::*;
+
+    #[test]
+    fn refused_fields_are_named() {
+        let base = MotorIdConfig::spec_default(1.0);
+        let field = |c: MotorIdConfig| MotorId::new(&c).unwrap_err();
+        let e = field(MotorIdConfig {
+            step_pairs: 1,
+            ..base
+        });
+        assert_eq!((e.field, e.kind), ("step_pairs", ErrorKind::OutOfRange));
+        let e = field(MotorIdConfig {
+            min_speed: 0.5,
+            ..base
+        });
+        assert_eq!(e.field, "speeds");
+        let e = field(MotorIdConfig {
+            tick_period: f32::NAN,
+            ..base
+        });
+        assert_eq!((e.field, e.kind), ("tick_period", ErrorKind::NonFinite));
+        let e = field(MotorIdConfig {
+            step_current: 30.0,
+            ..base
+        });
+        assert_eq!(e.field, "step_current");
+        let e = field(MotorIdConfig {
+            run_time: 1e4,
+            ..base
+        });
+        assert_eq!((e.field, e.kind), ("run_time", ErrorKind::OutOfRange));
+        let mut n = base;
+        n.nominal.inductance = -1.0;
+        assert_eq!(field(n).scope, Some("nominal"));
+    }
+
+    /// The whole sequence on an exact model: armature `L di/dt = u - R i - Ke N w` stepped by
+    /// its zero-order-hold solution, a rigid pendulum
+    /// `J dw/dt = N Kt i - G sin(1 + q) - Fc sgn w - b w`, a PI current loop and a P velocity loop, noise-free measurements, a nominal
+    /// motor 7 % off in Kt. The fit recovers R, L, Ke, Kt within 0.5 %, J within 1 %, b and Fc
+    /// within 5 %.
+    #[test]
+    fn recovers_an_exact_motor_and_joint() {
+        let (r, l, ke, kt, n, jj, b, fc) = (0.5f32, 1.2e-3, 0.05, 0.06, 100.0, 2.0, 0.8, 0.3);
+        let cfg = MotorIdConfig {
+            speeds: [0.5, 1.0],
+            ..MotorIdConfig::spec_default(1.5)
+        };
+        let id = MotorId::new(&cfg).unwrap();
+        let mut st = id.start();
+        let h = cfg.tick_period;
+        let (mut i, mut w, mut q, mut u, mut integ) = (0.0f32, 0.0f32, 0.0f32, 0.0f32, 0.0f32);
+        let mut x = MotorIdInputs::at_rest(0.0);
+        for _ in 0..id.total_ticks() + 10 {
+            // plant over one tick under u: the armature exactly (w held), then the joint
+            let a = libm::expf(-h * r / l);
+            let i_inf = (u - ke * n * w) / r;
+            let i1 = i_inf + (i - i_inf) * a;
+            let i_mean = i_inf + (i - i_inf) * (1.0 - a) * l / (r * h);
+            let sgn = if w > 0.0 {
+                1.0
+            } else if w < 0.0 {
+                -1.0
+            } else {
+                0.0
+            };
+            let grav = 20.0 * libm::sinf(1.0 + q);
+            let dw = (n * kt * i_mean - grav - fc * sgn - b * w) / jj * h;
+            q += (w + 0.5 * dw) * h;
+            w += dw;
+            i = i1;
+            x = MotorIdInputs {
+                position: q,
+                velocity: w,
+                current: i,
+                voltage: u,
+                gravity: 20.0 * libm::sinf(1.0 + q),
+                ..x
+            };
+            let c = id.step(&mut st, &x);
+            let i_ref = match c.mode {
+                Mode::Current => c.setpoint.current,
+                Mode::Velocity => 20.0 * (c.setpoint.velocity - w),
+                _ => 20.0 * (c.setpoint.position - q),
+            };
+            let e = i_ref - i;
+            integ += 0.5 * e * h / (l / r);
+            u = 5.0 * (e + integ) + r * i_ref + ke * n * w;
+        }
+        assert_eq!(st.phase(), Phase::Done);
+        let est = st.estimate().unwrap();
+        let close = |a: f32, b: f32, tol: f32| (a / b - 1.0).abs() < tol;
+        let el = est.electrical;
+        assert!(close(el.resistance, r, 5e-3), "R {}", el.resistance);
+        assert!(close(el.inductance, l, 5e-3), "L {}", el.inductance);
+        assert!(
+            close(est.back_emf_constant, ke, 5e-3),
+            "Ke {}",
+            est.back_emf_constant
+        );
+        assert!(
+            close(est.torque_constant, kt, 5e-3),
+            "Kt {}",
+            est.torque_constant
+        );
+        assert!(
+            close(est.joint_inertia, jj, 1e-2),
+            "J {}",
+            est.joint_inertia
+        );
+        assert!(close(est.damping, b, 5e-2), "b {}", est.damping);
+        assert!(close(est.coulomb, fc, 5e-2), "Fc {}", est.coulomb);
+        assert!(
+            el.current_offset.abs() < 1e-3,
+            "offset {}",
+            el.current_offset
+        );
+    }
+
+    proptest! {
+        /// Any measurement, finite or not, at any point of a short sequence: no panic, every
+        /// current reference within the limit, every speed within the largest run speed.
+        #[test]
+        fn no_input_leaves_the_limits(
+            seed in prop::collection::vec((any::<f32>(), any::<f32>(), any::<f32>(), any::<f32>(), any::<f32>()), 1..400),
+        ) {
+            let cfg = MotorIdConfig {
+                settle_time: 1e-3,
+                step_time: 1e-3,
+                step_pairs: 2,
+                run_time: 1e-3,
+                ..MotorIdConfig::spec_default(1.0)
+            };
+            let id = MotorId::new(&cfg).unwrap();
+            let mut st = id.start();
+            for (p, v, i, u, g) in seed {
+                let c = id.step(&mut st, &MotorIdInputs { position: p, velocity: v, current: i, voltage: u, gravity: g, temperature: Some(u) });
+                prop_assert!(c.setpoint.current.abs() <= cfg.current_limit);
+                prop_assert!(c.setpoint.velocity.abs() <= 0.8);
+                prop_assert!(c.setpoint.torque.is_finite() && c.setpoint.position.is_finite());
+            }
+        }
     }
 }

@@ -194,7 +194,9 @@ pub fn identify(
         }
         let (_, frame, out) = runner.step_commanded(joint, cmd.mode, cmd.setpoint)?;
         if let Some(d) = &runner.metrics().diverged {
-            return Err(Failure::Diverged(format!("the motor identification run: {d}")));
+            return Err(Failure::Diverged(format!(
+                "the motor identification run: {d}"
+            )));
         }
         if let Some(f) = runner.metrics().faults.first() {
             return Err(Failure::Refused(format!(
@@ -269,7 +271,9 @@ pub fn identify(
             .is_some()
             .then(|| t_sum / f64::from(n_r.max(1))),
     };
-    let links = design.arm.inertia(&Vector2::new(pose[0] as f32, pose[1] as f32))[(j, j)];
+    let links = design
+        .arm
+        .inertia(&Vector2::new(pose[0] as f32, pose[1] as f32))[(j, j)];
     let rotor_inertia = (f64::from(estimate.joint_inertia) - f64::from(links)) / (n * n);
     let sigma2_model = j_design(&runner, joint)
         .friction
@@ -327,4 +331,3 @@ pub fn toml_block(m: &MotorIdentified, sc: &Scenario) -> String {
     }
     s
 }
-

@@ -45,7 +45,10 @@ fn both_joints_within_the_figures_and_the_default_scenario_keeps_its_error() {
     }
     // the blocks taken as is
     let identified = Scenario::from_toml(&text).unwrap();
-    assert!(identified.motor.identified.shoulder.is_some() && identified.motor.identified.elbow.is_some());
+    assert!(
+        identified.motor.identified.shoulder.is_some()
+            && identified.motor.identified.elbow.is_some()
+    );
     let rms = |s: &Scenario| {
         let (_, m) = Runner::new(s).unwrap().run(|_| {});
         assert!(m.faults.is_empty() && m.diverged.is_none());
@@ -93,6 +96,9 @@ fn resistance_with_the_winding_temperature() {
     let e = r.estimate.electrical;
     let tw = e.temperature.unwrap();
     let r_ref = e.reference_resistance.unwrap();
-    println!("winding {:?} °C (estimate {tw}), R {} (true {}), at 25 °C {r_ref}", r.truth.temperature, e.resistance, r.truth.resistance);
+    println!(
+        "winding {:?} °C (estimate {tw}), R {} (true {}), at 25 °C {r_ref}",
+        r.truth.temperature, e.resistance, r.truth.resistance
+    );
     assert!((f64::from(r_ref) / 0.6 - 1.0).abs() < 0.01, "{r_ref}");
 }

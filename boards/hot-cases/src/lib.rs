@@ -25,6 +25,7 @@ use firmware_core::fault::{FaultInputs, FaultMonitor};
 use firmware_core::friction::compensation::CompensationConfig;
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
+use firmware_core::motor_id::{MotorId, MotorIdConfig, MotorIdInputs, MotorIdState, Phase};
 use firmware_core::thermal::{ThermalConfig, WindingTemperature};
 use firmware_core::trajectory::{CircleParams, ReferenceConfig, TickReference};
 use nalgebra::Vector2;
@@ -54,6 +55,10 @@ pub struct Bench {
     reference: TickReference,
     winding: WindingTemperature,
     cogging: CoggingTable<COGGING_BINS>,
+    motor_id: MotorId,
+    /// The identification one tick before: a settle tick, a step tick, a window's close (its
+    /// row update), the end of the Resistance state (the 4×4 solve).
+    motor_states: [MotorIdState; 4],
     /// Accumulates every result so that no call is optimised away.
     pub sink: f32,
 }
@@ -135,6 +140,7 @@ impl Bench {
             *a = ((k % 43) as f32 - 21.0) / 21.0;
         }
         let cogging = CoggingTable::new(amps, 16384).map_err(|_| 8u32)?;
+        let (motor_id, motor_states) = motor_id_cases().ok_or(9u32)?;
         Ok(Self {
             template: axis,
             axis,
@@ -145,6 +151,8 @@ impl Bench {
             reference,
             winding,
             cogging,
+            motor_id,
+            motor_states,
             sink: 0.0,
         })
     }
@@ -251,11 +259,63 @@ impl Bench {
         self.sink += self.cogging.current_at(count);
     }
 
+    /// One motor-identification tick ([`MotorId::step`]) from the case's state (copied in:
+    /// the count includes the copy): 0 a settle tick, 1 a current-step tick, 2 the tick that
+    /// closes a window (its least-squares row), 3 the last tick of the Resistance state (the
+    /// 4×4 Cholesky solve), the worst.
+    #[inline(always)]
+    pub fn motor_id_step(&mut self, case: u32) {
+        let mut st = self.motor_states[(case & 3) as usize];
+        let c = self
+            .motor_id
+            .step(&mut st, &motor_input(MOTOR_ID_AT[(case & 3) as usize]));
+        self.sink += c.setpoint.current + c.setpoint.velocity;
+    }
+
     /// Nothing but the sink: the call overhead a counter subtracts.
     #[inline(always)]
     pub fn empty(&mut self, case: u32) {
         self.sink += case as f32;
     }
+}
+
+/// The tick of each motor-identification case ([`Bench::motor_id_step`]).
+const MOTOR_ID_AT: [u32; 4] = [5, 35, 59, 99];
+
+/// A synthetic measurement at tick `k`: saw waves of unrelated periods (the fit is not
+/// singular; the values do not change the step's path).
+fn motor_input(k: u32) -> MotorIdInputs {
+    let saw = |n: u32| (k % n) as f32 - 0.5 * (n - 1) as f32;
+    MotorIdInputs {
+        position: 1e-3 * saw(11),
+        velocity: 1e-2 * saw(13),
+        current: saw(7),
+        voltage: 0.6 * saw(7) + 0.1 * saw(5),
+        gravity: 0.0,
+        temperature: None,
+    }
+}
+
+/// The counted identification (the SPEC motor on a 1 kg m^2 joint, a short sequence: 20
+/// settle ticks, two pairs of 20-tick steps) and its states one tick before each case.
+fn motor_id_cases() -> Option<(MotorId, [MotorIdState; 4])> {
+    let cfg = MotorIdConfig {
+        settle_time: 1e-3,
+        step_time: 1e-3,
+        step_pairs: 2,
+        ..MotorIdConfig::spec_default(1.0)
+    };
+    let id = MotorId::new(&cfg).ok()?;
+    let mut st = id.start();
+    let mut states = [st; 4];
+    for k in 0..MOTOR_ID_AT[3] {
+        if let Some(n) = MOTOR_ID_AT.iter().position(|&a| a == k) {
+            states[n] = st;
+        }
+        id.step(&mut st, &motor_input(k));
+    }
+    states[3] = st;
+    (st.phase() == Phase::Resistance).then_some((id, states))
 }
 
 /// Bins of the counted cogging table.

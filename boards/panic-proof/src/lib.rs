@@ -36,6 +36,7 @@
 //! | trajectory (`f32` and `f64`) | [`Circle`] `new`, `task`, `joint`; [`MinimumJerk`] `new`, `sample`; [`Step::sample`]; [`Reference`] `new`, `joint`; [`ReferenceConfig::map`]; [`TickReference`] `new`, `joint` (any tick count); [`TurnPhase`] `new`, `at`, `radians`, `increment` |
 //! | telemetry | [`Recorder`] `new`, `record`, `dropped` |
 //! | anticogging | [`CoggingTable`] `new`, `current_at` (any count), `amps`; [`CoggingCalibration`] `new`, `record` (any count and current), `samples`, `table` |
+//! | motor identification | [`MotorId`] `new`, `step` (any measurement), `start`, `config`, `total_ticks`, `speed_reference` (any tick); [`MotorIdState`] `phase`, `electrical`, `estimate`, `origin`; [`MotorEstimate::current_loop`]; [`MotorIdConfig::spec_default`]; [`CascadeConfig::current_loop_design`] |
 //! | winding temperature | [`WindingTemperature`] `new`, `accumulate`, `tick`, `temperature`, `resistance`, `limit_scale`, `over_maximum`, `over_warning`; [`ThermalConfig::validate`]; [`Cascade::winding_temperature`] |
 //! | PWM | [`SamplingWindow`] `at_duty_limit`, `contains` |
 //! | small helpers | every function of [`firmware_core::math`]; [`MotorParams`] (all); [`Mode`], [`Joint`] helpers; [`ConfigError`] `new`, `within`; [`ErrorKind::requirement`] |
@@ -85,6 +86,9 @@ use firmware_core::friction::{StaticFriction, Stribeck};
 use firmware_core::joint::Joint;
 use firmware_core::math;
 use firmware_core::motor::MotorParams;
+use firmware_core::motor_id::{
+    MotorEstimate, MotorId, MotorIdConfig, MotorIdInputs, MotorIdState, ResistanceReference,
+};
 use firmware_core::pid::{AntiWindup, Gains, PidCoefficients, PidConfig, PidState};
 use firmware_core::pwm::SamplingWindow;
 use firmware_core::schedule::LoopPhases;
@@ -553,6 +557,7 @@ pub struct Harness {
     residual: ResidualFilter,
     winding: Option<WindingTemperature>,
     cogging: Option<CoggingCalibration<64>>,
+    motor_id: Option<(MotorId, MotorIdState)>,
     chopper: Chopper,
     reference: Option<TickReference>,
     /// A board's tick timing and link watchdog, around the stack.
@@ -602,6 +607,7 @@ impl Harness {
             residual,
             winding: None,
             cogging: None,
+            motor_id: None,
             chopper,
             reference: None,
             timing: None,
@@ -1264,6 +1270,53 @@ impl Harness {
                 keep(c.table().map(|t| t.current_at(o.u32())));
             }
         }
+        if self.motor_id.is_none() || o.one_in(4096) {
+            let base = MotorIdConfig::spec_default(o.near(5.0, 4.9));
+            let cfg = MotorIdConfig {
+                tick_period: o.near(50e-6, 4e-5),
+                step_current: o.near(5.0, 5.0),
+                step_time: o.near(1e-3, 1e-3),
+                step_pairs: o.u32() % 8,
+                speeds: [o.near(0.3, 0.3), o.near(0.8, 0.8)],
+                acceleration: o.near(30.0, 30.0),
+                run_time: o.near(0.01, 0.01),
+                min_speed: o.near(0.05, 0.05),
+                electrical_window: o.u32() % 64,
+                mechanical_window: o.u32() % 256,
+                settle_time: o.near(1e-3, 1e-3),
+                thermal: o.bool().then(|| ResistanceReference {
+                    alpha: o.near(0.004, 0.004),
+                    reference_temperature: o.f32(100.0),
+                }),
+                ..base
+            };
+            let id = MotorId::new(&cfg);
+            keep(id);
+            self.motor_id = id.ok().map(|id| (id, id.start()));
+        }
+        if let Some((id, st)) = &mut self.motor_id {
+            let x = MotorIdInputs {
+                position: o.f32(10.0),
+                velocity: o.f32(1.0),
+                current: o.f32(20.0),
+                voltage: o.f32(48.0),
+                gravity: o.f32(80.0),
+                temperature: o.bool().then(|| o.f32(100.0)),
+            };
+            keep(id.step(st, &x));
+            keep((st.phase(), st.electrical(), st.origin(), id.total_ticks()));
+            keep(id.speed_reference(o.u32()));
+            keep(id.config().tick_period);
+            if let Some(e) = st.estimate() {
+                keep(MotorEstimate::current_loop(&e, o.f32(1e4), o.f32(48.0)));
+            }
+        }
+        keep(CascadeConfig::current_loop_design(
+            o.f32(1.0),
+            o.f32(1e-3),
+            o.f32(1e4),
+            o.f32(48.0),
+        ));
         let amps = [o.f32(2.0), o.f32(2.0), o.f32(2.0), o.f32(2.0)];
         if let Ok(t) = CoggingTable::new(amps, o.u32() % 20_000) {
             keep((t.current_at(o.u32()), t.amps()[0]));

@@ -30,10 +30,12 @@ pub(super) fn identify_motor(
         )));
     }
     let mut staging = Staging::new(out)?;
-    println!("servo-sim identify --motor: {} joint {}", sc.name, joint.index());
-    let m = motor_id::identify(sc, joint, None, hz, |f| {
-        eprint!("\r  {:3.0} %", 100.0 * f)
-    })?;
+    println!(
+        "servo-sim identify --motor: {} joint {}",
+        sc.name,
+        joint.index()
+    );
+    let m = motor_id::identify(sc, joint, None, hz, |f| eprint!("\r  {:3.0} %", 100.0 * f))?;
     eprintln!();
     let e = &m.estimate;
     let rl = f64::from(e.electrical.resistance) / f64::from(e.electrical.inductance);
@@ -46,8 +48,16 @@ pub(super) fn identify_motor(
     let rows = [
         ("R [ohm]", f64::from(e.electrical.resistance), t.resistance),
         ("L [H]", f64::from(e.electrical.inductance), t.inductance),
-        ("Ke [V s/rad]", f64::from(e.back_emf_constant), t.back_emf_constant),
-        ("Kt [N m/A]", f64::from(e.torque_constant), t.torque_constant),
+        (
+            "Ke [V s/rad]",
+            f64::from(e.back_emf_constant),
+            t.back_emf_constant,
+        ),
+        (
+            "Kt [N m/A]",
+            f64::from(e.torque_constant),
+            t.torque_constant,
+        ),
         ("J [kg m^2]", f64::from(e.joint_inertia), t.joint_inertia),
         ("b [N m s/rad]", f64::from(e.damping), t.damping),
         ("Fc [N m]", f64::from(e.coulomb), t.coulomb),
@@ -67,7 +77,9 @@ pub(super) fn identify_motor(
         e.electrical.current_offset, m.gains.kp, m.gains.ti, m.true_gains.kp, m.true_gains.ti
     );
     if let (Some(tw), Some(r)) = (e.electrical.temperature, e.electrical.reference_resistance) {
-        println!("  winding estimate {tw:.2} °C during the steps: R at the model's reference {r:.5} ohm");
+        println!(
+            "  winding estimate {tw:.2} °C during the steps: R at the model's reference {r:.5} ohm"
+        );
     }
     write_file(&mut staging, "motor.toml", toml_block(&m, sc))?;
     let err = |v: f64, t: f64| v / t - 1.0;

@@ -284,11 +284,11 @@ fn describe(e: &DesignError, sc: &Scenario) -> String {
             "simulation.position_divider".into(),
             Some(s.position_divider.to_string()),
         ),
-        Part::Motor => match e.joint.and_then(|j| sc.motor.identified.get(j).map(|m| (j, m))) {
-            Some((j, m)) => (
-                format!("motor.identified.{j}.{field}"),
-                value_of(&m, field),
-            ),
+        Part::Motor => match e
+            .joint
+            .and_then(|j| sc.motor.identified.get(j).map(|m| (j, m)))
+        {
+            Some((j, m)) => (format!("motor.identified.{j}.{field}"), value_of(&m, field)),
             None => (format!("motor.{field}"), value_of(&sc.motor, field)),
         },
         Part::BusVoltage => (

@@ -343,6 +343,12 @@ fn run(elf_path: &str, v6m: bool) -> Result<Value, String> {
             emu.call(sym("bench_cogging_lookup")?, arg)?,
             base,
         );
+        push(
+            "motor_id_step",
+            case,
+            emu.call(sym("bench_motor_id_step")?, arg)?,
+            base,
+        );
     }
     // the arm task's reference has cases of its own (boards/hot-cases REFERENCE_TICKS)
     for (k, case) in REFERENCE_CASES.iter().enumerate() {

@@ -101,6 +101,8 @@ entries! {
     bench_winding_temperature => winding_temperature;
     /// The anticogging table's lookup.
     bench_cogging_lookup => cogging_lookup;
+    /// One motor-identification tick.
+    bench_motor_id_step => motor_id_step;
     /// The call overhead.
     bench_empty => empty;
 }
@@ -203,6 +205,7 @@ fn main() -> ! {
         bench_arm_reference(case);
         bench_winding_temperature(case);
         bench_cogging_lookup(case);
+        bench_motor_id_step(case);
         bench_empty(case);
     }
     debug::exit(if ok { EXIT_SUCCESS } else { EXIT_FAILURE });
