@@ -187,6 +187,8 @@ fn is_output_name(name: &str) -> bool {
             "identify.json",
             "anticogging.toml",
             "anticogging.json",
+            "motor.toml",
+            "motor.json",
         ]
         .contains(&name)
 }
