@@ -1,5 +1,5 @@
-//! Friction identification through the drive (velocity-mode Stribeck sweep, presliding
-//! sinusoid), with the default scenario's sensor noise (12-bit ADC, 0.02 A rms) on the `stiff`
+//! Friction identification through the drive (velocity-mode Stribeck sweep, stepped
+//! presliding lines), with the default scenario's sensor noise (12-bit ADC, 0.02 A rms) on the `stiff`
 //! set, and compensation with the identified parameters.
 
 use firmware_core::friction::lugre::LugreParams;
@@ -12,9 +12,10 @@ fn rel(a: f32, b: f32) -> f64 {
 }
 
 /// Measured (both joints): Fc +0.05 / +0.06 %, Fs -1.3 / -1.1 %, sigma2 +0.1 / -0.5 %,
-/// vs +3.7 / +2.9 %, sigma0 -22 / -18 % (presliding at Fs/2 is softer than the bristle
-/// stiffness; the linear fit reads the secant). sigma1 is poorly observable (+15 / +77 %) and
-/// not asserted. With the identified sets the LuGre compensation of the default scenario keeps
+/// vs +3.7 / +2.9 %; from the stepped presliding lines (`identify::presliding`) sigma0 -16 /
+/// -5.2 % (1-sigma from the noise 2.1 / 2.3 %: the shoulder's is a bias from the encoder's
+/// quantisation, below a count) and sigma1 +0.4 / -4.9 % (1-sigma 1.0 / 0.9 %; the Fs/2
+/// sinusoid this replaced read sigma0 -22 / -18 %, sigma1 +15 / +77 %). With the identified sets the LuGre compensation of the default scenario keeps
 /// the task error within 5 % of the true sets' (measured +1.3 %: 0.0362 against 0.0357 mm with
 /// the default friction-level adaptation; +12 %, 0.0544 against 0.0487 mm, without it).
 #[test]
@@ -28,15 +29,17 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
         let id = identify(&sc, joint, |_, _| {}).unwrap().params;
         let (c, t) = (id.curve, truth.curve);
         println!(
-            "joint {j}: Fc {:+.4} Fs {:+.4} sigma2 {:+.4} vs {:+.4} sigma0 {:+.4}",
+            "joint {j}: Fc {:+.4} Fs {:+.4} sigma2 {:+.4} vs {:+.4} sigma0 {:+.4} sigma1 {:+.4}",
             c.coulomb / t.coulomb - 1.0,
             c.stiction / t.stiction - 1.0,
             id.sigma2 / truth.sigma2 - 1.0,
             c.stribeck_velocity / t.stribeck_velocity - 1.0,
-            id.sigma0 / truth.sigma0 - 1.0
+            id.sigma0 / truth.sigma0 - 1.0,
+            id.sigma1 / truth.sigma1 - 1.0
         );
-        // bounds: Fc 0.2 %, Fs 2 %, sigma2 1 %, vs 5 %, sigma0 28 %: 1.2x to 2.5x the larger
-        // of the two joints' measured errors (doc comment), so that a 3x regression fails
+        // bounds: Fc 0.2 %, Fs 2 %, sigma2 1 %, vs 5 %, sigma0 20 %, sigma1 10 %: 1.2x to 2.5x
+        // the larger of the two joints' measured errors (doc comment), so that a 3x regression
+        // (or the former presliding's +77 % on sigma1) fails
         assert!(
             rel(c.coulomb, t.coulomb) < 0.002,
             "joint {j} Fc {} vs {}",
@@ -62,10 +65,16 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
             t.stribeck_velocity
         );
         assert!(
-            rel(id.sigma0, truth.sigma0) < 0.28,
+            rel(id.sigma0, truth.sigma0) < 0.20,
             "joint {j} sigma0 {} vs {}",
             id.sigma0,
             truth.sigma0
+        );
+        assert!(
+            rel(id.sigma1, truth.sigma1) < 0.10,
+            "joint {j} sigma1 {} vs {}",
+            id.sigma1,
+            truth.sigma1
         );
         with.friction
             .identified

@@ -98,12 +98,29 @@ pub fn identify(a: &IdentifyArgs) -> Result<(), Failure> {
         id.points.len(),
         id.fit_rms
     );
+    let b = &id.bristle;
+    println!(
+        "  presliding: sigma0 1-sigma {:.2e} N m/rad ({:.1} %), sigma1 1-sigma {:.2e} N m s/rad \
+         ({:.1} %) from the fit's covariance with the measured noise (chi2/dof {:.2}); {} lines, \
+         peak z/z_ss {:.2}, angle RMS {:.2} counts of {:.2e} rad, {:.1} s simulated",
+        b.sigma0_sd,
+        100.0 * b.sigma0_sd / b.sigma0,
+        b.damping_sd,
+        100.0 * b.damping_sd / f64::from(p.sigma1).max(f64::MIN_POSITIVE),
+        b.chi2_dof,
+        b.points.len(),
+        b.peak_ratio,
+        b.angle_rms_counts,
+        b.count,
+        b.duration
+    );
     write_file(
         &mut staging,
         "identified.toml",
         identify::toml_block(joint, &p),
     )?;
     let json = serde_json::json!({"joint": a.joint, "points": id.points, "fit_rms": id.fit_rms,
+        "presliding": id.bristle, "bound": "1-sigma",
         "identified": {"sigma0": p.sigma0, "sigma1": p.sigma1, "sigma2": p.sigma2, "coulomb": p.curve.coulomb,
             "stiction": p.curve.stiction, "stribeck_velocity": p.curve.stribeck_velocity}});
     write_json(&mut staging, "identify.json", &json)?;

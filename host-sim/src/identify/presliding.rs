@@ -1,0 +1,547 @@
+//! The bristle parameters sigma0 and sigma1 from the joints' frequency response in presliding,
+//! through the drive's measurements (encoder angle, ADC current), with the 1-sigma bounds the
+//! measured noise puts on them.
+//!
+//! **Why small.** In presliding the bristle deflection is the joint's displacement, `z = x`, and
+//! `dz/dt = v (1 - sigma0 |v| z / (g(v) v))`. At a deflection `a = sigma0 |z| / Fs` of the
+//! break-away one (`z / z_ss`) the response's fundamental is off by the hysteresis: the Fs/2
+//! sinusoid this replaces read sigma0 -18 % and sigma1 +76 %. A multisine is worse than single
+//! lines: the leak `sigma0 |v| / g` is set by the sum's speed (its high lines) and its
+//! intermodulation lands on the low lines, in phase (measured with the plant's true angle,
+//! 6 lines at one count RMS in all: sigma0 -31 %). So the lines are stepped, one at a time.
+//!
+//! **The encoder.** The whole presliding range `Fs / sigma0` is 3.4e-5 rad on the stiff set,
+//! 8.7 counts of the joint's 3.8e-6 rad (16384 counts a motor turn, N = 100): the linear regime
+//! is below one count. A single sub-count line is read as a square wave, so a slow dither
+//! (0.25, 0.5, 0.75 Hz, 0.7 counts each, on the whole time, on the window's grid so it does not
+//! leak into the lines) spreads the quantiser's steps over each line.
+//!
+//! **Experiment.** Per joint, current mode on that joint (the other holding its position): a
+//! pilot (1, 2, 3 Hz, 0.1 Fs each, 2 s) gives a rough `sigma0` and the resonance
+//! `w_n = sqrt((sigma0 + k_g) / J)`; then lines at 0.6 to 2.4 `w_n` in turn on the 0.25 Hz grid,
+//! each 0.5 counts (with a critically damped guess of the response, only for the amplitudes),
+//! 0.5 s of settling and two 4 s windows demodulated (angle X, this joint's torque
+//! `T = N Kt i_adc`, the other joint's `T_o`): 43.5 s a joint.
+//!
+//! **Model.** Linearised about the hold, `T = (K_g - w^2 D + diag(sigma0_i + j w d_i)) X` for the
+//! angle and torque vectors (`D` the arm's inertia with the rotors, `K_g` the gravity Jacobian,
+//! both from the model; `d = sigma1 + sigma2`). The other joint's angle is below a count and not
+//! measured; its row gives it, `X_o = (T_o - Z_oj X) / Z_oo`, so the excited joint's torque is
+//! `T = Z_jj X + Z_jo X_o`: the coupling (about 7 % of sigma0 at the elbow's resonance) brings in
+//! the other joint's bristle, and both joints' runs are fitted together, four parameters by
+//! Gauss-Newton on the residuals `(T - T_model) / X`, each line weighted by its variance.
+//!
+//! **Bound.** A line's variance (of its mean) is the window-to-window scatter of
+//! `T_m - (T / X) X_m`, divided by the number of windows (it holds the ADC noise, the torque
+//! noise it puts into the loop and the encoder's quantisation error). With the residuals
+//! scaled by their standard deviations and `Jr` their Jacobian, `Jr^T Jr` is the Fisher
+//! information and its inverse the Cramér-Rao covariance; the 1-sigma reported is its
+//! diagonal's root times `sqrt(chi^2 / dof)` when the residuals exceed the noise (a model
+//! error), never less.
+//!
+//! **Measured, default scenario (stiff set, ADC noise on, `identify`'s Fs).** sigma1: +0.4 %
+//! (shoulder, 1-sigma 1.0 %) and -4.9 % (elbow, 0.9 %: five sigma, a bias). sigma0: -16 % and
+//! -5.2 % (1-sigma 2.1 % and 2.3 %): a bias the scatter does not see, from the encoder (with
+//! the plant's true angle in place of the encoder's, as a diagnostic, the same runs read sigma0
+//! -6.6 % and -7.2 %, and -1.4 % / -1.6 % at lines of 0.1 counts without the dither). Open: an
+//! unbiased angle below a count (a larger dither creeps: at 1.2 counts the elbow's deflection
+//! passes z_ss and sigma0 reads -14 % / -10 %).
+
+use firmware_core::joint::Joint;
+use nalgebra::{Complex, DMatrix, DVector, Matrix2, Vector2};
+
+use super::run;
+use crate::cli::Failure;
+use crate::runner::Runner;
+use crate::scenario::{LoopKind, Scenario};
+
+type C = Complex<f64>;
+
+/// The demodulation window, s: the dither's period; the lines lie on its grid.
+const WINDOW: f64 = 4.0;
+/// Windows per line.
+const WINDOWS: usize = 2;
+/// Settling after a line starts, s.
+const SEGMENT_SETTLE: f64 = 0.5;
+/// The lines, as multiples of the pilot's resonance.
+const RATIOS: [f64; 5] = [0.6, 0.85, 1.2, 1.7, 2.4];
+/// A line's angle amplitude, encoder counts.
+const LINE_COUNTS: f64 = 0.5;
+/// The dither's lines, Hz.
+const DITHER: [f64; 3] = [0.25, 0.5, 0.75];
+/// Each dither line's angle amplitude, encoder counts.
+const DITHER_COUNTS: f64 = 0.7;
+
+/// One line of a joint's measured presliding response.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ResponsePoint {
+    /// Frequency, Hz.
+    pub f: f64,
+    /// Torque amplitude measured (N Kt i_adc), N m.
+    pub torque: f64,
+    /// Angle amplitude measured (encoder), rad.
+    pub angle: f64,
+    /// The friction's impedance `F / X` at `f` (the inertia, gravity and the other joint's
+    /// coupling removed with the fitted model), real part, N m/rad: `sigma0`.
+    pub re: f64,
+    /// Its imaginary part, N m/rad: `(sigma1 + sigma2) w`.
+    pub im: f64,
+    /// 1-sigma of `re` and of `im` each (the period-to-period scatter), N m/rad.
+    pub sd: f64,
+}
+
+/// A joint's bristle parameters from the presliding response.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Bristle {
+    /// Bristle stiffness sigma0, N m/rad.
+    pub sigma0: f64,
+    /// Presliding damping `sigma1 + sigma2`, N m s/rad.
+    pub damping: f64,
+    /// 1-sigma of sigma0 from the fit's covariance with the measured noise, N m/rad.
+    pub sigma0_sd: f64,
+    /// 1-sigma of the damping (so of sigma1), N m s/rad.
+    pub damping_sd: f64,
+    /// The fit's `chi^2 / dof` (both joints' lines): near 1 when the residuals are the noise.
+    pub chi2_dof: f64,
+    /// The largest bristle deflection, `sigma0 max|x - mean x| / Fs` (`z / z_ss` at the
+    /// break-away level), from the encoder.
+    pub peak_ratio: f64,
+    /// The angle's RMS over the demodulated periods, encoder counts.
+    pub angle_rms_counts: f64,
+    /// One encoder count at the joint, rad.
+    pub count: f64,
+    /// Simulated time of this joint's runs (pilot and main), s.
+    pub duration: f64,
+    /// The measured lines.
+    pub points: Vec<ResponsePoint>,
+}
+
+/// The arm linearised about the hold: inertia `D` (kg m^2) and gravity Jacobian `K_g = dg/dq`
+/// (N m/rad).
+#[derive(Clone, Copy)]
+struct Mechanics {
+    d: Matrix2<f64>,
+    kg: Matrix2<f64>,
+}
+
+impl Mechanics {
+    fn at(sc: &Scenario, q: &Vector2<f64>) -> Result<Self, Failure> {
+        let probe = Runner::new(sc)?;
+        let arm = *probe.plant().arm();
+        let h = 1e-6;
+        let mut kg = Matrix2::zeros();
+        for c in 0..2 {
+            let (mut qp, mut qm) = (*q, *q);
+            qp[c] += h;
+            qm[c] -= h;
+            kg.set_column(c, &((arm.gravity(&qp) - arm.gravity(&qm)) / (2.0 * h)));
+        }
+        Ok(Self {
+            d: arm.inertia(q),
+            kg,
+        })
+    }
+
+    /// `K_g - w^2 D + diag(sigma0_i + j w d_i)`, N m/rad; `theta = [sigma0_0, d_0, sigma0_1, d_1]`.
+    fn impedance(&self, w: f64, theta: &[f64; 4]) -> [[C; 2]; 2] {
+        let mut z = [[C::new(0.0, 0.0); 2]; 2];
+        for (r, row) in z.iter_mut().enumerate() {
+            for (c, e) in row.iter_mut().enumerate() {
+                *e = C::new(self.kg[(r, c)] - w * w * self.d[(r, c)], 0.0);
+            }
+            row[r] += C::new(theta[2 * r], w * theta[2 * r + 1]);
+        }
+        z
+    }
+}
+
+/// One run's demodulated lines.
+struct Record {
+    joint: Joint,
+    mech: Mechanics,
+    /// Line frequencies, Hz.
+    f: Vec<f64>,
+    /// Per period, per line: the excited joint's angle X, its torque T, the other's T_o.
+    lines: Vec<Vec<[C; 3]>>,
+    /// Largest `|x - mean x|` and RMS of the excited joint's angle, rad.
+    peak: f64,
+    rms: f64,
+    /// One encoder count, rad.
+    count: f64,
+    /// Simulated time, s.
+    duration: f64,
+}
+
+impl Record {
+    /// Line `k` averaged over the periods.
+    fn mean(&self, k: usize) -> [C; 3] {
+        let n = self.lines.len() as f64;
+        let mut m = [C::new(0.0, 0.0); 3];
+        for p in &self.lines {
+            for (a, b) in m.iter_mut().zip(p[k]) {
+                *a += b / n;
+            }
+        }
+        m
+    }
+}
+
+/// An excitation: segments in turn, each a sum of lines (Hz, N m, rad), over a slow dither
+/// (lines Hz, N m, on all the time); each segment settles, then `windows` windows of `window`
+/// s are demodulated at its lines.
+struct Plan {
+    segments: Vec<Vec<(f64, f64, f64)>>,
+    dither: Vec<(f64, f64)>,
+    window: f64,
+    windows: usize,
+    /// Settling at the start of the run and at each segment's, s.
+    settle: (f64, f64),
+}
+
+impl Plan {
+    fn segment_length(&self) -> f64 {
+        self.settle.1 + self.window * self.windows as f64
+    }
+
+    fn duration(&self) -> f64 {
+        self.settle.0 + self.segment_length() * self.segments.len() as f64
+    }
+}
+
+/// Current mode on `joint` holding it against the model's gravity at the start angle, plus
+/// the plan's signal (`sum a sin(2 pi f (t - t_seg) + phi)` of the segment's lines and the
+/// dither's `sum a sin(2 pi f t)`); each window demodulated at its segment's lines.
+fn excite(sc: &Scenario, joint: Joint, plan: &Plan) -> Result<Record, Failure> {
+    use std::f64::consts::TAU;
+    let (j, o) = (joint.index(), 1 - joint.index());
+    let kt = Joint::ALL.map(|jj| sc.motor.joint_torque_constant(jj));
+    // the hold current: the model's gravity at the scenario's start angle (the reference's
+    // start, where the drive holds)
+    let probe = Runner::new(sc)?;
+    let plant = probe.plant();
+    let q0 = Vector2::new(plant.joint(Joint::Shoulder).q, plant.joint(Joint::Elbow).q);
+    let i_hold = plant.arm().gravity(&q0)[j] / kt[j];
+    let (t0, seg) = (plan.settle.0, plan.segment_length());
+    let segments: Vec<Vec<(f64, f64, f64)>> = plan
+        .segments
+        .iter()
+        .map(|l| l.iter().map(|&(f, a, p)| (TAU * f, a / kt[j], p)).collect())
+        .collect();
+    let dither: Vec<(f64, f64)> = plan
+        .dither
+        .iter()
+        .map(|&(f, a)| (TAU * f, a / kt[j]))
+        .collect();
+    let duration = plan.duration();
+    let (rows, _) = run(
+        sc,
+        joint,
+        LoopKind::Current,
+        duration,
+        Box::new(move |t| {
+            let k = ((t - t0) / seg).floor();
+            let lines = if k >= 0.0 {
+                segments.get(k as usize)
+            } else {
+                None
+            };
+            let ts = t - t0 - k * seg;
+            i_hold
+                + dither.iter().map(|&(w, a)| a * (w * t).sin()).sum::<f64>()
+                + lines.map_or(0.0, |l| {
+                    l.iter().map(|&(w, a, p)| a * (w * ts + p).sin()).sum()
+                })
+        }),
+    )?;
+    // the drive's measurements only: encoder angle and ADC currents
+    let angle = |r: &crate::runner::TraceRow, i: usize| r.measured[i][0];
+    let used: Vec<_> = rows.iter().filter(|r| r.t >= t0).collect();
+    let x_ref = used.first().map_or(0.0, |r| angle(r, j));
+    let n_used = used.len().max(1) as f64;
+    let q = Vector2::new(
+        used.iter().map(|r| angle(r, 0)).sum::<f64>() / n_used,
+        used.iter().map(|r| angle(r, 1)).sum::<f64>() / n_used,
+    );
+    let x_mean = q[j] - x_ref;
+    let (mut peak, mut sq) = (0.0f64, 0.0);
+    let mut f = Vec::new();
+    let mut first = Vec::new();
+    for l in &plan.segments {
+        first.push(f.len());
+        f.extend(l.iter().map(|x| x.0));
+    }
+    let mut out = vec![vec![[C::new(0.0, 0.0); 3]; f.len()]; plan.windows];
+    let mut samples = vec![vec![0usize; f.len()]; plan.windows];
+    for r in &used {
+        let x = angle(r, j) - x_ref;
+        peak = peak.max((x - x_mean).abs());
+        sq += (x - x_mean) * (x - x_mean);
+        let s = ((r.t - t0) / seg).floor() as usize;
+        let ts = r.t - t0 - s as f64 * seg - plan.settle.1;
+        if s >= plan.segments.len() || ts < 0.0 {
+            continue;
+        }
+        let m = ((ts / plan.window) as usize).min(plan.windows - 1);
+        let v = [x, kt[j] * r.measured[j][2], kt[o] * r.measured[o][2]];
+        for (i, &(fl, _, _)) in plan.segments[s].iter().enumerate() {
+            let k = first[s] + i;
+            let e = C::from_polar(1.0, -TAU * fl * r.t);
+            for (a, b) in out[m][k].iter_mut().zip(v) {
+                *a += e * b;
+            }
+            samples[m][k] += 1;
+        }
+    }
+    for (p, c) in out.iter_mut().zip(&samples) {
+        for (line, &c) in p.iter_mut().zip(c) {
+            for a in line.iter_mut() {
+                *a *= 2.0 / c.max(1) as f64;
+            }
+        }
+    }
+    Ok(Record {
+        joint,
+        mech: Mechanics::at(sc, &q)?,
+        f,
+        lines: out,
+        peak,
+        rms: (sq / n_used).sqrt(),
+        count: count(sc, joint),
+        duration,
+    })
+}
+
+/// One encoder count at `joint`, rad.
+fn count(sc: &Scenario, joint: Joint) -> f64 {
+    std::f64::consts::TAU
+        / (f64::from(sc.sensors.encoder_counts.get(joint)) * sc.motor.gear_ratio.get(joint))
+}
+
+/// The pilot and the main run on `joint` (`fs`: the break-away torque, N m, the pilot's scale).
+fn experiment(sc: &Scenario, joint: Joint, fs: f64) -> Result<Record, Failure> {
+    use std::f64::consts::TAU;
+    let j = joint.index();
+    let pilot = excite(
+        sc,
+        joint,
+        &Plan {
+            segments: vec![(1..=3).map(|k| (f64::from(k), 0.1 * fs, 0.0)).collect()],
+            dither: Vec::new(),
+            window: 1.0,
+            windows: 2,
+            settle: (0.5, 0.0),
+        },
+    )?;
+    let jj = pilot.mech.d[(j, j)];
+    // sigma0 + k_g = Re(T / X) + J w^2, averaged over the pilot's lines
+    let stiffness = (0..pilot.f.len())
+        .map(|k| {
+            let [x, t, _] = pilot.mean(k);
+            let w = TAU * pilot.f[k];
+            (t / x).re + jj * w * w
+        })
+        .sum::<f64>()
+        / pilot.f.len() as f64;
+    if !(stiffness.is_finite() && stiffness > 0.0) {
+        return Err(Failure::Refused(format!(
+            "presliding pilot on joint {j}: stiffness {stiffness:.3e} N m/rad (the joint did not \
+             stay in presliding, or the encoder did not move)"
+        )));
+    }
+    let wn = (stiffness / jj).sqrt();
+    let mut fl: Vec<f64> = RATIOS
+        .iter()
+        .map(|r| ((r * wn / TAU * WINDOW).round() / WINDOW).max(1.0))
+        .collect();
+    fl.dedup();
+    let q = count(sc, joint);
+    let (x_line, x_dither) = (LINE_COUNTS * q, DITHER_COUNTS * q);
+    // a critically damped guess of |1/H|, only for the amplitudes
+    let damping = 2.0 * (stiffness * jj).sqrt();
+    let segments = fl
+        .iter()
+        .map(|&f| {
+            let w = TAU * f;
+            vec![(
+                f,
+                x_line * C::new(stiffness - jj * w * w, damping * w).norm(),
+                0.0,
+            )]
+        })
+        .collect();
+    let dither = DITHER
+        .iter()
+        .map(|&f| {
+            let w = TAU * f;
+            (
+                f,
+                x_dither * C::new(stiffness - jj * w * w, damping * w).norm(),
+            )
+        })
+        .collect();
+    let mut main = excite(
+        sc,
+        joint,
+        &Plan {
+            segments,
+            dither,
+            window: WINDOW,
+            windows: WINDOWS,
+            settle: (1.0, SEGMENT_SETTLE),
+        },
+    )?;
+    main.duration += pilot.duration;
+    Ok(main)
+}
+
+/// Residuals `(T - T_model) / X` of `rec`'s line `k` means (or of period `m`), N m/rad.
+fn residual(rec: &Record, k: usize, v: [C; 3], theta: &[f64; 4]) -> C {
+    let (j, o) = (rec.joint.index(), 1 - rec.joint.index());
+    let z = rec.mech.impedance(std::f64::consts::TAU * rec.f[k], theta);
+    let [x, t, t_o] = v;
+    let x_o = (t_o - z[o][j] * x) / z[o][o];
+    (t - z[j][j] * x - z[j][o] * x_o) / x
+}
+
+/// Fit both joints' bristles to both records; `fs`: each joint's break-away torque, N m.
+fn fit(recs: &[Record; 2], fs: [f64; 2]) -> Result<[Bristle; 2], Failure> {
+    use std::f64::consts::TAU;
+    // start: each joint alone (no coupling), a linear fit per joint
+    let mut theta = [0.0; 4];
+    for rec in recs {
+        let j = rec.joint.index();
+        let (mut s, mut ws, mut d, mut wd) = (0.0, 0.0, 0.0, 0.0);
+        for k in 0..rec.f.len() {
+            let w = TAU * rec.f[k];
+            let [x, t, _] = rec.mean(k);
+            let y = t / x - (rec.mech.kg[(j, j)] - w * w * rec.mech.d[(j, j)]);
+            s += y.re;
+            ws += 1.0;
+            d += y.im * w;
+            wd += w * w;
+        }
+        theta[2 * j] = s / ws;
+        theta[2 * j + 1] = d / wd;
+    }
+    // each line's variance (of the complex mean): period scatter of T_m - T_o,m c - y X_m
+    let variance = |theta: &[f64; 4]| -> Vec<Vec<f64>> {
+        recs.iter()
+            .map(|rec| {
+                let m = rec.lines.len() as f64;
+                (0..rec.f.len())
+                    .map(|k| {
+                        let mean = rec.mean(k);
+                        let r0 = residual(rec, k, mean, theta);
+                        let s: f64 = rec
+                            .lines
+                            .iter()
+                            .map(|p| {
+                                ((residual(rec, k, p[k], theta) - r0) * p[k][0] / mean[0])
+                                    .norm_sqr()
+                            })
+                            .sum();
+                        s / (m * (m - 1.0))
+                    })
+                    .collect()
+            })
+            .collect()
+    };
+    let var = variance(&theta);
+    let resid = |theta: &[f64; 4]| -> DVector<f64> {
+        let mut r = Vec::new();
+        for (rec, var) in recs.iter().zip(&var) {
+            for (k, v) in var.iter().enumerate() {
+                let e = residual(rec, k, rec.mean(k), theta) / (0.5 * v).sqrt();
+                r.push(e.re);
+                r.push(e.im);
+            }
+        }
+        DVector::from_vec(r)
+    };
+    let jac = |theta: &[f64; 4]| -> DMatrix<f64> {
+        let r0 = resid(theta);
+        let mut jm = DMatrix::zeros(r0.len(), 4);
+        for i in 0..4 {
+            let h = 1e-6 * theta[i].abs().max(1.0);
+            let mut tp = *theta;
+            tp[i] += h;
+            jm.set_column(i, &((resid(&tp) - &r0) / h));
+        }
+        jm
+    };
+    for _ in 0..20 {
+        let r = resid(&theta);
+        let jm = jac(&theta);
+        let Some(step) = (jm.transpose() * &jm).lu().solve(&(-(jm.transpose() * r))) else {
+            break;
+        };
+        for (t, s) in theta.iter_mut().zip(step.iter()) {
+            *t += s;
+        }
+        if step
+            .iter()
+            .zip(theta)
+            .all(|(s, t)| s.abs() <= 1e-10 * t.abs())
+        {
+            break;
+        }
+    }
+    let r = resid(&theta);
+    let jm = jac(&theta);
+    let dof = (r.len() as f64 - 4.0).max(1.0);
+    let chi2_dof = r.norm_squared() / dof;
+    let Some(cov) = (jm.transpose() * &jm).try_inverse() else {
+        return Err(Failure::Refused(
+            "presliding fit: the lines do not determine sigma0 and sigma1 (singular information)"
+                .into(),
+        ));
+    };
+    let scale = chi2_dof.max(1.0).sqrt();
+    let out = recs.iter().zip(&var).map(|(rec, var)| {
+        let j = rec.joint.index();
+        let points = (0..rec.f.len())
+            .map(|k| {
+                let mean = rec.mean(k);
+                let y = residual(rec, k, mean, &theta)
+                    + C::new(theta[2 * j], TAU * rec.f[k] * theta[2 * j + 1]);
+                ResponsePoint {
+                    f: rec.f[k],
+                    torque: mean[1].norm(),
+                    angle: mean[0].norm(),
+                    re: y.re,
+                    im: y.im,
+                    sd: (0.5 * var[k]).sqrt(),
+                }
+            })
+            .collect();
+        let q = rec.count;
+        Bristle {
+            sigma0: theta[2 * j],
+            damping: theta[2 * j + 1],
+            sigma0_sd: scale * cov[(2 * j, 2 * j)].sqrt(),
+            damping_sd: scale * cov[(2 * j + 1, 2 * j + 1)].sqrt(),
+            chi2_dof,
+            peak_ratio: theta[2 * j] * rec.peak / fs[j],
+            angle_rms_counts: rec.rms / q,
+            count: q,
+            duration: rec.duration,
+            points,
+        }
+    });
+    let v: Vec<Bristle> = out.collect();
+    let [a, b]: [Bristle; 2] = v
+        .try_into()
+        .map_err(|_| Failure::Refused("presliding fit: two joints expected".into()))?;
+    Ok([a, b])
+}
+
+/// Both joints' bristles (each run in turn, fitted together: the coupling through the arm's
+/// inertia brings in the other joint's); `fs`: each joint's break-away torque, N m (the
+/// pilot's scale and the deflection ratio's reference).
+pub fn bristles(sc: &Scenario, fs: [f64; 2]) -> Result<[Bristle; 2], Failure> {
+    let recs = [
+        experiment(sc, Joint::Shoulder, fs[0])?,
+        experiment(sc, Joint::Elbow, fs[1])?,
+    ];
+    fit(&recs, fs)
+}
