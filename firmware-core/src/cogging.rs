@@ -37,7 +37,7 @@ pub const MAX_BINS: usize = 65_536;
 
 /// Bins per motor revolution of the tables [`crate::servo::ArmServo`] holds (2 KiB per joint):
 /// linear interpolation between them is within `(2π/512)^2 / 8 Σ A_k P_k^2` of a cogging curve
-/// `Σ A_k sin(P_k θ_m + φ_k)`, 0.8 % of the amplitude for a 24-period harmonic.
+/// `Σ A_k sin(P_k θ_m + φ_k)`, 1.1 % of the amplitude for a 24-period harmonic.
 pub const STACK_BINS: usize = 512;
 
 /// The table [`crate::servo::ArmServo`] holds per joint.

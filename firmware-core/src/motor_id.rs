@@ -40,20 +40,26 @@
 //!
 //! ```
 //! use firmware_core::motor_id::{MotorId, MotorIdConfig, MotorIdInputs, Phase};
-//! use firmware_core::motor::MotorParams;
-//! // an exact armature held still (the rotor cannot turn): i follows u through 1/(L s + R)
+//! // an exact armature on a rotor turning slowly at a known speed w (joint side): i follows
+//! // u - Ke N w through 1/(L s + R)
 //! let cfg = MotorIdConfig { settle_time: 0.01, ..MotorIdConfig::spec_default(1.0) };
 //! let id = MotorId::new(&cfg).unwrap();
 //! let mut st = id.start();
-//! let (r, l, h) = (0.6f32, 1.4e-3f32, 50e-6f32);
+//! let (r, l, h, ke_n) = (0.6f32, 1.4e-3f32, 50e-6f32, 5.6f32);
 //! let a = (-h * r / l).exp();
-//! let (mut i, mut u) = (0.0f32, 0.0f32);
-//! while st.phase() != Phase::Motion {
-//!     i = a * i + (1.0 - a) * u / r; // exact zero-order-hold step of the armature
-//!     let x = MotorIdInputs { current: i, voltage: u, ..MotorIdInputs::at_rest(0.0) };
+//! let (mut i, mut u, mut q) = (0.0f32, 0.0f32, 0.0f32);
+//! for k in 0..20_000 {
+//!     if st.phase() != Phase::Settle && st.phase() != Phase::Resistance {
+//!         break;
+//!     }
+//!     let w = 0.02 * (core::f32::consts::TAU * 2.0 * k as f32 * h).sin();
+//!     i = a * i + (1.0 - a) * (u - ke_n * w) / r; // exact zero-order-hold step
+//!     q += w * h;
+//!     let x = MotorIdInputs { current: i, voltage: u, velocity: w, ..MotorIdInputs::at_rest(q) };
 //!     let c = id.step(&mut st, &x);
 //!     u = 20.0 * (c.setpoint.current - i) + r * c.setpoint.current; // a current PI's P part
 //! }
+//! assert_eq!(st.phase(), Phase::Motion);
 //! let e = st.electrical().unwrap();
 //! assert!((e.resistance - 0.6).abs() < 1e-3 * 0.6);
 //! assert!((e.inductance - 1.4e-3).abs() < 1e-2 * 1.4e-3);

@@ -12,7 +12,7 @@
 //! the cogging, the friction and gravity, and the inertia of what the velocity loop leaves of
 //! the ripple (small while the cogging's frequency `P w_m / 2π` is far below the loop's
 //! bandwidth: 1.9 Hz for a 24-period harmonic at the default 0.5 rad/s, against 50 Hz).
-//! Gravity is removed with the arm model at the measured angle; the friction is constant in
+//! Gravity is removed with the drive's arm model at the measured angle and its `N Kt`; the friction is constant in
 //! each direction and goes with the table's mean; the loop's lag shifts the two directions'
 //! curves opposite ways, and their average cancels it to first order. Each sample, the ADC
 //! current less gravity, goes into the bin of the encoder's counter register
@@ -100,12 +100,15 @@ pub fn calibrate(sc: &Scenario, joint: Joint, motor_speed: f64) -> Result<Calibr
     }
     let sc = with_table(sc, joint, None);
     let cpr = sc.sensors.encoder_counts.get(joint);
-    let n = sc.motor.gear_ratio.get(joint);
-    let kt = sc.motor.joint_torque_constant(joint);
+    // what the drive knows: its own arm model and torque constant, not the plant's
+    let setup = crate::runner::Setup::new(&sc)?;
+    let arm = setup.config.arm;
+    let drive = joint.of(&setup.config.drives).motor;
+    let n = f64::from(drive.gear_ratio);
+    let kt = f64::from(drive.joint_torque_constant());
     let w = motor_speed / n;
     let t_rev = std::f64::consts::TAU / motor_speed;
     let t_leg = REVOLUTIONS * t_rev;
-    let arm = *Runner::new(&sc)?.plant().arm();
     let refused = |e: firmware_core::ConfigError| {
         Failure::Refused(format!(
             "anticogging.{joint}: {e} (sensors.encoder_counts = {cpr})"
@@ -132,8 +135,8 @@ pub fn calibrate(sc: &Scenario, joint: Joint, motor_speed: f64) -> Result<Calibr
             } else {
                 return;
             };
-            let q = Vector2::new(r.measured[0][0], r.measured[1][0]);
-            let i = r.measured[j][2] - arm.gravity(&q)[j] / kt;
+            let q = Vector2::new(r.measured[0][0] as f32, r.measured[1][0] as f32);
+            let i = r.measured[j][2] - f64::from(arm.gravity(&q)[j]) / kt;
             legs[leg].record(u32::from(r.encoder[j]), i as f32);
         },
     )?;

@@ -7,11 +7,19 @@
 //!    tick whose plant inputs differ (an encoder count or ADC code that a 1e-11 rad difference
 //!    moved across a threshold; from there the runs part legitimately, by about 1e-6 rad).
 //!
-//! The goal is 1e-8 rad; the adaptive plant keeps within 1.7e-11 rad of the reference
-//! on every shipped scenario, and [`BOUND`] is 1e-9 so that the first check fails for a plant
+//! The goal is 1e-8 rad; the adaptive plant keeps within 2.4e-11 rad of the reference
+//! on every shipped scenario without cogging, and [`BOUND`] is 1e-9 so that the first check fails for a plant
 //! at one substep a tick without the tolerance (`fault-hard-stop`: 9e-9 rad). Both check that
 //! the reference took its 16 substeps in every tick, so that a plant ignoring its substep
 //! count fails too.
+//!
+//! A plant with cogging is checked apart (3.): the arm in the cogging field (a joint stiffness of
+//! up to `N² Σ A P` = 19 200 N m/rad that changes sign every few encoder counts) amplifies any
+//! difference, f64 rounding included. Fixed 4 against 8, 8 against 16 and 16 against 32 substeps
+//! differ by 3.7e-13, 4.9e-11 and 2.7e-12 rad over 2 s of `anticogging` (no convergence with
+//! the count), 16 against 32 by 6.2e-8 rad over its 10 s, so no plant meets [`BOUND`] there,
+//! however fine. What is checked is that the closed loop keeps the two runs within a few
+//! encoder counts of each other.
 
 use host_sim::runner::accuracy;
 use host_sim::scenario::Scenario;
@@ -19,7 +27,14 @@ use host_sim::scenario::Scenario;
 /// The bound on the deviation from the 16-substep plant, rad: 10x inside the goal of 1e-8.
 const BOUND: f64 = 1e-9;
 
+/// The shipped scenarios without cogging.
 fn scenarios() -> Vec<(String, Scenario)> {
+    let (smooth, _) = shipped();
+    smooth
+}
+
+/// The shipped scenarios, (without cogging, with), sorted by name.
+fn shipped() -> (Vec<(String, Scenario)>, Vec<(String, Scenario)>) {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     let mut v: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
@@ -31,8 +46,23 @@ fn scenarios() -> Vec<(String, Scenario)> {
         })
         .collect();
     v.sort_by(|a, b| a.0.cmp(&b.0));
-    assert!(v.len() >= 20, "shipped scenarios: {}", v.len());
-    v
+    assert!(v.len() >= 21, "shipped scenarios: {}", v.len());
+    v.into_iter()
+        .partition(|(_, sc)| sc.motor.cogging.is_none())
+}
+
+/// 3. With cogging, the closed loop holds the adaptive and the 16-substep runs within 30
+/// encoder counts (1.2e-4 rad) over the whole run: measured 4.4e-6 rad on `anticogging`.
+#[test]
+fn with_cogging_the_closed_loop_keeps_the_runs_together() {
+    let (_, cogging) = shipped();
+    assert!(!cogging.is_empty());
+    for (name, sc) in cogging {
+        let a = accuracy::closed_loop(&sc, 16).unwrap();
+        eprintln!("{name}: {:.2e} rad over the run", a.max_deviation);
+        assert_eq!(a.ticks, sc.ticks(), "{name}: a run diverged");
+        assert!(a.max_deviation < 1.2e-4, "{name}: {a:?}");
+    }
 }
 
 #[test]

@@ -118,8 +118,9 @@ pub struct Setpoint {
     /// Current reference, A (current mode).
     pub current: f32,
     /// Current feedforward, A, added to the current reference of every mode that runs the
-    /// loops (also in a quick stop and a hold) and limited with it: the anticogging table's
-    /// output at this tick's rotor angle ([`crate::cogging`]), 0 without one.
+    /// loops (also in a commanded quick stop, not in a fault's reaction, which runs on the
+    /// minimum it trusts) and limited with it: the anticogging table's output at this tick's
+    /// rotor angle ([`crate::cogging`]), 0 without one.
     pub current_feedforward: f32,
 }
 
@@ -695,6 +696,12 @@ impl Cascade {
             }
             _ => (lo, hi),
         }
+    }
+
+    /// The current limit of the loops, A (the velocity loop's output limit, before any
+    /// thermal derating).
+    pub fn current_limit(&self) -> f32 {
+        self.coef.velocity.output_limits().1
     }
 
     /// The winding-temperature estimate, °C, where the axis has a thermal model.

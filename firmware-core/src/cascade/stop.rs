@@ -175,14 +175,13 @@ impl Cascade {
     /// ramp's or the hold's (with the torque feedforward held from the last running tick)
     /// while stopping.
     pub(super) fn effective(&self, sp: &Setpoint) -> (Mode, Setpoint) {
-        // the anticogging feedforward is the rotor's, not the motion's: it goes on in a stop
+        // the anticogging feedforward is the rotor's, not the motion's: it goes on in a
+        // commanded quick stop; a fault's reaction does without it (a frozen encoder would
+        // hold the table at one count)
+        let trusted = self.faults.fault().is_none() && sp.current_feedforward.is_finite();
         let held = Setpoint {
             torque: self.held_torque,
-            current_feedforward: if sp.current_feedforward.is_finite() {
-                sp.current_feedforward
-            } else {
-                0.0
-            },
+            current_feedforward: if trusted { sp.current_feedforward } else { 0.0 },
             ..Setpoint::default()
         };
         match self.stop {

@@ -355,21 +355,32 @@ impl ArmServo {
     /// Load (or, with `None`, remove) joint `j`'s anticogging table ([`crate::cogging`]): from
     /// the next tick its current at the rotor's angle, `i_ff(c mod cpr)` with `c` the encoder's
     /// counter register, is added to the axis' current reference in every mode that runs the
-    /// loops, on top of any feedforward an external setpoint carries.
+    /// loops (a fault's reaction excepted), on top of any feedforward an external setpoint
+    /// carries.
     ///
     /// The counter must tell the angle within the revolution, so it must wrap at whole
     /// revolutions (`2^counter_bits` a multiple of `counts_per_rev`) and be zeroed on the
     /// motor's index or be absolute; the table must span the encoder's `counts_per_rev`.
     ///
-    /// Errors: `OutOfRange("anticogging.counts_per_rev")` for either, and
-    /// `OutOfRange("anticogging")` while the axis is in operation (a new table would step its
-    /// current): load it before enabling.
+    /// Errors: `OutOfRange("anticogging.counts_per_rev")` for either;
+    /// `OutOfRange("anticogging.amps")` for a table whose peak exceeds half the axis' current
+    /// limit (no motor's cogging needs that: a table that asks it is a wrong one); and
+    /// `OutOfRange("anticogging")` while the axis may be driving (operation enabled, a quick
+    /// stop, a fault's reaction or a latched fault: a new table would step its current): load
+    /// it before enabling.
     pub fn set_anticogging(
         &mut self,
         j: Joint,
         table: Option<CoggingTable<STACK_BINS>>,
     ) -> Result<(), ConfigError> {
-        if self.state(j) == DriveState::OperationEnabled {
+        let idle = matches!(
+            self.state(j),
+            DriveState::NotReadyToSwitchOn
+                | DriveState::SwitchOnDisabled
+                | DriveState::ReadyToSwitchOn
+                | DriveState::SwitchedOn
+        );
+        if !idle {
             return Err(ConfigError::new(ErrorKind::OutOfRange, "anticogging"));
         }
         let (mask, cpr) = *j.of(&self.rotor);
@@ -380,6 +391,10 @@ impl ArmServo {
                     ErrorKind::OutOfRange,
                     "anticogging.counts_per_rev",
                 ));
+            }
+            let limit = 0.5 * j.of(&self.drives).current_limit();
+            if t.amps().iter().any(|a| crate::math::abs(*a) > limit) {
+                return Err(ConfigError::new(ErrorKind::OutOfRange, "anticogging.amps"));
             }
         }
         *j.of_mut(&mut self.anticogging) = table;
