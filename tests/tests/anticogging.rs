@@ -1,15 +1,15 @@
 //! Anticogging through the drive (README "Bring-up: anticogging"), on both joints of the
-//! cogging scenario (two harmonics, peak 0.112 N m at the motor: 1.92 A of current):
+//! cogging scenario (two harmonics, peak 0.112 N m at the motor: 2.0 A of current):
 //!
 //! * the calibrated table against the plant's true cogging (`τ_cog / Kt` at the bin centres):
-//!   its peak residual within 2 % of the cogging's peak. The calibration measures 0.8 %; a
+//!   its peak residual within 2 % of the cogging's peak. The calibration measures 0.77 % and 0.74 %; a
 //!   calibration that left gravity in (0.9 A across a revolution at the shoulder) or took one
 //!   direction only (the velocity loop's lag, about 4 % at 1.9 Hz against 50 Hz) fails it;
-//! * the velocity ripple at 0.05 rad/s at least 20x lower with the table (measured 48.7x and
-//!   51.5x; the issue asks 5x);
+//! * the velocity ripple at 0.05 rad/s at least 20x lower with the table (measured 48.6x and
+//!   51.2x; the issue asks 5x);
 //! * the position-hold error of 16 poses over a motor revolution, in the scenario's computed
 //!   torque (a PD: the cogging pushes the arm off until `D Kp e` balances it), at least 5x
-//!   lower with the table (measured 198x and 479x, both tables loaded); in the cascade structure the velocity
+//!   lower with the table (measured 209x and 545x, both tables loaded); in the cascade structure the velocity
 //!   loop's integrator holds within one encoder count with or without it.
 
 use firmware_core::joint::Joint;
