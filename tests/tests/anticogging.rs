@@ -41,7 +41,7 @@ fn the_table_cancels_the_cogging_on_both_joints() {
         let truth = true_table(&sc, j).unwrap();
         let (rms, peak, size) = residual(table, &truth);
         assert!(
-            (size - 0.112 / 0.056).abs() < 0.1,
+            (size - 0.112 / 0.056).abs() < 0.01,
             "{j}: cogging peak {size}"
         );
         assert!(peak < 0.02 * size, "{j}: residual peak {peak} of {size} A");
