@@ -106,24 +106,13 @@ impl CascadeConfig {
     /// Back-calculation anti-windup with `Tt = Ti` on both PI loops. Dividers 4 and 20 (20 kHz /
     /// 5 kHz / 1 kHz at a 50 µs tick).
     pub fn tuned(motor: &MotorParams, t: &Tuning, tick_period: f32, faults: FaultConfig) -> Self {
-        let pi = |kp: f32, ti: f32, lim: f32| PidConfig {
-            anti_windup: AntiWindup::BackCalculation { tracking_time: ti },
-            ..PidConfig::new(
-                Gains::Ideal {
-                    kp,
-                    ti: Some(ti),
-                    td: 0.0,
-                },
-                (-lim, lim),
-            )
-        };
         let current_loop = Self::current_loop_design(
             motor.resistance,
             motor.inductance,
             t.current_bandwidth,
             t.voltage_limit,
         );
-        let velocity_loop = pi(
+        let velocity_loop = tuned_pi(
             t.joint_inertia * t.velocity_bandwidth / motor.joint_torque_constant(),
             4.0 / t.velocity_bandwidth,
             t.current_limit,
@@ -175,18 +164,9 @@ impl CascadeConfig {
         voltage_limit: f32,
     ) -> PidConfig {
         let kp = inductance * bandwidth;
-        let ti = inductance / resistance;
         PidConfig {
             setpoint_weight: 1.0 - resistance / kp,
-            anti_windup: AntiWindup::BackCalculation { tracking_time: ti },
-            ..PidConfig::new(
-                Gains::Ideal {
-                    kp,
-                    ti: Some(ti),
-                    td: 0.0,
-                },
-                (-voltage_limit, voltage_limit),
-            )
+            ..tuned_pi(kp, inductance / resistance, voltage_limit)
         }
     }
 
@@ -213,5 +193,21 @@ impl CascadeConfig {
             current_tracking: None,
         };
         Self::tuned(&motor, &Tuning::spec_default(&motor), 50e-6, faults)
+    }
+}
+
+/// A PI of [`CascadeConfig::tuned`]: gain `kp`, integral time `ti` (s), output within `±limit`,
+/// back-calculation anti-windup with `Tt = Ti`.
+fn tuned_pi(kp: f32, ti: f32, limit: f32) -> PidConfig {
+    PidConfig {
+        anti_windup: AntiWindup::BackCalculation { tracking_time: ti },
+        ..PidConfig::new(
+            Gains::Ideal {
+                kp,
+                ti: Some(ti),
+                td: 0.0,
+            },
+            (-limit, limit),
+        )
     }
 }
