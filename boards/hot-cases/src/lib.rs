@@ -43,17 +43,21 @@ pub const REFERENCE_TICKS: [u64; 4] = [10_000, 200_000, 1_728_000_000, 20_000_00
 /// Names of the reference cases.
 pub const REFERENCE_CASES: [&str; 4] = ["ramp", "10s", "86400s", "1e6s"];
 
-/// Every object a hot function needs, built once.
+/// Every object a hot function needs, built once. In declaration order (`repr(C)`): the small
+/// hot objects first, so that each is within a VLDR's ±1020-byte offset of the bench's base
+/// (left to the compiler, the kilobyte tables went first and the current loop counted 14
+/// instructions of address arithmetic more).
+#[repr(C)]
 pub struct Bench {
-    /// The axis as constructed (each cascade call starts from a copy of it).
-    template: Cascade,
     axis: Cascade,
+    winding: WindingTemperature,
     observer: LugreObserver,
     observer_state: ObserverState,
-    ct: ComputedTorque<f32>,
     monitor: FaultMonitor,
+    ct: ComputedTorque<f32>,
     reference: TickReference,
-    winding: WindingTemperature,
+    /// The axis as constructed (each cascade call starts from a copy of it).
+    template: Cascade,
     cogging: CoggingTable<COGGING_BINS>,
     motor_id: MotorId,
     /// The identification one tick before: a settle tick, a step tick, a window's close (its
@@ -253,7 +257,7 @@ impl Bench {
         }
     }
 
-    /// The anticogging feedforward's lookup (256 bins over 16384 counts) at a count of the
+    /// The anticogging feedforward's lookup (the stack's 512 bins over 16384 counts) at a count of the
     /// case's.
     #[inline(always)]
     pub fn cogging_lookup(&mut self, case: u32) {
@@ -321,7 +325,7 @@ fn motor_id_cases() -> Option<(MotorId, [MotorIdState; 4])> {
 }
 
 /// Bins of the counted cogging table.
-const COGGING_BINS: usize = 256;
+const COGGING_BINS: usize = firmware_core::cogging::STACK_BINS;
 
 /// The counted winding model: a 20 A-class motor's winding (2 K/W, 50 J/K) protected at
 /// 80 °C / 110 °C.
