@@ -118,3 +118,58 @@ pub fn calibrate_cogging(a: &CalibrateCoggingArgs) -> Result<(), Failure> {
     print_written(&staging.commit()?);
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::Command;
+    use super::super::common::testing::{is_png, parse_out, read_json, tmpdir};
+    use super::*;
+    use crate::scenario::Scenario;
+
+    const COGGING: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/anticogging.toml");
+
+    fn args(d: &std::path::Path, joint: &str) -> (CalibrateCoggingArgs, PathBuf) {
+        let (Command::CalibrateCogging(a), out) =
+            parse_out(d, &["calibrate-cogging", COGGING, "--joint", joint])
+        else {
+            panic!("not calibrate-cogging");
+        };
+        (a, out)
+    }
+
+    /// The elbow's table: 512 bins within 2 % of the plant's cogging at their peak (0.7 %
+    /// measured), the ripple lower with it, and the block a scenario takes as is (its table the
+    /// JSON's); a bad joint is refused with nothing written.
+    #[test]
+    fn calibrate_cogging_writes_a_block_a_scenario_takes() {
+        let d = tmpdir("calibrate-cogging");
+        let (a, out) = args(&d, "1");
+        calibrate_cogging(&a).unwrap();
+        let v = read_json(&out.join("anticogging.json"));
+        let table = v["table"].as_array().unwrap();
+        assert_eq!(table.len(), 512);
+        let r = &v["residual"];
+        let (peak, size) = (
+            r["peak"].as_f64().unwrap(),
+            r["cogging_peak"].as_f64().unwrap(),
+        );
+        assert!(peak < 0.02 * size, "{peak} of {size}");
+        let ripple = &v["velocity_ripple"];
+        assert!(ripple["without"].as_f64().unwrap() > 20.0 * ripple["with"].as_f64().unwrap());
+        assert!(is_png(&out.join("cogging.png")));
+        let block = std::fs::read_to_string(out.join("anticogging.toml")).unwrap();
+        let text = std::fs::read_to_string(COGGING).unwrap() + &block;
+        let sc = Scenario::from_toml(&text).unwrap();
+        let t = sc.anticogging.table(Joint::Elbow, 16384).unwrap().unwrap();
+        let first = table[0].as_f64().unwrap();
+        assert!((f64::from(t.amps()[0]) - first).abs() < 1e-6 * first.abs().max(1e-3));
+        assert!(sc.anticogging.shoulder.is_none());
+
+        let d = tmpdir("calibrate-cogging-bad");
+        let (a, out) = args(&d, "2");
+        assert!(
+            matches!(calibrate_cogging(&a), Err(Failure::Refused(m)) if m.contains("--joint 2"))
+        );
+        assert!(!out.exists());
+    }
+}

@@ -231,9 +231,15 @@ impl Runner {
             )
         })?;
         for (j, t) in Joint::ALL.into_iter().zip(sc.anticogging_tables()?) {
-            servo
-                .set_anticogging(j, t)
-                .map_err(|e| format!("anticogging.{j}: {e}"))?;
+            servo.set_anticogging(j, t).map_err(|e| {
+                format!(
+                    "anticogging.{j}: {e} (the drive's {}-bit encoder counter must wrap at \
+                     whole revolutions of sensors.encoder_counts = {} counts, and a table's peak \
+                     be at most half of motor.current_limit)",
+                    setup.config.encoders[j.index()].counter_bits,
+                    sc.sensors.encoder_counts.get(j)
+                )
+            })?;
         }
         // start at rest on the reference
         let r0 = setup.reference.joint(0.0);

@@ -78,27 +78,53 @@ impl Anticogging {
             })
     }
 
-    /// Both joints' tables, checked against the encoders (`counts_per_rev` per joint, on a
-    /// 16-bit counter that must wrap at whole revolutions).
+    /// Both joints' tables for encoders of `counts_per_rev` counts per motor revolution (whether
+    /// the counter tells the angle within a revolution is the stack's to check:
+    /// [`ArmServo::set_anticogging`](firmware_core::servo::ArmServo::set_anticogging)).
     pub fn tables(
         &self,
         counts_per_rev: [u32; 2],
     ) -> Result<[Option<CoggingTable<STACK_BINS>>; 2], String> {
-        let mut out = [None; 2];
-        for (j, (o, cpr)) in Joint::ALL
-            .into_iter()
-            .zip(out.iter_mut().zip(counts_per_rev))
-        {
-            *o = self.table(j, cpr)?;
-            if o.is_some() && !(1u32 << 16).is_multiple_of(cpr) {
-                return Err(format!(
-                    "anticogging.{}: sensors.encoder_counts = {cpr} must divide 65536 (the \
-                     16-bit counter must wrap at whole revolutions for the table to know the \
-                     rotor's angle)",
-                    j
-                ));
-            }
-        }
-        Ok(out)
+        let [s, e] = counts_per_rev;
+        Ok([
+            self.table(Joint::Shoulder, s)?,
+            self.table(Joint::Elbow, e)?,
+        ])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A table of the wrong length or with a bad value is refused, naming the field, the index
+    /// and the value.
+    #[test]
+    fn errors_name_the_field_and_the_value() {
+        let short = Anticogging {
+            elbow: Some(vec![0.0; 10]),
+            ..Anticogging::default()
+        };
+        let e = short.tables([16384; 2]).unwrap_err();
+        assert!(
+            e.starts_with("anticogging.elbow: 10 values, must be 512"),
+            "{e}"
+        );
+        let mut v = vec![0.0; STACK_BINS];
+        v[3] = f64::NAN;
+        let nan = Anticogging {
+            shoulder: Some(v),
+            ..Anticogging::default()
+        };
+        let e = nan.tables([16384; 2]).unwrap_err();
+        assert!(e.starts_with("anticogging.shoulder[3] = NaN"), "{e}");
+        let ok = Anticogging {
+            shoulder: Some(vec![0.25; STACK_BINS]),
+            ..Anticogging::default()
+        };
+        let e = ok.tables([100, 16384]).unwrap_err();
+        assert!(e.contains("sensors.encoder_counts = 100"), "{e}");
+        let [s, e] = ok.tables([16384; 2]).unwrap();
+        assert_eq!((s.unwrap().current_at(77), e), (0.25, None));
     }
 }
