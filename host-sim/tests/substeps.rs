@@ -33,8 +33,11 @@ fn scenarios() -> Vec<(String, Scenario)> {
     smooth
 }
 
+/// Named scenarios.
+type Named = Vec<(String, Scenario)>;
+
 /// The shipped scenarios, (without cogging, with), sorted by name.
-fn shipped() -> (Vec<(String, Scenario)>, Vec<(String, Scenario)>) {
+fn shipped() -> (Named, Named) {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     let mut v: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
@@ -51,8 +54,9 @@ fn shipped() -> (Vec<(String, Scenario)>, Vec<(String, Scenario)>) {
         .partition(|(_, sc)| sc.motor.cogging.is_none())
 }
 
-/// 3. With cogging, the closed loop holds the adaptive and the 16-substep runs within 30
-/// encoder counts (1.2e-4 rad) over the whole run: measured 4.4e-6 rad on `anticogging`.
+/// With cogging (check 3 of the module's doc), the closed loop holds the adaptive and the
+/// 16-substep runs within 30 encoder counts (1.2e-4 rad) over the whole run: measured 4.4e-6
+/// rad on `anticogging`.
 #[test]
 fn with_cogging_the_closed_loop_keeps_the_runs_together() {
     let (_, cogging) = shipped();
