@@ -26,7 +26,8 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
     for joint in firmware_core::joint::Joint::ALL {
         let j = joint.index();
         let truth: LugreParams = runner.true_friction(joint).unwrap();
-        let id = identify(&sc, joint, |_, _| {}).unwrap().params;
+        let full = identify(&sc, joint, |_, _| {}).unwrap();
+        let (id, b) = (full.params, full.bristle);
         let (c, t) = (id.curve, truth.curve);
         println!(
             "joint {j}: Fc {:+.4} Fs {:+.4} sigma2 {:+.4} vs {:+.4} sigma0 {:+.4} sigma1 {:+.4}",
@@ -36,6 +37,15 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
             c.stribeck_velocity / t.stribeck_velocity - 1.0,
             id.sigma0 / truth.sigma0 - 1.0,
             id.sigma1 / truth.sigma1 - 1.0
+        );
+        // the derived 1-sigma bounds, relative
+        let (sd0, sd1) = (
+            b.sigma0_sd / f64::from(id.sigma0),
+            b.damping_sd / f64::from(id.sigma1),
+        );
+        println!(
+            "joint {j}: 1-sigma sigma0 {sd0:.4} sigma1 {sd1:.4}, chi2/dof {:.2} (linear {:.2})",
+            b.chi2_dof, b.linear_chi2_dof
         );
         // bounds: Fc 0.2 %, Fs 2 %, sigma2 1 %, vs 5 %, sigma0 20 %, sigma1 10 %: 1.2x to 2.5x
         // the larger of the two joints' measured errors (doc comment), so that a 3x regression
@@ -64,17 +74,30 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
             c.stribeck_velocity,
             t.stribeck_velocity
         );
+        // the figures: sigma0 within 5 %, sigma1 within 25 % and within the derived
+        // bound, taken as two of its 1-sigma (95 %); the bounds themselves below 3 % (measured
+        // 1.0 to 1.9 %), so that the bound cannot pass a regression by growing
         assert!(
-            rel(id.sigma0, truth.sigma0) < 0.20,
+            rel(id.sigma0, truth.sigma0) < 0.05,
             "joint {j} sigma0 {} vs {}",
             id.sigma0,
             truth.sigma0
         );
         assert!(
-            rel(id.sigma1, truth.sigma1) < 0.10,
-            "joint {j} sigma1 {} vs {}",
+            rel(id.sigma1, truth.sigma1) < 0.25 && rel(id.sigma1, truth.sigma1) < 2.0 * sd1,
+            "joint {j} sigma1 {} vs {} (1-sigma {sd1:.4})",
             id.sigma1,
             truth.sigma1
+        );
+        assert!(
+            rel(id.sigma0, truth.sigma0) < 2.0 * sd0,
+            "joint {j} sigma0 {} vs {} (1-sigma {sd0:.4})",
+            id.sigma0,
+            truth.sigma0
+        );
+        assert!(
+            sd0 < 0.03 && sd1 < 0.03,
+            "joint {j} bounds {sd0:.4} {sd1:.4}"
         );
         with.friction
             .identified

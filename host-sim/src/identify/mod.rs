@@ -21,7 +21,7 @@ use firmware_core::joint::Joint;
 pub mod presliding;
 pub mod stribeck;
 
-pub use presliding::{Bristle, ResponsePoint, bristles};
+pub use presliding::{Bristle, ResponsePoint, Statics, bristles};
 
 use crate::cli::Failure;
 use crate::runner::{Excitation, Runner, TraceRow};
@@ -105,7 +105,13 @@ pub fn identify(
     progress(speeds.len(), speeds.len() + 1);
     // both joints' presliding runs (the fit needs the other joint's bristle for the coupling),
     // each scaled by this joint's Fs
-    let bristle = bristles(sc, [p[1]; 2])?[joint.index()].clone();
+    let statics = Statics {
+        fc: p[0],
+        fs: p[1],
+        vs: p[2].exp(),
+        sigma2: p[3],
+    };
+    let bristle = bristles(sc, [statics; 2])?[joint.index()].clone();
     let params = LugreParams {
         sigma0: bristle.sigma0 as f32,
         sigma1: (bristle.damping - p[3]).max(0.0) as f32,

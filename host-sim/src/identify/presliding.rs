@@ -48,7 +48,12 @@
 //! passes z_ss and sigma0 reads -14 % / -10 %).
 
 use firmware_core::joint::Joint;
-use nalgebra::{Complex, DMatrix, DVector, Matrix2, Vector2};
+use nalgebra::{Complex, Matrix2, Vector2};
+
+mod linear;
+mod model;
+
+pub use model::Statics;
 
 use super::run;
 use crate::cli::Failure;
@@ -66,11 +71,11 @@ const SEGMENT_SETTLE: f64 = 0.5;
 /// The lines, as multiples of the pilot's resonance.
 const RATIOS: [f64; 5] = [0.6, 0.85, 1.2, 1.7, 2.4];
 /// A line's angle amplitude, encoder counts.
-const LINE_COUNTS: f64 = 0.5;
+const LINE_COUNTS: f64 = 1.5;
 /// The dither's lines, Hz.
-const DITHER: [f64; 3] = [0.25, 0.5, 0.75];
+const DITHER: [f64; 1] = [0.25];
 /// Each dither line's angle amplitude, encoder counts.
-const DITHER_COUNTS: f64 = 0.7;
+const DITHER_COUNTS: f64 = 1.0;
 
 /// One line of a joint's measured presliding response.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -101,8 +106,15 @@ pub struct Bristle {
     pub sigma0_sd: f64,
     /// 1-sigma of the damping (so of sigma1), N m s/rad.
     pub damping_sd: f64,
-    /// The fit's `chi^2 / dof` (both joints' lines): near 1 when the residuals are the noise.
+    /// `chi^2 / dof` of the measured angle lines (both joints') against the model's at the
+    /// identified parameters: near 1 when the model explains them to within their scatter.
     pub chi2_dof: f64,
+    /// `chi^2 / dof` of the linear fit (the window scatter as the noise): far above 1, the
+    /// linear model's error the correction removes.
+    pub linear_chi2_dof: f64,
+    /// The linear fit's bias under the model that was removed, `[sigma0, damping]`, N m/rad and
+    /// N m s/rad.
+    pub bias: [f64; 2],
     /// The largest bristle deflection, `sigma0 max|x - mean x| / Fs` (`z / z_ss` at the
     /// break-away level), from the encoder.
     pub peak_ratio: f64,
@@ -119,9 +131,9 @@ pub struct Bristle {
 /// The arm linearised about the hold: inertia `D` (kg m^2) and gravity Jacobian `K_g = dg/dq`
 /// (N m/rad).
 #[derive(Clone, Copy)]
-struct Mechanics {
-    d: Matrix2<f64>,
-    kg: Matrix2<f64>,
+pub(super) struct Mechanics {
+    pub(super) d: Matrix2<f64>,
+    pub(super) kg: Matrix2<f64>,
 }
 
 impl Mechanics {
@@ -143,7 +155,7 @@ impl Mechanics {
     }
 
     /// `K_g - w^2 D + diag(sigma0_i + j w d_i)`, N m/rad; `theta = [sigma0_0, d_0, sigma0_1, d_1]`.
-    fn impedance(&self, w: f64, theta: &[f64; 4]) -> [[C; 2]; 2] {
+    pub(super) fn impedance(&self, w: f64, theta: &[f64; 4]) -> [[C; 2]; 2] {
         let mut z = [[C::new(0.0, 0.0); 2]; 2];
         for (r, row) in z.iter_mut().enumerate() {
             for (c, e) in row.iter_mut().enumerate() {
@@ -155,41 +167,63 @@ impl Mechanics {
     }
 }
 
-/// One run's demodulated lines.
-struct Record {
-    joint: Joint,
-    mech: Mechanics,
+/// One run's demodulated lines and the measurements they came from.
+pub(super) struct Record {
+    pub(super) joint: Joint,
+    pub(super) mech: Mechanics,
     /// Line frequencies, Hz.
-    f: Vec<f64>,
-    /// Per period, per line: the excited joint's angle X, its torque T, the other's T_o.
-    lines: Vec<Vec<[C; 3]>>,
+    pub(super) f: Vec<f64>,
+    /// Per window, per line: the excited joint's angle X (rad), its torque T, the other's T_o
+    /// (N m).
+    pub(super) lines: Vec<Vec<[C; 3]>>,
     /// Largest `|x - mean x|` and RMS of the excited joint's angle, rad.
     peak: f64,
     rms: f64,
-    /// One encoder count, rad.
-    count: f64,
+    /// One encoder count of each joint, rad.
+    pub(super) count: [f64; 2],
     /// Simulated time, s.
     duration: f64,
+    /// The excitation, for demodulating a model's response the same way.
+    pub(super) plan: Plan,
+    /// The model's gravity at `q0`, N m (the hold the torques are measured against).
+    pub(super) hold: Vector2<f64>,
+    /// Every tick: time (s), both joints' measured torques `N Kt i_adc` (N m).
+    pub(super) t: Vec<f64>,
+    pub(super) tau: [Vec<f64>; 2],
+    /// The drive's tick, s.
+    pub(super) tick: f64,
+    /// Each joint's `N Kt`, N m/A.
+    pub(super) kt: [f64; 2],
+    /// The current loop's crossover, rad/s.
+    pub(super) current_bandwidth: f64,
+    /// The ADC noise, 1-sigma, A, from the measured currents' tick-to-tick differences.
+    pub(super) adc_noise: f64,
 }
 
 impl Record {
-    /// Line `k` averaged over the periods.
-    fn mean(&self, k: usize) -> [C; 3] {
-        let n = self.lines.len() as f64;
-        let mut m = [C::new(0.0, 0.0); 3];
-        for p in &self.lines {
-            for (a, b) in m.iter_mut().zip(p[k]) {
-                *a += b / n;
-            }
-        }
-        m
+    /// Line `k` averaged over the windows.
+    pub(super) fn mean(&self, k: usize) -> [C; 3] {
+        mean_of(&self.lines, k)
     }
+}
+
+/// Line `k` of `lines` (per window, per line) averaged over the windows.
+pub(super) fn mean_of<const N: usize>(lines: &[Vec<[C; N]>], k: usize) -> [C; N] {
+    let n = lines.len() as f64;
+    let mut m = [C::new(0.0, 0.0); N];
+    for p in lines {
+        for (a, b) in m.iter_mut().zip(p[k]) {
+            *a += b / n;
+        }
+    }
+    m
 }
 
 /// An excitation: segments in turn, each a sum of lines (Hz, N m, rad), over a slow dither
 /// (lines Hz, N m, on all the time); each segment settles, then `windows` windows of `window`
 /// s are demodulated at its lines.
-struct Plan {
+#[derive(Clone)]
+pub(super) struct Plan {
     segments: Vec<Vec<(f64, f64, f64)>>,
     dither: Vec<(f64, f64)>,
     window: f64,
@@ -205,6 +239,11 @@ impl Plan {
 
     fn duration(&self) -> f64 {
         self.settle.0 + self.segment_length() * self.segments.len() as f64
+    }
+
+    /// The lines' frequencies in order, Hz.
+    fn frequencies(&self) -> Vec<f64> {
+        self.segments.iter().flatten().map(|l| l.0).collect()
     }
 }
 
@@ -247,7 +286,10 @@ fn excite(sc: &Scenario, joint: Joint, plan: &Plan) -> Result<Record, Failure> {
             };
             let ts = t - t0 - k * seg;
             i_hold
-                + dither.iter().map(|&(w, a)| a * (w * t).sin()).sum::<f64>()
+                + dither
+                    .iter()
+                    .map(|&(w, a)| a * triangle(w * t))
+                    .sum::<f64>()
                 + lines.map_or(0.0, |l| {
                     l.iter().map(|&(w, a, p)| a * (w * ts + p).sin()).sum()
                 })
@@ -264,32 +306,83 @@ fn excite(sc: &Scenario, joint: Joint, plan: &Plan) -> Result<Record, Failure> {
     );
     let x_mean = q[j] - x_ref;
     let (mut peak, mut sq) = (0.0f64, 0.0);
-    let mut f = Vec::new();
-    let mut first = Vec::new();
-    for l in &plan.segments {
-        first.push(f.len());
-        f.extend(l.iter().map(|x| x.0));
-    }
-    let mut out = vec![vec![[C::new(0.0, 0.0); 3]; f.len()]; plan.windows];
-    let mut samples = vec![vec![0usize; f.len()]; plan.windows];
     for r in &used {
         let x = angle(r, j) - x_ref;
         peak = peak.max((x - x_mean).abs());
         sq += (x - x_mean) * (x - x_mean);
-        let s = ((r.t - t0) / seg).floor() as usize;
-        let ts = r.t - t0 - s as f64 * seg - plan.settle.1;
+    }
+    let t: Vec<f64> = rows.iter().map(|r| r.t).collect();
+    let lines = demodulate(plan, &t, |k| {
+        let r = &rows[k];
+        [
+            angle(r, j) - x_ref,
+            kt[j] * r.measured[j][2],
+            kt[o] * r.measured[o][2],
+        ]
+    });
+    let tau = [0, 1].map(|i| rows.iter().map(|r| kt[i] * r.measured[i][2]).collect());
+    // tick-to-tick differences of the excited joint's ADC current: 2 sigma^2 of its white
+    // noise (the loop leaves the noise above its crossover in the measurement)
+    let di: Vec<f64> = rows
+        .windows(2)
+        .map(|w| w[1].measured[j][2] - w[0].measured[j][2])
+        .collect();
+    let adc_noise = (di.iter().map(|d| d * d).sum::<f64>() / (2.0 * di.len().max(1) as f64)).sqrt();
+    let tick = sc.simulation.tick;
+    Ok(Record {
+        joint,
+        mech: Mechanics::at(sc, &q)?,
+        f: plan.frequencies(),
+        lines,
+        peak,
+        rms: (sq / n_used).sqrt(),
+        count: [count(sc, Joint::Shoulder), count(sc, Joint::Elbow)],
+        duration,
+        plan: plan.clone(),
+        hold: plant.arm().gravity(&q0),
+        t,
+        tau,
+        tick,
+        kt,
+        current_bandwidth: TAU * sc.control.current_bandwidth_hz,
+        adc_noise,
+    })
+}
+
+/// The plan's windows demodulated at their segment's lines: per window, per line, the complex
+/// amplitude `2/n sum v_k exp(-j 2 pi f t_k)` of each channel of `v(k)` (sample `k` at `t[k]`).
+pub(super) fn demodulate<const N: usize>(
+    plan: &Plan,
+    t: &[f64],
+    v: impl Fn(usize) -> [f64; N],
+) -> Vec<Vec<[C; N]>> {
+    use std::f64::consts::TAU;
+    let (t0, seg) = (plan.settle.0, plan.segment_length());
+    let mut first = Vec::new();
+    let mut n = 0;
+    for l in &plan.segments {
+        first.push(n);
+        n += l.len();
+    }
+    let mut out = vec![vec![[C::new(0.0, 0.0); N]; n]; plan.windows];
+    let mut samples = vec![vec![0usize; n]; plan.windows];
+    for (k, &tk) in t.iter().enumerate() {
+        if tk < t0 {
+            continue;
+        }
+        let s = ((tk - t0) / seg).floor() as usize;
+        let ts = tk - t0 - s as f64 * seg - plan.settle.1;
         if s >= plan.segments.len() || ts < 0.0 {
             continue;
         }
         let m = ((ts / plan.window) as usize).min(plan.windows - 1);
-        let v = [x, kt[j] * r.measured[j][2], kt[o] * r.measured[o][2]];
+        let vk = v(k);
         for (i, &(fl, _, _)) in plan.segments[s].iter().enumerate() {
-            let k = first[s] + i;
-            let e = C::from_polar(1.0, -TAU * fl * r.t);
-            for (a, b) in out[m][k].iter_mut().zip(v) {
+            let e = C::from_polar(1.0, -TAU * fl * tk);
+            for (a, b) in out[m][first[s] + i].iter_mut().zip(vk) {
                 *a += e * b;
             }
-            samples[m][k] += 1;
+            samples[m][first[s] + i] += 1;
         }
     }
     for (p, c) in out.iter_mut().zip(&samples) {
@@ -299,16 +392,13 @@ fn excite(sc: &Scenario, joint: Joint, plan: &Plan) -> Result<Record, Failure> {
             }
         }
     }
-    Ok(Record {
-        joint,
-        mech: Mechanics::at(sc, &q)?,
-        f,
-        lines: out,
-        peak,
-        rms: (sq / n_used).sqrt(),
-        count: count(sc, joint),
-        duration,
-    })
+    out
+}
+
+/// The unit triangle wave of phase `p` (rad): 0 at 0, 1 at pi/2, -1 at 3 pi/2, period 2 pi.
+fn triangle(p: f64) -> f64 {
+    let x = (p / std::f64::consts::TAU + 0.25).rem_euclid(1.0);
+    4.0 * (x - 0.5).abs() - 1.0
 }
 
 /// One encoder count at `joint`, rad.
@@ -394,154 +484,67 @@ fn experiment(sc: &Scenario, joint: Joint, fs: f64) -> Result<Record, Failure> {
     Ok(main)
 }
 
-/// Residuals `(T - T_model) / X` of `rec`'s line `k` means (or of period `m`), N m/rad.
-fn residual(rec: &Record, k: usize, v: [C; 3], theta: &[f64; 4]) -> C {
-    let (j, o) = (rec.joint.index(), 1 - rec.joint.index());
-    let z = rec.mech.impedance(std::f64::consts::TAU * rec.f[k], theta);
-    let [x, t, t_o] = v;
-    let x_o = (t_o - z[o][j] * x) / z[o][o];
-    (t - z[j][j] * x - z[j][o] * x_o) / x
-}
-
-/// Fit both joints' bristles to both records; `fs`: each joint's break-away torque, N m.
-fn fit(recs: &[Record; 2], fs: [f64; 2]) -> Result<[Bristle; 2], Failure> {
-    use std::f64::consts::TAU;
-    // start: each joint alone (no coupling), a linear fit per joint
-    let mut theta = [0.0; 4];
-    for rec in recs {
-        let j = rec.joint.index();
-        let (mut s, mut ws, mut d, mut wd) = (0.0, 0.0, 0.0, 0.0);
-        for k in 0..rec.f.len() {
-            let w = TAU * rec.f[k];
-            let [x, t, _] = rec.mean(k);
-            let y = t / x - (rec.mech.kg[(j, j)] - w * w * rec.mech.d[(j, j)]);
-            s += y.re;
-            ws += 1.0;
-            d += y.im * w;
-            wd += w * w;
-        }
-        theta[2 * j] = s / ws;
-        theta[2 * j + 1] = d / wd;
-    }
-    // each line's variance (of the complex mean): period scatter of T_m - T_o,m c - y X_m
-    let variance = |theta: &[f64; 4]| -> Vec<Vec<f64>> {
-        recs.iter()
-            .map(|rec| {
-                let m = rec.lines.len() as f64;
-                (0..rec.f.len())
-                    .map(|k| {
-                        let mean = rec.mean(k);
-                        let r0 = residual(rec, k, mean, theta);
-                        let s: f64 = rec
-                            .lines
-                            .iter()
-                            .map(|p| {
-                                ((residual(rec, k, p[k], theta) - r0) * p[k][0] / mean[0])
-                                    .norm_sqr()
-                            })
-                            .sum();
-                        s / (m * (m - 1.0))
-                    })
-                    .collect()
-            })
-            .collect()
-    };
-    let var = variance(&theta);
-    let resid = |theta: &[f64; 4]| -> DVector<f64> {
-        let mut r = Vec::new();
-        for (rec, var) in recs.iter().zip(&var) {
-            for (k, v) in var.iter().enumerate() {
-                let e = residual(rec, k, rec.mean(k), theta) / (0.5 * v).sqrt();
-                r.push(e.re);
-                r.push(e.im);
-            }
-        }
-        DVector::from_vec(r)
-    };
-    let jac = |theta: &[f64; 4]| -> DMatrix<f64> {
-        let r0 = resid(theta);
-        let mut jm = DMatrix::zeros(r0.len(), 4);
+/// Both joints' bristles (each run in turn, fitted together: the coupling through the arm's
+/// inertia brings in the other joint's); `statics`: each joint's static friction from the
+/// Stribeck fit (Fs is the pilot's scale and the deflection ratio's reference).
+pub fn bristles(sc: &Scenario, statics: [Statics; 2]) -> Result<[Bristle; 2], Failure> {
+    let recs = [
+        experiment(sc, Joint::Shoulder, statics[0].fs)?,
+        experiment(sc, Joint::Elbow, statics[1].fs)?,
+    ];
+    let lin = linear::fit(&recs, [&recs[0].lines, &recs[1].lines])?;
+    let cor = model::correct(&recs, &statics, &lin.theta)?;
+    if std::env::var_os("BRISTLE_DIAG").is_some() {
+        let runner = Runner::new(sc)?;
+        let tr = Joint::ALL.map(|j| runner.true_friction(j).unwrap());
+        let t = [
+            f64::from(tr[0].sigma0),
+            f64::from(tr[0].sigma1 + tr[0].sigma2),
+            f64::from(tr[1].sigma0),
+            f64::from(tr[1].sigma1 + tr[1].sigma2),
+        ];
         for i in 0..4 {
-            let h = 1e-6 * theta[i].abs().max(1.0);
-            let mut tp = *theta;
-            tp[i] += h;
-            jm.set_column(i, &((resid(&tp) - &r0) / h));
-        }
-        jm
-    };
-    for _ in 0..20 {
-        let r = resid(&theta);
-        let jm = jac(&theta);
-        let Some(step) = (jm.transpose() * &jm).lu().solve(&(-(jm.transpose() * r))) else {
-            break;
-        };
-        for (t, s) in theta.iter_mut().zip(step.iter()) {
-            *t += s;
-        }
-        if step
-            .iter()
-            .zip(theta)
-            .all(|(s, t)| s.abs() <= 1e-10 * t.abs())
-        {
-            break;
+            println!(
+                "param {i}: linear {:+.4} (sd {:.4}) corrected {:+.4} bias {:+.4} spread {:.4}",
+                lin.theta[i] / t[i] - 1.0,
+                lin.fisher_sd[i] / t[i],
+                cor.theta[i] / t[i] - 1.0,
+                cor.bias[i] / t[i],
+                cor.spread[i] / t[i]
+            );
         }
     }
-    let r = resid(&theta);
-    let jm = jac(&theta);
-    let dof = (r.len() as f64 - 4.0).max(1.0);
-    let chi2_dof = r.norm_squared() / dof;
-    let Some(cov) = (jm.transpose() * &jm).try_inverse() else {
-        return Err(Failure::Refused(
-            "presliding fit: the lines do not determine sigma0 and sigma1 (singular information)"
-                .into(),
-        ));
-    };
-    let scale = chi2_dof.max(1.0).sqrt();
-    let out = recs.iter().zip(&var).map(|(rec, var)| {
-        let j = rec.joint.index();
-        let points = (0..rec.f.len())
-            .map(|k| {
-                let mean = rec.mean(k);
-                let y = residual(rec, k, mean, &theta)
-                    + C::new(theta[2 * j], TAU * rec.f[k] * theta[2 * j + 1]);
-                ResponsePoint {
-                    f: rec.f[k],
-                    torque: mean[1].norm(),
-                    angle: mean[0].norm(),
-                    re: y.re,
-                    im: y.im,
-                    sd: (0.5 * var[k]).sqrt(),
-                }
-            })
-            .collect();
-        let q = rec.count;
-        Bristle {
-            sigma0: theta[2 * j],
-            damping: theta[2 * j + 1],
-            sigma0_sd: scale * cov[(2 * j, 2 * j)].sqrt(),
-            damping_sd: scale * cov[(2 * j + 1, 2 * j + 1)].sqrt(),
-            chi2_dof,
-            peak_ratio: theta[2 * j] * rec.peak / fs[j],
-            angle_rms_counts: rec.rms / q,
-            count: q,
-            duration: rec.duration,
-            points,
-        }
-    });
-    let v: Vec<Bristle> = out.collect();
-    let [a, b]: [Bristle; 2] = v
+    // the Cramér-Rao 1-sigma from the lines' window scatter and the estimator's scatter under
+    // the model in quadrature, the bias's own (its mean over DRAWS) added, scaled by the model's
+    // chi^2 where the model does not explain the measured lines
+    let scale = ((1.0 + 1.0 / model::DRAWS as f64) * cor.chi2_dof.max(1.0)).sqrt();
+    let bound = |i: usize| scale * lin.fisher_sd[i].hypot(cor.spread[i]);
+    let out: Vec<Bristle> = recs
+        .iter()
+        .zip(&lin.var)
+        .map(|(rec, var)| {
+            let j = rec.joint.index();
+            let sd: Vec<f64> = var.iter().map(|v| (0.5 * v).sqrt()).collect();
+            let q = rec.count[j];
+            let (a, b) = (2 * j, 2 * j + 1);
+            Bristle {
+                sigma0: cor.theta[a],
+                damping: cor.theta[b],
+                sigma0_sd: bound(a),
+                damping_sd: bound(b),
+                chi2_dof: cor.chi2_dof,
+                linear_chi2_dof: lin.chi2_dof,
+                bias: [cor.bias[a], cor.bias[b]],
+                peak_ratio: cor.theta[a] * rec.peak / statics[j].fs,
+                angle_rms_counts: rec.rms / q,
+                count: q,
+                duration: rec.duration,
+                points: linear::points(rec, &cor.theta, &sd),
+            }
+        })
+        .collect();
+    let [a, b]: [Bristle; 2] = out
         .try_into()
         .map_err(|_| Failure::Refused("presliding fit: two joints expected".into()))?;
     Ok([a, b])
-}
-
-/// Both joints' bristles (each run in turn, fitted together: the coupling through the arm's
-/// inertia brings in the other joint's); `fs`: each joint's break-away torque, N m (the
-/// pilot's scale and the deflection ratio's reference).
-pub fn bristles(sc: &Scenario, fs: [f64; 2]) -> Result<[Bristle; 2], Failure> {
-    let recs = [
-        experiment(sc, Joint::Shoulder, fs[0])?,
-        experiment(sc, Joint::Elbow, fs[1])?,
-    ];
-    fit(&recs, fs)
 }
