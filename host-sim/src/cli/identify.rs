@@ -117,13 +117,18 @@ pub fn identify(a: &IdentifyArgs) -> Result<(), Failure> {
     let b = &id.bristle;
     println!(
         "  presliding: sigma0 1-sigma {:.2e} N m/rad ({:.1} %), sigma1 1-sigma {:.2e} N m s/rad \
-         ({:.1} %) from the fit's covariance with the measured noise (chi2/dof {:.2}); {} lines, \
-         peak z/z_ss {:.2}, angle RMS {:.2} counts of {:.2e} rad, {:.1} s simulated",
+         ({:.1} %): the Cramer-Rao bound of the lines' scatter and the estimator's scatter over \
+         the sub-count start, in quadrature (model chi2/dof {:.2}); the linear fit's bias \
+         removed {:+.1} % / {:+.1} % (its chi2/dof {:.1}); {} lines, peak z/z_ss {:.2}, angle \
+         RMS {:.2} counts of {:.2e} rad, {:.1} s simulated",
         b.sigma0_sd,
         100.0 * b.sigma0_sd / b.sigma0,
         b.damping_sd,
         100.0 * b.damping_sd / f64::from(p.sigma1).max(f64::MIN_POSITIVE),
         b.chi2_dof,
+        100.0 * b.bias[0] / b.sigma0,
+        100.0 * b.bias[1] / b.damping,
+        b.linear_chi2_dof,
         b.points.len(),
         b.peak_ratio,
         b.angle_rms_counts,

@@ -7,10 +7,11 @@
 //!    `F(±v) = N Kt i_meas - g_j(q_meas)` with the arm model's gravity; averaging the two
 //!    directions, `F(v) = (F(+v) - F(-v)) / 2`, removes what is left of it. A Levenberg-Marquardt
 //!    fit of `F = Fc + (Fs - Fc) exp(-(v/vs)^2) + sigma2 v` gives Fc, Fs, vs, sigma2.
-//! 2. **Presliding** ([`presliding`]). Current mode, a small multisine around the bristle
-//!    resonance on each joint in turn: the frequency response in the linear presliding regime
-//!    gives sigma0 and sigma1 + sigma2 by a weighted fit, with their 1-sigma bounds from the
-//!    measured noise.
+//! 2. **Presliding** ([`presliding`]). Current mode, stepped lines of 1.5 encoder counts around
+//!    the bristle resonance over a slow dither, on each joint in turn: a weighted linear fit of
+//!    the frequency response gives sigma0 and sigma1 + sigma2, and the identification's own
+//!    model of the runs (quantiser, bristle nonlinearity, loop noise) its bias, which is
+//!    removed; the 1-sigma bounds from the Fisher information and the model's scatter.
 //!
 //! [`stribeck`] holds the first experiment and its fit.
 

@@ -1,51 +1,40 @@
 //! The bristle parameters sigma0 and sigma1 from the joints' frequency response in presliding,
 //! through the drive's measurements (encoder angle, ADC current), with the 1-sigma bounds the
-//! measured noise puts on them.
+//! measured noise and the encoder put on them. The linear fit is in [`linear`], the model of
+//! the runs that removes its bias in [`model`].
 //!
 //! **Why small.** In presliding the bristle deflection is the joint's displacement, `z = x`, and
 //! `dz/dt = v (1 - sigma0 |v| z / (g(v) v))`. At a deflection `a = sigma0 |z| / Fs` of the
 //! break-away one (`z / z_ss`) the response's fundamental is off by the hysteresis: the Fs/2
 //! sinusoid this replaces read sigma0 -18 % and sigma1 +76 %. A multisine is worse than single
-//! lines: the leak `sigma0 |v| / g` is set by the sum's speed (its high lines) and its
-//! intermodulation lands on the low lines, in phase (measured with the plant's true angle,
-//! 6 lines at one count RMS in all: sigma0 -31 %). So the lines are stepped, one at a time.
+//! lines (its intermodulation lands on the low lines in phase), so the lines are stepped, one
+//! at a time.
 //!
 //! **The encoder.** The whole presliding range `Fs / sigma0` is 3.4e-5 rad on the stiff set,
 //! 8.7 counts of the joint's 3.8e-6 rad (16384 counts a motor turn, N = 100): the linear regime
-//! is below one count. A single sub-count line is read as a square wave, so a slow dither
-//! (0.25, 0.5, 0.75 Hz, 0.7 counts each, on the whole time, on the window's grid so it does not
-//! leak into the lines) spreads the quantiser's steps over each line.
+//! is below one count, and no line that an encoder reads without a bias is linear. So the lines
+//! are not made linear: they are 1.5 counts, over a slow triangle dither (0.25 Hz, one count
+//! either way, on the window's grid), and the linear fit's bias (-13 % on sigma0, +2 % on the
+//! damping) is computed by the identification's own model of the run, quantiser and bristle
+//! nonlinearity included, and removed ([`model`]).
 //!
 //! **Experiment.** Per joint, current mode on that joint (the other holding its position): a
 //! pilot (1, 2, 3 Hz, 0.1 Fs each, 2 s) gives a rough `sigma0` and the resonance
-//! `w_n = sqrt((sigma0 + k_g) / J)`; then lines at 0.6 to 2.4 `w_n` in turn on the 0.25 Hz grid,
-//! each 0.5 counts (with a critically damped guess of the response, only for the amplitudes),
-//! 0.5 s of settling and two 4 s windows demodulated (angle X, this joint's torque
-//! `T = N Kt i_adc`, the other joint's `T_o`): 43.5 s a joint.
+//! `w_n = sqrt((sigma0 + k_g) / J)`; then lines at 0.6 to 2.4 `w_n` in turn on the 0.25 Hz grid
+//! (amplitudes from a critically damped guess of the response), 0.5 s of settling and two 4 s
+//! windows demodulated (angle X, this joint's torque `T = N Kt i_adc`, the other joint's `T_o`):
+//! 46 s a joint with the pilot.
 //!
-//! **Model.** Linearised about the hold, `T = (K_g - w^2 D + diag(sigma0_i + j w d_i)) X` for the
-//! angle and torque vectors (`D` the arm's inertia with the rotors, `K_g` the gravity Jacobian,
-//! both from the model; `d = sigma1 + sigma2`). The other joint's angle is below a count and not
-//! measured; its row gives it, `X_o = (T_o - Z_oj X) / Z_oo`, so the excited joint's torque is
-//! `T = Z_jj X + Z_jo X_o`: the coupling (about 7 % of sigma0 at the elbow's resonance) brings in
-//! the other joint's bristle, and both joints' runs are fitted together, four parameters by
-//! Gauss-Newton on the residuals `(T - T_model) / X`, each line weighted by its variance.
+//! **Bound.** The linear fit's Cramér-Rao 1-sigma (the inverse Fisher information of the
+//! window-scattered lines, [`linear`]) and the linear estimate's scatter under the model (over
+//! its draws of the unknown sub-count start and of the current loop's noise) in quadrature,
+//! times `sqrt(1 + 1/DRAWS)` for the bias's own error, times `sqrt(chi^2/dof)` of the measured
+//! angle lines against the model's where that exceeds one.
 //!
-//! **Bound.** A line's variance (of its mean) is the window-to-window scatter of
-//! `T_m - (T / X) X_m`, divided by the number of windows (it holds the ADC noise, the torque
-//! noise it puts into the loop and the encoder's quantisation error). With the residuals
-//! scaled by their standard deviations and `Jr` their Jacobian, `Jr^T Jr` is the Fisher
-//! information and its inverse the Cramér-Rao covariance; the 1-sigma reported is its
-//! diagonal's root times `sqrt(chi^2 / dof)` when the residuals exceed the noise (a model
-//! error), never less.
-//!
-//! **Measured, default scenario (stiff set, ADC noise on, `identify`'s Fs).** sigma1: +0.4 %
-//! (shoulder, 1-sigma 1.0 %) and -4.9 % (elbow, 0.9 %: five sigma, a bias). sigma0: -16 % and
-//! -5.2 % (1-sigma 2.1 % and 2.3 %): a bias the scatter does not see, from the encoder (with
-//! the plant's true angle in place of the encoder's, as a diagnostic, the same runs read sigma0
-//! -6.6 % and -7.2 %, and -1.4 % / -1.6 % at lines of 0.1 counts without the dither). Open: an
-//! unbiased angle below a count (a larger dither creeps: at 1.2 counts the elbow's deflection
-//! passes z_ss and sigma0 reads -14 % / -10 %).
+//! **Measured, default scenario (stiff set, ADC noise on, `identify`'s Stribeck fit).** Shoulder
+//! sigma0 +0.36 % (1-sigma 1.9 %), sigma1 +0.93 % (1.4 %); elbow sigma0 +0.03 % (1.0 %), sigma1
+//! -0.25 % (1.0 %); the model's chi^2/dof 3.8 / 3.5. The linear fit alone read sigma0 -13 %,
+//! sigma1 +2.6 / +1.8 %.
 
 use firmware_core::joint::Joint;
 use nalgebra::{Complex, Matrix2, Vector2};
@@ -87,7 +76,8 @@ pub struct ResponsePoint {
     /// Angle amplitude measured (encoder), rad.
     pub angle: f64,
     /// The friction's impedance `F / X` at `f` (the inertia, gravity and the other joint's
-    /// coupling removed with the fitted model), real part, N m/rad: `sigma0`.
+    /// coupling removed with the fitted model), real part, N m/rad: `sigma0`, as measured (the
+    /// linear fit's bias, which the identified parameters have removed, still in it).
     pub re: f64,
     /// Its imaginary part, N m/rad: `(sigma1 + sigma2) w`.
     pub im: f64,
@@ -102,9 +92,10 @@ pub struct Bristle {
     pub sigma0: f64,
     /// Presliding damping `sigma1 + sigma2`, N m s/rad.
     pub damping: f64,
-    /// 1-sigma of sigma0 from the fit's covariance with the measured noise, N m/rad.
+    /// 1-sigma of sigma0, N m/rad: the linear fit's Cramér-Rao bound and the estimator's scatter
+    /// under the model (sub-count start, loop noise) in quadrature (module doc, **Bound**).
     pub sigma0_sd: f64,
-    /// 1-sigma of the damping (so of sigma1), N m s/rad.
+    /// 1-sigma of the damping (so of sigma1), N m s/rad, as `sigma0_sd`.
     pub damping_sd: f64,
     /// `chi^2 / dof` of the measured angle lines (both joints') against the model's at the
     /// identified parameters: near 1 when the model explains them to within their scatter.
@@ -116,7 +107,7 @@ pub struct Bristle {
     /// N m s/rad.
     pub bias: [f64; 2],
     /// The largest bristle deflection, `sigma0 max|x - mean x| / Fs` (`z / z_ss` at the
-    /// break-away level), from the encoder.
+    /// break-away level), from the encoder, the joint's creep over the run included.
     pub peak_ratio: f64,
     /// The angle's RMS over the demodulated periods, encoder counts.
     pub angle_rms_counts: f64,
@@ -494,26 +485,6 @@ pub fn bristles(sc: &Scenario, statics: [Statics; 2]) -> Result<[Bristle; 2], Fa
     ];
     let lin = linear::fit(&recs, [&recs[0].lines, &recs[1].lines])?;
     let cor = model::correct(&recs, &statics, &lin.theta)?;
-    if std::env::var_os("BRISTLE_DIAG").is_some() {
-        let runner = Runner::new(sc)?;
-        let tr = Joint::ALL.map(|j| runner.true_friction(j).unwrap());
-        let t = [
-            f64::from(tr[0].sigma0),
-            f64::from(tr[0].sigma1 + tr[0].sigma2),
-            f64::from(tr[1].sigma0),
-            f64::from(tr[1].sigma1 + tr[1].sigma2),
-        ];
-        for i in 0..4 {
-            println!(
-                "param {i}: linear {:+.4} (sd {:.4}) corrected {:+.4} bias {:+.4} spread {:.4}",
-                lin.theta[i] / t[i] - 1.0,
-                lin.fisher_sd[i] / t[i],
-                cor.theta[i] / t[i] - 1.0,
-                cor.bias[i] / t[i],
-                cor.spread[i] / t[i]
-            );
-        }
-    }
     // the Cramér-Rao 1-sigma from the lines' window scatter and the estimator's scatter under
     // the model in quadrature, the bias's own (its mean over DRAWS) added, scaled by the model's
     // chi^2 where the model does not explain the measured lines

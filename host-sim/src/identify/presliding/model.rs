@@ -88,8 +88,8 @@ pub(super) fn simulate(
     let alpha = -(-rec.current_bandwidth * h).exp_m1();
     let sigma = [0, 1].map(|i| rec.kt[i] * rec.adc_noise);
     let mut lp = [0.0f64; 2];
-    for k in 0..n {
-        x[k] = s[j];
+    for (k, xk) in x.iter_mut().enumerate() {
+        *xk = s[j];
         if k + 1 == n {
             break;
         }
@@ -179,9 +179,6 @@ pub(super) fn correct(
                     .map(|(rec, l)| (0..rec.f.len()).map(|k| mean_of(l, k)[0]).collect())
                     .collect(),
             );
-            if std::env::var_os("BRISTLE_DIAG").is_some() {
-                println!("draw {k} u {u:.2}: model {model:?} -> {:?}", fit.theta);
-            }
             est.push(fit.theta);
         }
         let n = est.len() as f64;
