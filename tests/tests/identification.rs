@@ -11,13 +11,13 @@ fn rel(a: f32, b: f32) -> f64 {
     (f64::from(a) / f64::from(b) - 1.0).abs()
 }
 
-/// Measured (both joints): Fc +0.05 / +0.06 %, Fs -1.3 / -1.1 %, sigma2 +0.1 / -0.5 %,
-/// vs +3.7 / +2.9 %; from the stepped presliding lines (`identify::presliding`) sigma0 -16 /
-/// -5.2 % (1-sigma from the noise 2.1 / 2.3 %: the shoulder's is a bias from the encoder's
-/// quantisation, below a count) and sigma1 +0.4 / -4.9 % (1-sigma 1.0 / 0.9 %; the Fs/2
-/// sinusoid this replaced read sigma0 -22 / -18 %, sigma1 +15 / +77 %). With the identified sets the LuGre compensation of the default scenario keeps
-/// the task error within 5 % of the true sets' (measured +1.3 %: 0.0362 against 0.0357 mm with
-/// the default friction-level adaptation; +12 %, 0.0544 against 0.0487 mm, without it).
+/// Measured (both joints): Fc +0.02 / +0.05 %, Fs -1.3 / -1.1 %, sigma2 +0.04 / -0.55 %,
+/// vs +3.9 / +3.2 %; from the stepped presliding lines with the model's bias correction
+/// (`identify::presliding`) sigma0 +0.36 / +0.03 % (1-sigma 1.9 / 1.0 %) and sigma1 +0.93 /
+/// -0.25 % (1-sigma 1.4 / 1.0 %), where the linear fit alone reads sigma0 -13 % (the previous
+/// sub-count lines read -16 / -5.2 %, sigma1 +0.4 / -4.9 %). With the identified sets the
+/// LuGre compensation of the default scenario keeps the task error within 5 % of the true
+/// sets' (measured 0.0357 against 0.0357 mm with the default friction-level adaptation).
 #[test]
 fn identification_recovers_the_stiff_set_and_compensates_as_well() {
     let sc = Scenario::default_scenario();
@@ -47,9 +47,8 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
             "joint {j}: 1-sigma sigma0 {sd0:.4} sigma1 {sd1:.4}, chi2/dof {:.2} (linear {:.2})",
             b.chi2_dof, b.linear_chi2_dof
         );
-        // bounds: Fc 0.2 %, Fs 2 %, sigma2 1 %, vs 5 %, sigma0 20 %, sigma1 10 %: 1.2x to 2.5x
-        // the larger of the two joints' measured errors (doc comment), so that a 3x regression
-        // (or the former presliding's +77 % on sigma1) fails
+        // bounds: Fc 0.2 %, Fs 2 %, sigma2 1 %, vs 5 %: 1.2x to 2.5x the larger of the two
+        // joints' measured errors (doc comment), so that a 3x regression fails
         assert!(
             rel(c.coulomb, t.coulomb) < 0.002,
             "joint {j} Fc {} vs {}",
