@@ -7,10 +7,11 @@
 //!    `F(±v) = N Kt i_meas - g_j(q_meas)` with the arm model's gravity; averaging the two
 //!    directions, `F(v) = (F(+v) - F(-v)) / 2`, removes what is left of it. A Levenberg-Marquardt
 //!    fit of `F = Fc + (Fs - Fc) exp(-(v/vs)^2) + sigma2 v` gives Fc, Fs, vs, sigma2.
-//! 2. **Presliding** ([`presliding`]). Current mode, a small multisine around the bristle
-//!    resonance on each joint in turn: the frequency response in the linear presliding regime
-//!    gives sigma0 and sigma1 + sigma2 by a weighted fit, with their 1-sigma bounds from the
-//!    measured noise.
+//! 2. **Presliding** ([`presliding`]). Current mode, stepped lines of 1.5 encoder counts around
+//!    the bristle resonance over a slow dither, on each joint in turn: a weighted linear fit of
+//!    the frequency response gives sigma0 and sigma1 + sigma2, and the identification's own
+//!    model of the runs (quantiser, bristle nonlinearity, loop noise) its bias, which is
+//!    removed; the 1-sigma bounds from the Fisher information and the model's scatter.
 //!
 //! [`stribeck`] holds the first experiment and its fit.
 
@@ -21,7 +22,7 @@ use firmware_core::joint::Joint;
 pub mod presliding;
 pub mod stribeck;
 
-pub use presliding::{Bristle, ResponsePoint, bristles};
+pub use presliding::{Bristle, ResponsePoint, Statics, bristles};
 
 use crate::cli::Failure;
 use crate::runner::{Excitation, Runner, TraceRow};
@@ -105,7 +106,13 @@ pub fn identify(
     progress(speeds.len(), speeds.len() + 1);
     // both joints' presliding runs (the fit needs the other joint's bristle for the coupling),
     // each scaled by this joint's Fs
-    let bristle = bristles(sc, [p[1]; 2])?[joint.index()].clone();
+    let statics = Statics {
+        fc: p[0],
+        fs: p[1],
+        vs: p[2].exp(),
+        sigma2: p[3],
+    };
+    let bristle = bristles(sc, [statics; 2])?[joint.index()].clone();
     let params = LugreParams {
         sigma0: bristle.sigma0 as f32,
         sigma1: (bristle.damping - p[3]).max(0.0) as f32,

@@ -1,54 +1,48 @@
 //! The bristle parameters sigma0 and sigma1 from the joints' frequency response in presliding,
 //! through the drive's measurements (encoder angle, ADC current), with the 1-sigma bounds the
-//! measured noise puts on them.
+//! measured noise and the encoder put on them. The linear fit is in [`linear`], the model of
+//! the runs that removes its bias in [`model`].
 //!
 //! **Why small.** In presliding the bristle deflection is the joint's displacement, `z = x`, and
 //! `dz/dt = v (1 - sigma0 |v| z / (g(v) v))`. At a deflection `a = sigma0 |z| / Fs` of the
 //! break-away one (`z / z_ss`) the response's fundamental is off by the hysteresis: the Fs/2
 //! sinusoid this replaces read sigma0 -18 % and sigma1 +76 %. A multisine is worse than single
-//! lines: the leak `sigma0 |v| / g` is set by the sum's speed (its high lines) and its
-//! intermodulation lands on the low lines, in phase (measured with the plant's true angle,
-//! 6 lines at one count RMS in all: sigma0 -31 %). So the lines are stepped, one at a time.
+//! lines (its intermodulation lands on the low lines in phase), so the lines are stepped, one
+//! at a time.
 //!
 //! **The encoder.** The whole presliding range `Fs / sigma0` is 3.4e-5 rad on the stiff set,
 //! 8.7 counts of the joint's 3.8e-6 rad (16384 counts a motor turn, N = 100): the linear regime
-//! is below one count. A single sub-count line is read as a square wave, so a slow dither
-//! (0.25, 0.5, 0.75 Hz, 0.7 counts each, on the whole time, on the window's grid so it does not
-//! leak into the lines) spreads the quantiser's steps over each line.
+//! is below one count, and no line that an encoder reads without a bias is linear. So the lines
+//! are not made linear: they are 1.5 counts, over a slow triangle dither (0.25 Hz, one count
+//! either way, on the window's grid), and the linear fit's bias (-13 % on sigma0, +2 % on the
+//! damping) is computed by the identification's own model of the run, quantiser and bristle
+//! nonlinearity included, and removed ([`model`]).
 //!
 //! **Experiment.** Per joint, current mode on that joint (the other holding its position): a
 //! pilot (1, 2, 3 Hz, 0.1 Fs each, 2 s) gives a rough `sigma0` and the resonance
-//! `w_n = sqrt((sigma0 + k_g) / J)`; then lines at 0.6 to 2.4 `w_n` in turn on the 0.25 Hz grid,
-//! each 0.5 counts (with a critically damped guess of the response, only for the amplitudes),
-//! 0.5 s of settling and two 4 s windows demodulated (angle X, this joint's torque
-//! `T = N Kt i_adc`, the other joint's `T_o`): 43.5 s a joint.
+//! `w_n = sqrt((sigma0 + k_g) / J)`; then lines at 0.6 to 2.4 `w_n` in turn on the 0.25 Hz grid
+//! (amplitudes from a critically damped guess of the response), 0.5 s of settling and two 4 s
+//! windows demodulated (angle X, this joint's torque `T = N Kt i_adc`, the other joint's `T_o`):
+//! 46 s a joint with the pilot.
 //!
-//! **Model.** Linearised about the hold, `T = (K_g - w^2 D + diag(sigma0_i + j w d_i)) X` for the
-//! angle and torque vectors (`D` the arm's inertia with the rotors, `K_g` the gravity Jacobian,
-//! both from the model; `d = sigma1 + sigma2`). The other joint's angle is below a count and not
-//! measured; its row gives it, `X_o = (T_o - Z_oj X) / Z_oo`, so the excited joint's torque is
-//! `T = Z_jj X + Z_jo X_o`: the coupling (about 7 % of sigma0 at the elbow's resonance) brings in
-//! the other joint's bristle, and both joints' runs are fitted together, four parameters by
-//! Gauss-Newton on the residuals `(T - T_model) / X`, each line weighted by its variance.
+//! **Bound.** The linear fit's Cramér-Rao 1-sigma (the inverse Fisher information of the
+//! window-scattered lines, [`linear`]) and the linear estimate's scatter under the model (over
+//! its draws of the unknown sub-count start and of the current loop's noise) in quadrature,
+//! times `sqrt(1 + 1/DRAWS)` for the bias's own error, times `sqrt(chi^2/dof)` of the measured
+//! angle lines against the model's where that exceeds one.
 //!
-//! **Bound.** A line's variance (of its mean) is the window-to-window scatter of
-//! `T_m - (T / X) X_m`, divided by the number of windows (it holds the ADC noise, the torque
-//! noise it puts into the loop and the encoder's quantisation error). With the residuals
-//! scaled by their standard deviations and `Jr` their Jacobian, `Jr^T Jr` is the Fisher
-//! information and its inverse the Cramér-Rao covariance; the 1-sigma reported is its
-//! diagonal's root times `sqrt(chi^2 / dof)` when the residuals exceed the noise (a model
-//! error), never less.
-//!
-//! **Measured, default scenario (stiff set, ADC noise on, `identify`'s Fs).** sigma1: +0.4 %
-//! (shoulder, 1-sigma 1.0 %) and -4.9 % (elbow, 0.9 %: five sigma, a bias). sigma0: -16 % and
-//! -5.2 % (1-sigma 2.1 % and 2.3 %): a bias the scatter does not see, from the encoder (with
-//! the plant's true angle in place of the encoder's, as a diagnostic, the same runs read sigma0
-//! -6.6 % and -7.2 %, and -1.4 % / -1.6 % at lines of 0.1 counts without the dither). Open: an
-//! unbiased angle below a count (a larger dither creeps: at 1.2 counts the elbow's deflection
-//! passes z_ss and sigma0 reads -14 % / -10 %).
+//! **Measured, default scenario (stiff set, ADC noise on, `identify`'s Stribeck fit).** Shoulder
+//! sigma0 +0.36 % (1-sigma 1.9 %), sigma1 +0.93 % (1.4 %); elbow sigma0 +0.03 % (1.0 %), sigma1
+//! -0.25 % (1.0 %); the model's chi^2/dof 3.8 / 3.5. The linear fit alone read sigma0 -13 %,
+//! sigma1 +2.6 / +1.8 %.
 
 use firmware_core::joint::Joint;
-use nalgebra::{Complex, DMatrix, DVector, Matrix2, Vector2};
+use nalgebra::{Complex, Matrix2, Vector2};
+
+mod linear;
+mod model;
+
+pub use model::Statics;
 
 use super::run;
 use crate::cli::Failure;
@@ -66,11 +60,11 @@ const SEGMENT_SETTLE: f64 = 0.5;
 /// The lines, as multiples of the pilot's resonance.
 const RATIOS: [f64; 5] = [0.6, 0.85, 1.2, 1.7, 2.4];
 /// A line's angle amplitude, encoder counts.
-const LINE_COUNTS: f64 = 0.5;
+const LINE_COUNTS: f64 = 1.5;
 /// The dither's lines, Hz.
-const DITHER: [f64; 3] = [0.25, 0.5, 0.75];
+const DITHER: [f64; 1] = [0.25];
 /// Each dither line's angle amplitude, encoder counts.
-const DITHER_COUNTS: f64 = 0.7;
+const DITHER_COUNTS: f64 = 1.0;
 
 /// One line of a joint's measured presliding response.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -82,7 +76,8 @@ pub struct ResponsePoint {
     /// Angle amplitude measured (encoder), rad.
     pub angle: f64,
     /// The friction's impedance `F / X` at `f` (the inertia, gravity and the other joint's
-    /// coupling removed with the fitted model), real part, N m/rad: `sigma0`.
+    /// coupling removed with the fitted model), real part, N m/rad: `sigma0`, as measured (the
+    /// linear fit's bias, which the identified parameters have removed, still in it).
     pub re: f64,
     /// Its imaginary part, N m/rad: `(sigma1 + sigma2) w`.
     pub im: f64,
@@ -97,14 +92,22 @@ pub struct Bristle {
     pub sigma0: f64,
     /// Presliding damping `sigma1 + sigma2`, N m s/rad.
     pub damping: f64,
-    /// 1-sigma of sigma0 from the fit's covariance with the measured noise, N m/rad.
+    /// 1-sigma of sigma0, N m/rad: the linear fit's Cramér-Rao bound and the estimator's scatter
+    /// under the model (sub-count start, loop noise) in quadrature (module doc, **Bound**).
     pub sigma0_sd: f64,
-    /// 1-sigma of the damping (so of sigma1), N m s/rad.
+    /// 1-sigma of the damping (so of sigma1), N m s/rad, as `sigma0_sd`.
     pub damping_sd: f64,
-    /// The fit's `chi^2 / dof` (both joints' lines): near 1 when the residuals are the noise.
+    /// `chi^2 / dof` of the measured angle lines (both joints') against the model's at the
+    /// identified parameters: near 1 when the model explains them to within their scatter.
     pub chi2_dof: f64,
+    /// `chi^2 / dof` of the linear fit (the window scatter as the noise): far above 1, the
+    /// linear model's error the correction removes.
+    pub linear_chi2_dof: f64,
+    /// The linear fit's bias under the model that was removed, `[sigma0, damping]`, N m/rad and
+    /// N m s/rad.
+    pub bias: [f64; 2],
     /// The largest bristle deflection, `sigma0 max|x - mean x| / Fs` (`z / z_ss` at the
-    /// break-away level), from the encoder.
+    /// break-away level), from the encoder, the joint's creep over the run included.
     pub peak_ratio: f64,
     /// The angle's RMS over the demodulated periods, encoder counts.
     pub angle_rms_counts: f64,
@@ -119,9 +122,9 @@ pub struct Bristle {
 /// The arm linearised about the hold: inertia `D` (kg m^2) and gravity Jacobian `K_g = dg/dq`
 /// (N m/rad).
 #[derive(Clone, Copy)]
-struct Mechanics {
-    d: Matrix2<f64>,
-    kg: Matrix2<f64>,
+pub(super) struct Mechanics {
+    pub(super) d: Matrix2<f64>,
+    pub(super) kg: Matrix2<f64>,
 }
 
 impl Mechanics {
@@ -143,7 +146,7 @@ impl Mechanics {
     }
 
     /// `K_g - w^2 D + diag(sigma0_i + j w d_i)`, N m/rad; `theta = [sigma0_0, d_0, sigma0_1, d_1]`.
-    fn impedance(&self, w: f64, theta: &[f64; 4]) -> [[C; 2]; 2] {
+    pub(super) fn impedance(&self, w: f64, theta: &[f64; 4]) -> [[C; 2]; 2] {
         let mut z = [[C::new(0.0, 0.0); 2]; 2];
         for (r, row) in z.iter_mut().enumerate() {
             for (c, e) in row.iter_mut().enumerate() {
@@ -155,41 +158,63 @@ impl Mechanics {
     }
 }
 
-/// One run's demodulated lines.
-struct Record {
-    joint: Joint,
-    mech: Mechanics,
+/// One run's demodulated lines and the measurements they came from.
+pub(super) struct Record {
+    pub(super) joint: Joint,
+    pub(super) mech: Mechanics,
     /// Line frequencies, Hz.
-    f: Vec<f64>,
-    /// Per period, per line: the excited joint's angle X, its torque T, the other's T_o.
-    lines: Vec<Vec<[C; 3]>>,
+    pub(super) f: Vec<f64>,
+    /// Per window, per line: the excited joint's angle X (rad), its torque T, the other's T_o
+    /// (N m).
+    pub(super) lines: Vec<Vec<[C; 3]>>,
     /// Largest `|x - mean x|` and RMS of the excited joint's angle, rad.
     peak: f64,
     rms: f64,
-    /// One encoder count, rad.
-    count: f64,
+    /// One encoder count of each joint, rad.
+    pub(super) count: [f64; 2],
     /// Simulated time, s.
     duration: f64,
+    /// The excitation, for demodulating a model's response the same way.
+    pub(super) plan: Plan,
+    /// The model's gravity at `q0`, N m (the hold the torques are measured against).
+    pub(super) hold: Vector2<f64>,
+    /// Every tick: time (s), both joints' measured torques `N Kt i_adc` (N m).
+    pub(super) t: Vec<f64>,
+    pub(super) tau: [Vec<f64>; 2],
+    /// The drive's tick, s.
+    pub(super) tick: f64,
+    /// Each joint's `N Kt`, N m/A.
+    pub(super) kt: [f64; 2],
+    /// The current loop's crossover, rad/s.
+    pub(super) current_bandwidth: f64,
+    /// The ADC noise, 1-sigma, A, from the measured currents' tick-to-tick differences.
+    pub(super) adc_noise: f64,
 }
 
 impl Record {
-    /// Line `k` averaged over the periods.
-    fn mean(&self, k: usize) -> [C; 3] {
-        let n = self.lines.len() as f64;
-        let mut m = [C::new(0.0, 0.0); 3];
-        for p in &self.lines {
-            for (a, b) in m.iter_mut().zip(p[k]) {
-                *a += b / n;
-            }
-        }
-        m
+    /// Line `k` averaged over the windows.
+    pub(super) fn mean(&self, k: usize) -> [C; 3] {
+        mean_of(&self.lines, k)
     }
+}
+
+/// Line `k` of `lines` (per window, per line) averaged over the windows.
+pub(super) fn mean_of<const N: usize>(lines: &[Vec<[C; N]>], k: usize) -> [C; N] {
+    let n = lines.len() as f64;
+    let mut m = [C::new(0.0, 0.0); N];
+    for p in lines {
+        for (a, b) in m.iter_mut().zip(p[k]) {
+            *a += b / n;
+        }
+    }
+    m
 }
 
 /// An excitation: segments in turn, each a sum of lines (Hz, N m, rad), over a slow dither
 /// (lines Hz, N m, on all the time); each segment settles, then `windows` windows of `window`
 /// s are demodulated at its lines.
-struct Plan {
+#[derive(Clone)]
+pub(super) struct Plan {
     segments: Vec<Vec<(f64, f64, f64)>>,
     dither: Vec<(f64, f64)>,
     window: f64,
@@ -205,6 +230,11 @@ impl Plan {
 
     fn duration(&self) -> f64 {
         self.settle.0 + self.segment_length() * self.segments.len() as f64
+    }
+
+    /// The lines' frequencies in order, Hz.
+    fn frequencies(&self) -> Vec<f64> {
+        self.segments.iter().flatten().map(|l| l.0).collect()
     }
 }
 
@@ -247,7 +277,10 @@ fn excite(sc: &Scenario, joint: Joint, plan: &Plan) -> Result<Record, Failure> {
             };
             let ts = t - t0 - k * seg;
             i_hold
-                + dither.iter().map(|&(w, a)| a * (w * t).sin()).sum::<f64>()
+                + dither
+                    .iter()
+                    .map(|&(w, a)| a * triangle(w * t))
+                    .sum::<f64>()
                 + lines.map_or(0.0, |l| {
                     l.iter().map(|&(w, a, p)| a * (w * ts + p).sin()).sum()
                 })
@@ -264,32 +297,83 @@ fn excite(sc: &Scenario, joint: Joint, plan: &Plan) -> Result<Record, Failure> {
     );
     let x_mean = q[j] - x_ref;
     let (mut peak, mut sq) = (0.0f64, 0.0);
-    let mut f = Vec::new();
-    let mut first = Vec::new();
-    for l in &plan.segments {
-        first.push(f.len());
-        f.extend(l.iter().map(|x| x.0));
-    }
-    let mut out = vec![vec![[C::new(0.0, 0.0); 3]; f.len()]; plan.windows];
-    let mut samples = vec![vec![0usize; f.len()]; plan.windows];
     for r in &used {
         let x = angle(r, j) - x_ref;
         peak = peak.max((x - x_mean).abs());
         sq += (x - x_mean) * (x - x_mean);
-        let s = ((r.t - t0) / seg).floor() as usize;
-        let ts = r.t - t0 - s as f64 * seg - plan.settle.1;
+    }
+    let t: Vec<f64> = rows.iter().map(|r| r.t).collect();
+    let lines = demodulate(plan, &t, |k| {
+        let r = &rows[k];
+        [
+            angle(r, j) - x_ref,
+            kt[j] * r.measured[j][2],
+            kt[o] * r.measured[o][2],
+        ]
+    });
+    let tau = [0, 1].map(|i| rows.iter().map(|r| kt[i] * r.measured[i][2]).collect());
+    // tick-to-tick differences of the excited joint's ADC current: 2 sigma^2 of its white
+    // noise (the loop leaves the noise above its crossover in the measurement)
+    let di: Vec<f64> = rows
+        .windows(2)
+        .map(|w| w[1].measured[j][2] - w[0].measured[j][2])
+        .collect();
+    let adc_noise = (di.iter().map(|d| d * d).sum::<f64>() / (2.0 * di.len().max(1) as f64)).sqrt();
+    let tick = sc.simulation.tick;
+    Ok(Record {
+        joint,
+        mech: Mechanics::at(sc, &q)?,
+        f: plan.frequencies(),
+        lines,
+        peak,
+        rms: (sq / n_used).sqrt(),
+        count: [count(sc, Joint::Shoulder), count(sc, Joint::Elbow)],
+        duration,
+        plan: plan.clone(),
+        hold: plant.arm().gravity(&q0),
+        t,
+        tau,
+        tick,
+        kt,
+        current_bandwidth: TAU * sc.control.current_bandwidth_hz,
+        adc_noise,
+    })
+}
+
+/// The plan's windows demodulated at their segment's lines: per window, per line, the complex
+/// amplitude `2/n sum v_k exp(-j 2 pi f t_k)` of each channel of `v(k)` (sample `k` at `t[k]`).
+pub(super) fn demodulate<const N: usize>(
+    plan: &Plan,
+    t: &[f64],
+    v: impl Fn(usize) -> [f64; N],
+) -> Vec<Vec<[C; N]>> {
+    use std::f64::consts::TAU;
+    let (t0, seg) = (plan.settle.0, plan.segment_length());
+    let mut first = Vec::new();
+    let mut n = 0;
+    for l in &plan.segments {
+        first.push(n);
+        n += l.len();
+    }
+    let mut out = vec![vec![[C::new(0.0, 0.0); N]; n]; plan.windows];
+    let mut samples = vec![vec![0usize; n]; plan.windows];
+    for (k, &tk) in t.iter().enumerate() {
+        if tk < t0 {
+            continue;
+        }
+        let s = ((tk - t0) / seg).floor() as usize;
+        let ts = tk - t0 - s as f64 * seg - plan.settle.1;
         if s >= plan.segments.len() || ts < 0.0 {
             continue;
         }
         let m = ((ts / plan.window) as usize).min(plan.windows - 1);
-        let v = [x, kt[j] * r.measured[j][2], kt[o] * r.measured[o][2]];
+        let vk = v(k);
         for (i, &(fl, _, _)) in plan.segments[s].iter().enumerate() {
-            let k = first[s] + i;
-            let e = C::from_polar(1.0, -TAU * fl * r.t);
-            for (a, b) in out[m][k].iter_mut().zip(v) {
+            let e = C::from_polar(1.0, -TAU * fl * tk);
+            for (a, b) in out[m][first[s] + i].iter_mut().zip(vk) {
                 *a += e * b;
             }
-            samples[m][k] += 1;
+            samples[m][first[s] + i] += 1;
         }
     }
     for (p, c) in out.iter_mut().zip(&samples) {
@@ -299,16 +383,13 @@ fn excite(sc: &Scenario, joint: Joint, plan: &Plan) -> Result<Record, Failure> {
             }
         }
     }
-    Ok(Record {
-        joint,
-        mech: Mechanics::at(sc, &q)?,
-        f,
-        lines: out,
-        peak,
-        rms: (sq / n_used).sqrt(),
-        count: count(sc, joint),
-        duration,
-    })
+    out
+}
+
+/// The unit triangle wave of phase `p` (rad): 0 at 0, 1 at pi/2, -1 at 3 pi/2, period 2 pi.
+fn triangle(p: f64) -> f64 {
+    let x = (p / std::f64::consts::TAU + 0.25).rem_euclid(1.0);
+    4.0 * (x - 0.5).abs() - 1.0
 }
 
 /// One encoder count at `joint`, rad.
@@ -394,154 +475,47 @@ fn experiment(sc: &Scenario, joint: Joint, fs: f64) -> Result<Record, Failure> {
     Ok(main)
 }
 
-/// Residuals `(T - T_model) / X` of `rec`'s line `k` means (or of period `m`), N m/rad.
-fn residual(rec: &Record, k: usize, v: [C; 3], theta: &[f64; 4]) -> C {
-    let (j, o) = (rec.joint.index(), 1 - rec.joint.index());
-    let z = rec.mech.impedance(std::f64::consts::TAU * rec.f[k], theta);
-    let [x, t, t_o] = v;
-    let x_o = (t_o - z[o][j] * x) / z[o][o];
-    (t - z[j][j] * x - z[j][o] * x_o) / x
-}
-
-/// Fit both joints' bristles to both records; `fs`: each joint's break-away torque, N m.
-fn fit(recs: &[Record; 2], fs: [f64; 2]) -> Result<[Bristle; 2], Failure> {
-    use std::f64::consts::TAU;
-    // start: each joint alone (no coupling), a linear fit per joint
-    let mut theta = [0.0; 4];
-    for rec in recs {
-        let j = rec.joint.index();
-        let (mut s, mut ws, mut d, mut wd) = (0.0, 0.0, 0.0, 0.0);
-        for k in 0..rec.f.len() {
-            let w = TAU * rec.f[k];
-            let [x, t, _] = rec.mean(k);
-            let y = t / x - (rec.mech.kg[(j, j)] - w * w * rec.mech.d[(j, j)]);
-            s += y.re;
-            ws += 1.0;
-            d += y.im * w;
-            wd += w * w;
-        }
-        theta[2 * j] = s / ws;
-        theta[2 * j + 1] = d / wd;
-    }
-    // each line's variance (of the complex mean): period scatter of T_m - T_o,m c - y X_m
-    let variance = |theta: &[f64; 4]| -> Vec<Vec<f64>> {
-        recs.iter()
-            .map(|rec| {
-                let m = rec.lines.len() as f64;
-                (0..rec.f.len())
-                    .map(|k| {
-                        let mean = rec.mean(k);
-                        let r0 = residual(rec, k, mean, theta);
-                        let s: f64 = rec
-                            .lines
-                            .iter()
-                            .map(|p| {
-                                ((residual(rec, k, p[k], theta) - r0) * p[k][0] / mean[0])
-                                    .norm_sqr()
-                            })
-                            .sum();
-                        s / (m * (m - 1.0))
-                    })
-                    .collect()
-            })
-            .collect()
-    };
-    let var = variance(&theta);
-    let resid = |theta: &[f64; 4]| -> DVector<f64> {
-        let mut r = Vec::new();
-        for (rec, var) in recs.iter().zip(&var) {
-            for (k, v) in var.iter().enumerate() {
-                let e = residual(rec, k, rec.mean(k), theta) / (0.5 * v).sqrt();
-                r.push(e.re);
-                r.push(e.im);
+/// Both joints' bristles (each run in turn, fitted together: the coupling through the arm's
+/// inertia brings in the other joint's); `statics`: each joint's static friction from the
+/// Stribeck fit (Fs is the pilot's scale and the deflection ratio's reference).
+pub fn bristles(sc: &Scenario, statics: [Statics; 2]) -> Result<[Bristle; 2], Failure> {
+    let recs = [
+        experiment(sc, Joint::Shoulder, statics[0].fs)?,
+        experiment(sc, Joint::Elbow, statics[1].fs)?,
+    ];
+    let lin = linear::fit(&recs, [&recs[0].lines, &recs[1].lines])?;
+    let cor = model::correct(&recs, &statics, &lin.theta)?;
+    // the Cramér-Rao 1-sigma from the lines' window scatter and the estimator's scatter under
+    // the model in quadrature, the bias's own (its mean over DRAWS) added, scaled by the model's
+    // chi^2 where the model does not explain the measured lines
+    let scale = ((1.0 + 1.0 / model::DRAWS as f64) * cor.chi2_dof.max(1.0)).sqrt();
+    let bound = |i: usize| scale * lin.fisher_sd[i].hypot(cor.spread[i]);
+    let out: Vec<Bristle> = recs
+        .iter()
+        .zip(&lin.var)
+        .map(|(rec, var)| {
+            let j = rec.joint.index();
+            let sd: Vec<f64> = var.iter().map(|v| (0.5 * v).sqrt()).collect();
+            let q = rec.count[j];
+            let (a, b) = (2 * j, 2 * j + 1);
+            Bristle {
+                sigma0: cor.theta[a],
+                damping: cor.theta[b],
+                sigma0_sd: bound(a),
+                damping_sd: bound(b),
+                chi2_dof: cor.chi2_dof,
+                linear_chi2_dof: lin.chi2_dof,
+                bias: [cor.bias[a], cor.bias[b]],
+                peak_ratio: cor.theta[a] * rec.peak / statics[j].fs,
+                angle_rms_counts: rec.rms / q,
+                count: q,
+                duration: rec.duration,
+                points: linear::points(rec, &cor.theta, &sd),
             }
-        }
-        DVector::from_vec(r)
-    };
-    let jac = |theta: &[f64; 4]| -> DMatrix<f64> {
-        let r0 = resid(theta);
-        let mut jm = DMatrix::zeros(r0.len(), 4);
-        for i in 0..4 {
-            let h = 1e-6 * theta[i].abs().max(1.0);
-            let mut tp = *theta;
-            tp[i] += h;
-            jm.set_column(i, &((resid(&tp) - &r0) / h));
-        }
-        jm
-    };
-    for _ in 0..20 {
-        let r = resid(&theta);
-        let jm = jac(&theta);
-        let Some(step) = (jm.transpose() * &jm).lu().solve(&(-(jm.transpose() * r))) else {
-            break;
-        };
-        for (t, s) in theta.iter_mut().zip(step.iter()) {
-            *t += s;
-        }
-        if step
-            .iter()
-            .zip(theta)
-            .all(|(s, t)| s.abs() <= 1e-10 * t.abs())
-        {
-            break;
-        }
-    }
-    let r = resid(&theta);
-    let jm = jac(&theta);
-    let dof = (r.len() as f64 - 4.0).max(1.0);
-    let chi2_dof = r.norm_squared() / dof;
-    let Some(cov) = (jm.transpose() * &jm).try_inverse() else {
-        return Err(Failure::Refused(
-            "presliding fit: the lines do not determine sigma0 and sigma1 (singular information)"
-                .into(),
-        ));
-    };
-    let scale = chi2_dof.max(1.0).sqrt();
-    let out = recs.iter().zip(&var).map(|(rec, var)| {
-        let j = rec.joint.index();
-        let points = (0..rec.f.len())
-            .map(|k| {
-                let mean = rec.mean(k);
-                let y = residual(rec, k, mean, &theta)
-                    + C::new(theta[2 * j], TAU * rec.f[k] * theta[2 * j + 1]);
-                ResponsePoint {
-                    f: rec.f[k],
-                    torque: mean[1].norm(),
-                    angle: mean[0].norm(),
-                    re: y.re,
-                    im: y.im,
-                    sd: (0.5 * var[k]).sqrt(),
-                }
-            })
-            .collect();
-        let q = rec.count;
-        Bristle {
-            sigma0: theta[2 * j],
-            damping: theta[2 * j + 1],
-            sigma0_sd: scale * cov[(2 * j, 2 * j)].sqrt(),
-            damping_sd: scale * cov[(2 * j + 1, 2 * j + 1)].sqrt(),
-            chi2_dof,
-            peak_ratio: theta[2 * j] * rec.peak / fs[j],
-            angle_rms_counts: rec.rms / q,
-            count: q,
-            duration: rec.duration,
-            points,
-        }
-    });
-    let v: Vec<Bristle> = out.collect();
-    let [a, b]: [Bristle; 2] = v
+        })
+        .collect();
+    let [a, b]: [Bristle; 2] = out
         .try_into()
         .map_err(|_| Failure::Refused("presliding fit: two joints expected".into()))?;
     Ok([a, b])
-}
-
-/// Both joints' bristles (each run in turn, fitted together: the coupling through the arm's
-/// inertia brings in the other joint's); `fs`: each joint's break-away torque, N m (the
-/// pilot's scale and the deflection ratio's reference).
-pub fn bristles(sc: &Scenario, fs: [f64; 2]) -> Result<[Bristle; 2], Failure> {
-    let recs = [
-        experiment(sc, Joint::Shoulder, fs[0])?,
-        experiment(sc, Joint::Elbow, fs[1])?,
-    ];
-    fit(&recs, fs)
 }
