@@ -26,6 +26,15 @@
 //! * mechanical, `J ω̇ = N Kt i - g(q) - Fc sgn ω - b ω` above `min_speed` (no reversal inside
 //!   the window): `N (ī - i_off) = (J Δω/T + b ω̄ + Fc sgn ω + ḡ) / Kt`, linear in
 //!   `(J/Kt, b/Kt, Fc/Kt, 1/Kt)`: the model gravity is the known torque that scales Kt.
+//!   Windows that begin within `transient_time` of a corner of the speed profile are left
+//!   out: in the speed loop's transient the speed estimate lags the speed, and `J Δω/T` with
+//!   the lagged `Δω` is wrong by several N m on a 9 kg m² joint, more than the friction;
+//! * friction, from the four constant-speed runs (`run_margin` off both ends: the speed has
+//!   settled, and a level's two runs cover the same angles): per run the integral balance
+//!   `ȳ = Kt/Kt0 mean(N Kt0 (ī - i_off) - g) + (Kt/Kt0 - 1) ḡ - J Δω/T = Fc sgn v + b v̄ + G(q)`
+//!   with the fitted Kt and J (`G` what the gravity model misses), and per level the half
+//!   difference of the `+v` and `-v` runs `(ȳ₊ - ȳ₋)/2 = Fc + b (v̄₊ - v̄₋)/2`, where gravity
+//!   and its model's error cancel; the two levels give b and Fc.
 //!
 //! Each window adds one row `x` and target `y` to the normal equations `Σ x xᵀ θ = Σ x y`
 //! (regressors scaled by the nominal motor so that every column is of order one in f32), solved
@@ -105,6 +114,14 @@ pub struct MotorIdConfig {
     pub run_time: f32,
     /// Speed below which a window is left out of the mechanical fit, rad/s, `> 0`.
     pub min_speed: f32,
+    /// Time after each corner of the speed profile (a ramp's start and end) that the
+    /// mechanical fit leaves out, s, in `[0, run_time / 4]`: the speed loop's transient, in
+    /// which the speed estimate's lag makes `Δω` wrong.
+    pub transient_time: f32,
+    /// Time off each end of a constant-speed run that the friction estimate leaves out, s, in
+    /// `[0, run_time / 4]`: what is left is the part of the run where the speed has settled,
+    /// and a level's two runs cover the same angles.
+    pub run_margin: f32,
     /// Ticks per electrical window, `>= 2`.
     pub electrical_window: u32,
     /// Ticks per mechanical window, `>= 2`.
@@ -118,7 +135,8 @@ impl MotorIdConfig {
     /// The SPEC motor on a joint of inertia `joint_inertia` (kg m^2) at 20 kHz: 20 A, hold
     /// 0.2 s, 20 pairs of ±5 A steps of 10 ms, runs at 0.3 and 0.8 rad/s for 0.5 s each with
     /// ramps at `0.25 N Kt I_max / J0` (at most 30 rad/s^2), windows of 1 ms (electrical)
-    /// and 10 ms (mechanical), fit above 0.05 rad/s, no temperature reference.
+    /// and 10 ms (mechanical), fit above 0.05 rad/s and 20 ms past each corner of the speed
+    /// profile, friction from the runs' middle 0.3 s, no temperature reference.
     pub fn spec_default(joint_inertia: f32) -> Self {
         let nominal = MotorParams::SPEC_DEFAULT;
         let a = 0.25 * nominal.joint_torque_constant() * 20.0 / joint_inertia;
@@ -135,6 +153,8 @@ impl MotorIdConfig {
             acceleration: if a < 30.0 { a } else { 30.0 },
             run_time: 0.5,
             min_speed: 0.05,
+            transient_time: 0.02,
+            run_margin: 0.1,
             electrical_window: 20,
             mechanical_window: 200,
             thermal: None,
@@ -170,7 +190,8 @@ pub enum MotorIdFault {
     Electrical,
     /// The back-EMF fit was singular or gave a non-positive Ke.
     BackEmf,
-    /// The mechanical fit was singular or gave a non-positive Kt or J.
+    /// The mechanical fit was singular or gave a non-positive Kt or J, or a constant-speed
+    /// run was empty.
     Mechanical,
 }
 
@@ -247,9 +268,9 @@ pub struct MotorEstimate {
     pub torque_constant: f32,
     /// Inertia at the joint (links and reflected rotor, the other joint held), kg m^2.
     pub joint_inertia: f32,
-    /// Viscous damping at the joint, N m s/rad.
+    /// Viscous damping at the joint, N m s/rad (from the constant-speed runs).
     pub damping: f32,
-    /// Coulomb friction at the joint, N m.
+    /// Coulomb friction at the joint, N m (from the constant-speed runs).
     pub coulomb: f32,
 }
 
@@ -365,6 +386,76 @@ struct Closed {
     sign: Option<f32>,
 }
 
+/// One constant-speed run's sums: the torque residual and gravity per tick, the run's first
+/// and last angle, and the speed summed over its first and its last mechanical window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Run {
+    /// Ticks summed (after the first).
+    ticks: u32,
+    /// `Σ N Kt0 (ī - i_off) - g`, N m.
+    residual: f32,
+    /// `Σ g`, N m.
+    gravity: f32,
+    started: bool,
+    start_position: f32,
+    position: f32,
+    /// `Σ ω` over the first window, rad/s, and its ticks.
+    start_speed: f32,
+    start_ticks: u32,
+    /// `Σ ω` over the last window, rad/s, and its ticks.
+    end_speed: f32,
+    end_ticks: u32,
+}
+
+impl Run {
+    const EMPTY: Self = Self {
+        ticks: 0,
+        residual: 0.0,
+        gravity: 0.0,
+        started: false,
+        start_position: 0.0,
+        position: 0.0,
+        start_speed: 0.0,
+        start_ticks: 0,
+        end_speed: 0.0,
+        end_ticks: 0,
+    };
+
+    /// Add the interval ending at `x` with residual `e` (N m); the first call only marks the
+    /// start. `first`, `last`: the tick is in the run's first, last window.
+    fn add(&mut self, x: &MotorIdInputs, e: f32, first: bool, last: bool) {
+        if self.started {
+            self.ticks = self.ticks.saturating_add(1);
+            self.residual += e;
+            self.gravity += x.gravity;
+        } else {
+            self.started = true;
+            self.start_position = x.position;
+        }
+        self.position = x.position;
+        if first {
+            self.start_speed += x.velocity;
+            self.start_ticks = self.start_ticks.saturating_add(1);
+        }
+        if last {
+            self.end_speed += x.velocity;
+            self.end_ticks = self.end_ticks.saturating_add(1);
+        }
+    }
+
+    /// `(mean residual, mean gravity, Δω, mean speed Δq/T)` over the run of `h`-tick ticks
+    /// (N m, N m, rad/s, rad/s); `None` if it is empty.
+    fn means(&self, h: f32) -> Option<(f32, f32, f32, f32)> {
+        if self.ticks == 0 || self.start_ticks == 0 || self.end_ticks == 0 {
+            return None;
+        }
+        let n = self.ticks as f32;
+        let dw = self.end_speed / self.end_ticks as f32 - self.start_speed / self.start_ticks as f32;
+        let v = (self.position - self.start_position) / (n * h);
+        Some((self.residual / n, self.gravity / n, dw, v))
+    }
+}
+
 impl Window {
     const fn at(x: &MotorIdInputs) -> Self {
         Self {
@@ -422,6 +513,10 @@ pub struct MotorId {
     ramp_ticks: [u32; 2],
     level_ticks: [u32; 2],
     run_ticks: u32,
+    /// `transient_time` in ticks.
+    guard_ticks: u32,
+    /// `run_margin` in ticks.
+    margin_ticks: u32,
 }
 
 /// Ticks in `t` seconds at tick `h`, rounded; `None` outside `[1, 2^24]` (the f32 profile is
@@ -446,6 +541,9 @@ impl MotorId {
             check::positive(v, "speeds")?;
             check::require(v > min, "speeds")?;
         }
+        // b and Fc are separated by the two run speeds
+        let [v0, v1] = cfg.speeds;
+        check::require((v1 - v0).abs() >= 0.1 * v0.max(v1), "speeds")?;
         let n = |t: f32, name| {
             check::positive(t, name)?;
             ticks(t, h).ok_or(ConfigError::new(crate::ErrorKind::OutOfRange, name))
@@ -453,6 +551,11 @@ impl MotorId {
         let settle_ticks = n(cfg.settle_time, "settle_time")?;
         let step_ticks = n(cfg.step_time, "step_time")?;
         let run_ticks = n(cfg.run_time, "run_time")?;
+        check::within(cfg.transient_time, 0.0, 0.25 * cfg.run_time, "transient_time")?;
+        check::within(cfg.run_margin, 0.0, 0.25 * cfg.run_time, "run_margin")?;
+        // each at most run_ticks / 4 + 1 <= 2^22 + 1: exact in u32
+        let guard_ticks = libm::roundf(cfg.transient_time / h) as u32;
+        let margin_ticks = libm::roundf(cfg.run_margin / h) as u32;
         check::require(
             cfg.step_pairs >= 2 && cfg.step_pairs <= 1 << 16,
             "step_pairs",
@@ -503,6 +606,8 @@ impl MotorId {
             ramp_ticks,
             level_ticks: [l0, l1],
             run_ticks,
+            guard_ticks,
+            margin_ticks,
         })
     }
 
@@ -528,6 +633,9 @@ impl MotorId {
             electrical: LeastSquares::EMPTY,
             back_emf: LeastSquares::EMPTY,
             mechanical: LeastSquares::EMPTY,
+            piece: 0,
+            corner: 0,
+            runs: [Run::EMPTY; 4],
             temperature_sum: 0.0,
             temperature_ticks: 0,
             fit: None,
@@ -564,6 +672,63 @@ impl MotorId {
             let x = -v + dv * (t - 3 * r - 2 * n) as f32;
             if x > 0.0 { 0.0 } else { x }
         }
+    }
+
+    /// Where `tick` (ticks into the Motion state) is on the profile of
+    /// [`MotorId::speed_reference`]: `(level, piece, ticks to the piece's end)`, pieces `0..=4`
+    /// (ramp to `+v`, run at `+v`, ramp to `-v`, run at `-v`, ramp to 0); level 2 past the end.
+    fn piece(&self, tick: u32) -> (u32, u32, u32) {
+        let (mut t, mut k) = (tick, 0usize);
+        if t >= self.level_ticks[0] {
+            t -= self.level_ticks[0];
+            k = 1;
+            if t >= self.level_ticks[1] {
+                return (2, 0, 0);
+            }
+        }
+        let (r, n) = (self.ramp_ticks[k], self.run_ticks);
+        // the level's corners; 4 r + 2 n fits u32 (validated)
+        let ends = [r, r + n, 3 * r + n, 3 * r + 2 * n, 4 * r + 2 * n];
+        let mut piece = 0;
+        let mut end = ends[4];
+        for (p, &e) in ends.iter().enumerate().rev() {
+            if t < e {
+                piece = p as u32;
+                end = e;
+            }
+        }
+        (k as u32, piece, end.saturating_sub(t))
+    }
+
+    /// Damping and Coulomb level from the four constant-speed runs, `(b, Fc)`, N m s/rad and
+    /// N m, with the fitted `κ = Kt/Kt0` and `J` (kg m^2). Per run, with `e = N Kt0 (ī - i_off)
+    /// - g` summed over it, the torque balance in integral form over its length `T`:
+    ///
+    /// `ȳ = κ ē + (κ - 1) ḡ - J Δω/T = Fc sgn v + b v̄ + G(q)`
+    ///
+    /// (`G` what the gravity model misses at the pose; `Δω` between the mean speeds of the
+    /// run's first and last mechanical windows, which averages the estimate's noise: once the
+    /// speed has settled the term is a correction of a few mN m). A level's two runs cover the same
+    /// angles at opposite speeds, so `G` cancels in their half difference:
+    /// `D = (ȳ₊ - ȳ₋)/2 = Fc + b V`, `V = (v̄₊ - v̄₋)/2`, and the two levels give
+    /// `b = (D₁ - D₀)/(V₁ - V₀)`, `Fc = D₀ - b V₀`. `None` if a run is empty or the result is
+    /// not finite.
+    fn friction(&self, runs: &[Run; 4], kappa: f32, j: f32) -> Option<(f32, f32)> {
+        let h = self.cfg.tick_period;
+        let mean = |r: &Run| -> Option<(f32, f32)> {
+            let (e, g, dw, v) = r.means(h)?;
+            let t = r.ticks as f32 * h;
+            Some((kappa * e + (kappa - 1.0) * g - j * dw / t, v))
+        };
+        let [p0, m0, p1, m1] = runs;
+        let level = |p: &Run, m: &Run| -> Option<(f32, f32)> {
+            let ((yp, vp), (ym, vm)) = (mean(p)?, mean(m)?);
+            Some((0.5 * (yp - ym), 0.5 * (vp - vm)))
+        };
+        let ((d0, w0), (d1, w1)) = (level(p0, m0)?, level(p1, m1)?);
+        let b = (d1 - d0) / (w1 - w0);
+        let fc = d0 - b * w0;
+        (b.is_finite() && fc.is_finite()).then_some((b, fc))
     }
 
     fn hold_torque(&self, gravity: f32) -> f32 {
@@ -682,6 +847,8 @@ impl MotorId {
                     st.tick = 0;
                     st.electrical_window = Some(Window::at(x));
                     st.mechanical_window = Some(Window::at(x));
+                    st.piece = 0;
+                    st.corner = 0;
                 }
             }
             Phase::Motion => {
@@ -690,6 +857,13 @@ impl MotorId {
                     return;
                 };
                 let min = self.cfg.min_speed;
+                let (level, piece, left) = self.piece(st.tick);
+                let at = 5 * level + piece;
+                if at != st.piece {
+                    st.piece = at;
+                    st.corner = st.tick;
+                }
+                let since = st.tick.saturating_sub(st.corner);
                 let closed = st
                     .electrical_window
                     .as_mut()
@@ -703,6 +877,8 @@ impl MotorId {
                     .mechanical_window
                     .as_mut()
                     .and_then(|w| w.add(x, i0, self.cfg.mechanical_window, h, min));
+                // the window began after the last corner's transient
+                let settled = since >= self.guard_ticks.saturating_add(self.cfg.mechanical_window);
                 if let Some(Closed {
                     sign: Some(s),
                     current,
@@ -710,12 +886,25 @@ impl MotorId {
                     speed,
                     acceleration,
                     ..
-                }) = closed
+                }) = closed.filter(|_| settled)
                 {
                     // ī - i_off = (J Δω/T + b ω̄ + Fc sgn + ḡ) / (N Kt), columns in amperes
                     let j0 = self.cfg.joint_inertia;
                     let row = [j0 * acceleration / nkt, speed / nkt, s / nkt, gravity / nkt];
                     st.mechanical.add(&row, current - fit.current_offset);
+                }
+                // the runs at constant speed, run_margin off both ends:
+                // e = N Kt0 (ī - i_off) - g per tick
+                let inside = since >= self.margin_ticks && left > self.margin_ticks;
+                if (piece == 1 || piece == 3) && inside {
+                    let e = nkt * (0.5 * (i0 + x.current) - fit.current_offset) - x.gravity;
+                    let k = (2 * level + piece / 2) as usize;
+                    let w = self.cfg.mechanical_window;
+                    let first = since < self.margin_ticks.saturating_add(w);
+                    let last = left <= self.margin_ticks.saturating_add(w);
+                    if let Some(r) = st.runs.get_mut(k) {
+                        r.add(x, e, first, last);
+                    }
                 }
                 let total = self.level_ticks[0] + self.level_ticks[1];
                 if st.tick >= total {
@@ -767,7 +956,8 @@ impl MotorId {
             st.phase = Phase::Failed(MotorIdFault::BackEmf);
             return;
         }
-        let Some([a, b, f, g]) = st.mechanical.solve() else {
+        // b and Fc of this fit carry the acceleration's errors; the runs' are kept
+        let Some([a, _, _, g]) = st.mechanical.solve() else {
             st.phase = Phase::Failed(MotorIdFault::Mechanical);
             return;
         };
@@ -778,13 +968,17 @@ impl MotorId {
             st.phase = Phase::Failed(MotorIdFault::Mechanical);
             return;
         }
+        let Some((b, fc)) = self.friction(&st.runs, 1.0 / g, j) else {
+            st.phase = Phase::Failed(MotorIdFault::Mechanical);
+            return;
+        };
         st.estimate = Some(MotorEstimate {
             electrical: fit,
             back_emf_constant: ke,
             torque_constant: kt,
             joint_inertia: j,
-            damping: b / g,
-            coulomb: f / g,
+            damping: b,
+            coulomb: fc,
         });
         st.phase = Phase::Done;
     }
@@ -802,6 +996,12 @@ pub struct MotorIdState {
     electrical: LeastSquares<4>,
     back_emf: LeastSquares<2>,
     mechanical: LeastSquares<4>,
+    /// The profile piece of the last tick, `5 level + piece` ([`MotorId::piece`]).
+    piece: u32,
+    /// The tick of the profile's last corner.
+    corner: u32,
+    /// The constant-speed runs: `+v0, -v0, +v1, -v1`.
+    runs: [Run; 4],
     temperature_sum: f32,
     temperature_ticks: u32,
     fit: Option<ElectricalEstimate>,
@@ -865,6 +1065,26 @@ mod tests {
             ..base
         });
         assert_eq!((e.field, e.kind), ("run_time", ErrorKind::OutOfRange));
+        let e = field(MotorIdConfig {
+            speeds: [0.8, 0.78],
+            ..base
+        });
+        assert_eq!((e.field, e.kind), ("speeds", ErrorKind::OutOfRange));
+        let e = field(MotorIdConfig {
+            transient_time: -1e-3,
+            ..base
+        });
+        assert_eq!((e.field, e.kind), ("transient_time", ErrorKind::OutOfRange));
+        let e = field(MotorIdConfig {
+            run_margin: 0.2,
+            ..base
+        });
+        assert_eq!((e.field, e.kind), ("run_margin", ErrorKind::OutOfRange));
+        let e = field(MotorIdConfig {
+            run_margin: f32::NAN,
+            ..base
+        });
+        assert_eq!((e.field, e.kind), ("run_margin", ErrorKind::NonFinite));
         let mut n = base;
         n.nominal.inductance = -1.0;
         assert_eq!(field(n).scope, Some("nominal"));
@@ -965,6 +1185,8 @@ mod tests {
                 step_time: 1e-3,
                 step_pairs: 2,
                 run_time: 1e-3,
+                transient_time: 2e-4,
+                run_margin: 2e-4,
                 ..MotorIdConfig::spec_default(1.0)
             };
             let id = MotorId::new(&cfg).unwrap();

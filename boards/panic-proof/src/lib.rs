@@ -1292,6 +1292,8 @@ impl Harness {
                 speeds: [o.near(0.3, 0.3), o.near(0.8, 0.8)],
                 acceleration: o.near(30.0, 30.0),
                 run_time: o.near(0.01, 0.01),
+                transient_time: o.near(2e-3, 2e-3),
+                run_margin: o.near(2e-3, 2e-3),
                 min_speed: o.near(0.05, 0.05),
                 electrical_window: o.u32() % 64,
                 mechanical_window: o.u32() % 256,
