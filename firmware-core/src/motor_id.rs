@@ -443,14 +443,15 @@ impl Run {
         }
     }
 
-    /// `(mean residual, mean gravity, Δω, mean speed Δq/T)` over the run of `h`-tick ticks
-    /// (N m, N m, rad/s, rad/s); `None` if it is empty.
+    /// `(mean residual, mean gravity, Δω, mean speed Δq/T)` over the run at tick `h` (s):
+    /// N m, N m, rad/s, rad/s; `None` if it is empty.
     fn means(&self, h: f32) -> Option<(f32, f32, f32, f32)> {
         if self.ticks == 0 || self.start_ticks == 0 || self.end_ticks == 0 {
             return None;
         }
         let n = self.ticks as f32;
-        let dw = self.end_speed / self.end_ticks as f32 - self.start_speed / self.start_ticks as f32;
+        let dw =
+            self.end_speed / self.end_ticks as f32 - self.start_speed / self.start_ticks as f32;
         let v = (self.position - self.start_position) / (n * h);
         Some((self.residual / n, self.gravity / n, dw, v))
     }
@@ -551,7 +552,12 @@ impl MotorId {
         let settle_ticks = n(cfg.settle_time, "settle_time")?;
         let step_ticks = n(cfg.step_time, "step_time")?;
         let run_ticks = n(cfg.run_time, "run_time")?;
-        check::within(cfg.transient_time, 0.0, 0.25 * cfg.run_time, "transient_time")?;
+        check::within(
+            cfg.transient_time,
+            0.0,
+            0.25 * cfg.run_time,
+            "transient_time",
+        )?;
         check::within(cfg.run_margin, 0.0, 0.25 * cfg.run_time, "run_margin")?;
         // each at most run_ticks / 4 + 1 <= 2^22 + 1: exact in u32
         let guard_ticks = libm::roundf(cfg.transient_time / h) as u32;
@@ -701,8 +707,9 @@ impl MotorId {
     }
 
     /// Damping and Coulomb level from the four constant-speed runs, `(b, Fc)`, N m s/rad and
-    /// N m, with the fitted `κ = Kt/Kt0` and `J` (kg m^2). Per run, with `e = N Kt0 (ī - i_off)
-    /// - g` summed over it, the torque balance in integral form over its length `T`:
+    /// N m, with the fitted `κ = Kt/Kt0` and `J` (kg m^2). Per run, with the residual
+    /// `e = N Kt0 (ī - i_off) - g` summed over it, the torque balance in integral form over its
+    /// length `T`:
     ///
     /// `ȳ = κ ē + (κ - 1) ḡ - J Δω/T = Fc sgn v + b v̄ + G(q)`
     ///

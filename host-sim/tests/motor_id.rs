@@ -15,15 +15,24 @@ fn rel(a: f32, b: f64) -> f64 {
 fn check(r: &MotorIdentified) {
     let (e, t) = (&r.estimate, &r.truth);
     let j = r.joint;
-    // the figures: R, L, Kt within 2 %, J within 5 % (measured: at most 0.16 % for
-    // R, L, Ke, Kt and 0.6 % for J; a fit that lost the ADC offset or the back-EMF term in
-    // the steps misses R by several %)
+    // the figures: R, L, Kt within 2 %, J within 5 % (measured: at most 0.35 % for
+    // R, L, Ke, Kt and 0.8 % for J over seeds 1 to 8; a fit that lost the ADC offset or the
+    // back-EMF term in the steps misses R by several %)
+    //
+    // damping and Coulomb level against the plant's LuGre (sigma2 0.3 N m s/rad, Fc 0.285 N m,
+    // the motor's own viscous friction 0) within 5 %: over seeds 1 to 8 both joints within
+    // 1.2 %, with the nominal motor 20 % off within 1.7 %. The former single fit with the
+    // acceleration through the speed loop's transients gave -44 % / +44 % on b and -26 % /
+    // -113 % on Fc; pairing the runs with only 20 ms off their ends (the speed still
+    // settling) +8 % on the shoulder's Fc.
     let cases = [
         ("R", rel(e.electrical.resistance, t.resistance), 0.02),
         ("L", rel(e.electrical.inductance, t.inductance), 0.02),
         ("Ke", rel(e.back_emf_constant, t.back_emf_constant), 0.02),
         ("Kt", rel(e.torque_constant, t.torque_constant), 0.02),
         ("J", rel(e.joint_inertia, t.joint_inertia), 0.05),
+        ("b", rel(e.damping, t.damping), 0.05),
+        ("Fc", rel(e.coulomb, t.coulomb), 0.05),
     ];
     for (name, err, tol) in cases {
         assert!(err.abs() < tol, "{j} {name}: {:+.3} %", 100.0 * err);
