@@ -924,7 +924,13 @@ impl MotorId {
 
     fn finish_resistance(&self, st: &mut MotorIdState) {
         let m = &self.cfg.nominal;
-        let Some([r, l_scaled, _, c]) = st.electrical.solve() else {
+        // a rotor that did not turn leaves the back-EMF column at zero (its row and target
+        // too): a unit pivot there gives k = 0 and leaves R, L and c as without the column
+        let mut ls = st.electrical;
+        if ls.a[2][2] == 0.0 {
+            ls.a[2][2] = 1.0;
+        }
+        let Some([r, l_scaled, _, c]) = ls.solve() else {
             st.phase = Phase::Failed(MotorIdFault::Electrical);
             return;
         };
