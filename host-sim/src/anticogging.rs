@@ -77,16 +77,7 @@ fn run(
             },
         )
         .unwrap_or_else(|()| unreachable!("the sink does not fail"));
-    crate::interrupt::check().map_err(Failure::Interrupted)?;
-    if let Some(d) = &m.diverged {
-        return Err(Failure::Diverged(format!("the anticogging run: {d}")));
-    }
-    if let Some(f) = m.faults.first() {
-        return Err(Failure::Refused(format!(
-            "anticogging run faulted: {} {:?} at {:.3} s",
-            f.joint, f.fault, f.t
-        )));
-    }
+    Failure::from_run(&m, "anticogging")?;
     Ok(())
 }
 

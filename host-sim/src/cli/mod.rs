@@ -99,6 +99,24 @@ impl Failure {
     }
 }
 
+impl Failure {
+    /// The outcome of an experiment's run (`what`: "identification", "anticogging"): a
+    /// pending signal, a divergence or the first fault as the failure it is.
+    pub fn from_run(m: &crate::runner::Metrics, what: &str) -> Result<(), Self> {
+        interrupt::check().map_err(Self::Interrupted)?;
+        if let Some(d) = &m.diverged {
+            return Err(Self::Diverged(format!("the {what} run: {d}")));
+        }
+        if let Some(f) = m.faults.first() {
+            return Err(Self::Refused(format!(
+                "{what} run faulted: {} {:?} at {:.3} s",
+                f.joint, f.fault, f.t
+            )));
+        }
+        Ok(())
+    }
+}
+
 impl From<String> for Failure {
     fn from(msg: String) -> Self {
         Self::Refused(msg)

@@ -71,16 +71,7 @@ pub(crate) fn run(
         },
     )?;
     let (rows, m) = r.run(|_| {});
-    crate::interrupt::check().map_err(Failure::Interrupted)?;
-    if let Some(d) = &m.diverged {
-        return Err(Failure::Diverged(format!("the identification run: {d}")));
-    }
-    if let Some(f) = m.faults.first() {
-        return Err(Failure::Refused(format!(
-            "identification run faulted: {} {:?} at {:.3} s",
-            f.joint, f.fault, f.t
-        )));
-    }
+    Failure::from_run(&m, "identification")?;
     Ok((rows, r))
 }
 
