@@ -88,6 +88,8 @@ pub struct MotorIdentified {
     pub gains: CurrentGains,
     /// The same gains from the plant's true R and L.
     pub true_gains: CurrentGains,
+    /// The plant's largest `|q - q_start|` of the joint in the Resistance state, rad.
+    pub resistance_excursion: f64,
     /// Every 10th tick of the run.
     pub samples: Vec<Sample>,
     /// Duration of the run, s.
@@ -125,7 +127,7 @@ pub fn config(sc: &Scenario, joint: Joint, nominal: MotorParams) -> Result<Motor
         + nominal.reflected_inertia();
     let limit = d.current_limit;
     let a = 0.25 * nominal.joint_torque_constant() * limit / inertia;
-    Ok(MotorIdConfig {
+    let cfg = MotorIdConfig {
         tick_period: sc.simulation.tick as f32,
         nominal,
         joint_inertia: inertia,
@@ -137,6 +139,13 @@ pub fn config(sc: &Scenario, joint: Joint, nominal: MotorParams) -> Result<Motor
             reference_temperature: t.reference_temperature,
         }),
         ..MotorIdConfig::spec_default(inertia)
+    };
+    // the steps' watch for this step current
+    let (max_excursion, max_speed) = cfg.swing_limits();
+    Ok(MotorIdConfig {
+        max_excursion,
+        max_speed,
+        ..cfg
     })
 }
 
@@ -187,6 +196,7 @@ pub fn identify(
     let mut samples = Vec::new();
     let total = id.total_ticks() + 2000;
     let mut pose = [0.0; 2];
+    let (mut q_start, mut excursion) = (None, 0.0f64);
     for k in 0..total {
         if k % 1024 == 0 {
             crate::interrupt::check().map_err(Failure::Interrupted)?;
@@ -227,6 +237,8 @@ pub fn identify(
             t_sum += js.temperature;
             n_r += 1;
             pose = [p.joint(Joint::Shoulder).q, p.joint(Joint::Elbow).q];
+            let q0 = *q_start.get_or_insert(js.q);
+            excursion = excursion.max((js.q - q0).abs());
         }
         cmd = id.step(&mut st, &x);
         if k % 10 == 0 {
@@ -300,6 +312,7 @@ pub fn identify(
         pose,
         gains: ident_gains,
         true_gains,
+        resistance_excursion: excursion,
         samples,
         duration,
     })

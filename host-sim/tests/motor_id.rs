@@ -12,9 +12,28 @@ fn rel(a: f32, b: f64) -> f64 {
     f64::from(a) / b - 1.0
 }
 
-fn check(r: &MotorIdentified) {
+fn check(r: &MotorIdentified, sc: &Scenario) {
     let (e, t) = (&r.estimate, &r.truth);
     let j = r.joint;
+    // the Resistance state's excursion: the steps' swing `a t_s²/4` (`a = N Kt ΔI / J`) plus
+    // what the hold trim leaves of a hold-current error as large as the Coulomb level,
+    // `Fc / (J ω_h²)`, ω_h = 10 rad/s (firmware_core::motor_id); 20 % on top. Before the
+    // half first step, Settle's measured current and the trim: +35 mrad on the elbow.
+    let cfg = motor_id::config(sc, j, sc.motor.params(j)).unwrap();
+    let n = f64::from(cfg.nominal.gear_ratio);
+    let a = n * t.torque_constant * f64::from(cfg.step_current) / t.joint_inertia;
+    let ts = f64::from(cfg.step_time);
+    let bound = 1.2 * (a * ts * ts / 4.0 + t.coulomb.max(0.285) / (t.joint_inertia * 100.0));
+    println!(
+        "{j}: excursion in the Resistance state {:.3} mrad (bound {:.3} mrad)",
+        1e3 * r.resistance_excursion,
+        1e3 * bound
+    );
+    assert!(
+        r.resistance_excursion < bound,
+        "{j}: excursion {} rad, bound {bound}",
+        r.resistance_excursion
+    );
     // the figures: R, L, Kt within 2 %, J within 5 % (measured: at most 0.35 % for
     // R, L, Ke, Kt and 0.8 % for J over seeds 1 to 8; a fit that lost the ADC offset or the
     // back-EMF term in the steps misses R by several %)
@@ -48,7 +67,7 @@ fn both_joints_within_the_figures_and_the_default_scenario_keeps_its_error() {
     let mut text = include_str!("../scenarios/default.toml").to_string();
     for j in Joint::ALL {
         let r = motor_id::identify(&sc, j, None, sc.control.current_bandwidth_hz, |_| {}).unwrap();
-        check(&r);
+        check(&r, &sc);
         text.push('\n');
         text.push_str(&motor_id::toml_block(&r, &sc));
     }
@@ -83,7 +102,7 @@ fn a_wrong_nominal_motor_does_not_bias_the_fit() {
         ..m
     };
     let r = motor_id::identify(&sc, Joint::Elbow, Some(nominal), 1000.0, |_| {}).unwrap();
-    check(&r);
+    check(&r, &sc);
 }
 
 /// A warm-running winding: the plant's thermal model on, the drive's estimate of it in the
@@ -101,7 +120,7 @@ fn resistance_with_the_winding_temperature() {
     );
     let sc = Scenario::from_toml(&text).unwrap();
     let r = motor_id::identify(&sc, Joint::Shoulder, None, 1000.0, |_| {}).unwrap();
-    check(&r);
+    check(&r, &sc);
     let e = r.estimate.electrical;
     let tw = e.temperature.unwrap();
     let r_ref = e.reference_resistance.unwrap();

@@ -1298,6 +1298,8 @@ impl Harness {
                 electrical_window: o.u32() % 64,
                 mechanical_window: o.u32() % 256,
                 settle_time: o.near(1e-3, 1e-3),
+                max_excursion: o.near(0.02, 0.02),
+                max_speed: o.near(0.5, 0.5),
                 thermal: o.bool().then(|| ResistanceReference {
                     alpha: o.near(0.004, 0.004),
                     reference_temperature: o.f32(100.0),

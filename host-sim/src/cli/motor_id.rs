@@ -76,6 +76,10 @@ pub(super) fn identify_motor(
         "  ADC offset {:.4} A; current loop at {hz} Hz: kp {:.4} V/A, Ti {:.4e} s (true R, L: {:.4}, {:.4e})",
         e.electrical.current_offset, m.gains.kp, m.gains.ti, m.true_gains.kp, m.true_gains.ti
     );
+    println!(
+        "  the joint moved at most {:.3} mrad from where the current steps began",
+        1e3 * m.resistance_excursion
+    );
     if let (Some(tw), Some(r)) = (e.electrical.temperature, e.electrical.reference_resistance) {
         println!(
             "  winding estimate {tw:.2} °C during the steps: R at the model's reference {r:.5} ohm"
@@ -87,6 +91,7 @@ pub(super) fn identify_motor(
         "joint": joint.index(),
         "pose": m.pose,
         "duration": m.duration,
+        "resistance_excursion": m.resistance_excursion,
         "identified": {
             "resistance": e.electrical.resistance,
             "reference_resistance": e.electrical.reference_resistance,
