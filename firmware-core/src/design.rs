@@ -131,6 +131,12 @@ pub struct IdealGains {
     pub ti: Option<f32>,
     /// Derivative time, s, `>= 0`.
     pub td: f32,
+    /// Setpoint weight of the proportional term, in `[0, 1]`; `None` keeps the design's for
+    /// the velocity and position loops and uses 1 for the current loop (the design's
+    /// `b = 1 - R/(L ωc)` cancels `R i_ref` for its own gains only: an override that is the
+    /// design at another bandwidth passes its `b`).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub setpoint_weight: Option<f32>,
 }
 
 impl IdealGains {
@@ -149,6 +155,7 @@ impl IdealGains {
                 },
                 None => AntiWindup::Clamping,
             },
+            setpoint_weight: self.setpoint_weight.unwrap_or(base.setpoint_weight),
             ..base
         }
     }
@@ -159,6 +166,9 @@ impl IdealGains {
             check::positive(ti, "ti")?;
         }
         check::non_negative(self.td, "td")?;
+        if let Some(w) = self.setpoint_weight {
+            check::within(w, 0.0, 1.0, "setpoint_weight")?;
+        }
         Ok(())
     }
 }
@@ -182,8 +192,8 @@ pub enum Loop {
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct LoopGains {
-    /// Current loop (the override uses setpoint weight 1: the design's weight cancels `R i_ref`
-    /// for its own gains only).
+    /// Current loop (the override uses setpoint weight 1 unless it gives its own: the design's
+    /// weight cancels `R i_ref` for its own gains only).
     pub current: Option<IdealGains>,
     /// Velocity loop.
     pub velocity: Option<IdealGains>,
@@ -683,7 +693,7 @@ impl ArmDesign {
         let mut cfg = CascadeConfig::tuned(&d.motor, &tuning, h, d.faults(h, inertia));
         if let Some(g) = d.gains.current {
             cfg.current_loop = PidConfig {
-                setpoint_weight: 1.0,
+                setpoint_weight: g.setpoint_weight.unwrap_or(1.0),
                 ..g.apply(cfg.current_loop, h)
             };
         }

@@ -133,6 +133,7 @@ fn errors_name_the_joint_and_the_design_field() {
         kp: 1.0,
         ti: Some(-1.0),
         td: 0.0,
+        setpoint_weight: None,
     });
     let e = d.config().unwrap_err();
     assert_eq!(
@@ -167,11 +168,13 @@ fn overrides_replace_one_loop_with_the_stated_anti_windup() {
         kp: 5.0,
         ti: Some(1e-4),
         td: 0.0,
+        setpoint_weight: None,
     });
     d.joints[1].gains.position = Some(IdealGains {
         kp: 30.0,
         ti: None,
         td: 0.0,
+        setpoint_weight: None,
     });
     let cfg = d.config().unwrap();
     let c = &cfg.drives[1].current_loop;

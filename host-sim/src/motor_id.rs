@@ -335,9 +335,10 @@ pub fn toml_block(m: &MotorIdentified, sc: &Scenario) -> String {
             kp: m.gains.kp,
             ti: Some(m.gains.ti),
             td: 0.0,
+            setpoint_weight: Some(m.gains.setpoint_weight),
         };
         s.push_str(&format!(
-            "\n# the current loop at {} Hz (kp = L wc, Ti = L/R)\n[[gains]]\n{}",
+            "\n# the current loop at {} Hz (kp = L wc, Ti = L/R, setpoint_weight = 1 - R/(L wc))\n[[gains]]\n{}",
             m.gains.bandwidth_hz,
             toml::to_string(&g).unwrap_or_default()
         ));

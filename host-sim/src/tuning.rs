@@ -119,6 +119,7 @@ pub fn evaluate(
         kp: g.kp,
         ti: Some(g.ti),
         td: g.td,
+        setpoint_weight: None,
     });
     let mut runner = Runner::with_step(&sc, *e)?;
     let (rows, m) = runner.run(|_| {});
@@ -339,6 +340,7 @@ pub fn toml_block(joint: Joint, loop_kind: LoopKind, g: &LoopGains) -> String {
         kp: g.kp,
         ti: Some(g.ti),
         td: g.td,
+        setpoint_weight: None,
     };
     format!("[[gains]]\n{}", toml::to_string(&entry).unwrap_or_default())
 }

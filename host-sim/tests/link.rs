@@ -68,6 +68,7 @@ fn per_joint_motors_and_absent_values_cross_the_link_as_they_are() {
         kp: 2.0,
         ti: None,
         td: 0.0,
+        setpoint_weight: None,
     });
     let (got, _) = cross(&d);
     assert_eq!(got.joints[1].motor.gear_ratio, 160.0);
@@ -99,6 +100,7 @@ fn a_setup_the_drive_must_refuse_names_the_field() {
         kp: 20.0,
         ti: Some(f32::NAN),
         td: 0.0,
+        setpoint_weight: None,
     });
     let e = cross(&bad).0.config().unwrap_err();
     assert_eq!(

@@ -130,3 +130,35 @@ fn resistance_with_the_winding_temperature() {
     );
     assert!((f64::from(r_ref) / 0.6 - 1.0).abs() < 0.01, "{r_ref}");
 }
+
+/// `--current-bandwidth-hz` other than the scenario's: the `[[gains]]` block it writes makes
+/// the next run's current loop exactly `CascadeConfig::current_loop_design` of the identified
+/// R and L at that bandwidth, setpoint weight `1 - R/(L ωc)` included (the override used to
+/// force weight 1).
+#[test]
+fn the_gains_block_is_the_reported_loop() {
+    let sc = Scenario::default_scenario();
+    let hz = 600.0;
+    let r = motor_id::identify(&sc, Joint::Elbow, None, hz, |_| {}).unwrap();
+    let mut text = include_str!("../scenarios/default.toml").to_string();
+    text.push('\n');
+    let block = motor_id::toml_block(&r, &sc);
+    assert!(
+        block.contains("[[gains]]") && block.contains("setpoint_weight"),
+        "{block}"
+    );
+    text.push_str(&block);
+    let loaded = Scenario::from_toml(&text).unwrap();
+    let runner = Runner::new(&loaded).unwrap();
+    let cfg = runner.design().config().unwrap();
+    let e = r.estimate.electrical;
+    let vmax = runner.design().joints[1].bus_voltage;
+    let want = firmware_core::cascade::CascadeConfig::current_loop_design(
+        e.resistance,
+        e.inductance,
+        (std::f64::consts::TAU * hz) as f32,
+        vmax,
+    );
+    assert_eq!(cfg.drives[1].current_loop, want);
+    assert!(want.setpoint_weight < 1.0);
+}

@@ -306,6 +306,7 @@ pub fn design(o: &mut Opaque) -> ArmDesign {
                     kp: o.near(1.0, 0.5),
                     ti: o.maybe(|o| o.near(0.05, 0.01)),
                     td: 0.0,
+                    setpoint_weight: None,
                 });
         }
     }
@@ -1557,6 +1558,7 @@ fn design_step(o: &mut Opaque) {
         kp: o.f32(5.0),
         ti: o.maybe(|o| o.f32(1.0)),
         td: o.f32(1.0),
+        setpoint_weight: o.maybe(|o| o.f32(1.0)),
     });
     keep(g.get(o.pick([Loop::Current, Loop::Velocity, Loop::Position])));
     keep(static_model(&lugre_params(o)));

@@ -245,6 +245,7 @@ fn gains(sc: &Scenario, j: Joint) -> LoopGains {
             kp: o.kp as f32,
             ti: o.ti.map(|t| t as f32),
             td: o.td as f32,
+            setpoint_weight: o.setpoint_weight.map(|w| w as f32),
         });
     }
     g

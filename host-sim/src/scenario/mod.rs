@@ -101,6 +101,10 @@ pub struct GainOverride {
     /// Derivative time, s.
     #[serde(default)]
     pub td: f64,
+    /// Setpoint weight of the proportional term, in `[0, 1]`; omitted: the design's for the
+    /// velocity and position loops, 1 for the current loop.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub setpoint_weight: Option<f64>,
 }
 
 fn default_name() -> String {
