@@ -77,8 +77,11 @@ pub struct MotorIdentified {
     pub estimate: MotorEstimate,
     /// The plant's truth.
     pub truth: MotorTruth,
-    /// The rotor inertia `(J - D_jj(q)) / N²` with the drive's link model, kg m^2.
+    /// The rotor inertia `(J - D_jj(q)) / N²` with the drive's link model, kg m^2, or the
+    /// nominal one where `J - D_jj` is not clearly positive ([`rotor_inertia`]).
     pub rotor_inertia: f64,
+    /// Whether [`MotorIdentified::rotor_inertia`] is the identified one (`false`: nominal).
+    pub rotor_inertia_identified: bool,
     /// The motor-side viscous friction `(b - sigma2_model) / N²` (the drive's friction model's
     /// sigma2 taken out, at least 0), N m s/rad.
     pub viscous_friction: f64,
@@ -286,7 +289,12 @@ pub fn identify(
     let links = design
         .arm
         .inertia(&Vector2::new(pose[0] as f32, pose[1] as f32))[(j, j)];
-    let rotor_inertia = (f64::from(estimate.joint_inertia) - f64::from(links)) / (n * n);
+    let (rotor_inertia, rotor_inertia_identified) = rotor_inertia(
+        f64::from(estimate.joint_inertia),
+        f64::from(links),
+        n,
+        f64::from(nominal.rotor_inertia),
+    );
     let sigma2_model = j_design(&runner, joint)
         .friction
         .map_or(0.0, |f| f64::from(f.sigma2));
@@ -308,6 +316,7 @@ pub fn identify(
         estimate,
         truth,
         rotor_inertia,
+        rotor_inertia_identified,
         viscous_friction,
         pose,
         gains: ident_gains,
@@ -316,6 +325,51 @@ pub fn identify(
         samples,
         duration,
     })
+}
+
+/// The rotor inertia from the identified joint inertia `j` and the drive's link inertia
+/// `links` at the pose (kg m^2) behind gear ratio `n`: `((j - links)/n², true)` where
+/// `j - links` is clearly positive, more than 2 % of `j` (J's error over the noise seeds is
+/// within 0.8 %; on the shoulder `j - links` is 1/27 of `j`, so J's error is 27-fold in it and
+/// a J 3.9 % low makes it negative), else `(nominal, false)`: the nominal rotor kept.
+pub fn rotor_inertia(j: f64, links: f64, n: f64, nominal: f64) -> (f64, bool) {
+    let d = j - links;
+    if d > 0.02 * j && (d / (n * n)).is_finite() {
+        (d / (n * n), true)
+    } else {
+        (nominal, false)
+    }
+}
+
+/// [`toml_block`], checked: the scenario with the block appended (its text parsed back, the
+/// identified motor and the gains applied) must validate, or `Err` names the value refused.
+pub fn checked_block(m: &MotorIdentified, sc: &Scenario) -> Result<String, String> {
+    #[derive(serde::Deserialize)]
+    struct Identified {
+        identified: crate::scenario::IdentifiedMotors,
+    }
+    #[derive(serde::Deserialize)]
+    struct Block {
+        motor: Identified,
+        #[serde(default)]
+        gains: Vec<GainOverride>,
+    }
+    let text = toml_block(m, sc);
+    let b: Block = toml::from_str(&text).map_err(|e| format!("the written block: {e}"))?;
+    let mut with = sc.clone();
+    let mine = b.motor.identified.get(m.joint);
+    match m.joint {
+        Joint::Shoulder => with.motor.identified.shoulder = mine,
+        Joint::Elbow => with.motor.identified.elbow = mine,
+    }
+    with.gains.extend(b.gains);
+    with.validate().map_err(|e| {
+        format!(
+            "the identified block refused by the scenario it is for (rotor_inertia = {:e} kg m^2): {e}",
+            m.rotor_inertia
+        )
+    })?;
+    Ok(text)
 }
 
 /// The scenario text of `m`: `[motor.identified.<joint>]`, and a `[[gains]]` current-loop

@@ -162,3 +162,29 @@ fn the_gains_block_is_the_reported_loop() {
     assert_eq!(cfg.drives[1].current_loop, want);
     assert!(want.setpoint_weight < 1.0);
 }
+
+/// The rotor inertia `(J - D_jj)/N²` carries J's error some 25-fold on the shoulder: a J
+/// 4.5 % low (within the 5 % J bound) makes it negative, and the block the next run would refuse is refused here, naming the
+/// value; where `J - D_jj` is not clearly positive the nominal rotor is kept.
+#[test]
+fn a_block_the_next_run_refuses_is_not_written() {
+    let sc = Scenario::default_scenario();
+    let mut r = motor_id::identify(&sc, Joint::Shoulder, None, 1000.0, |_| {}).unwrap();
+    assert!(r.rotor_inertia_identified);
+    motor_id::checked_block(&r, &sc).unwrap();
+    // the shoulder's J 4.5 % low
+    let n = f64::from(sc.motor.params(Joint::Shoulder).gear_ratio);
+    let links = f64::from(r.estimate.joint_inertia) - n * n * r.rotor_inertia;
+    let j = 0.955 * r.truth.joint_inertia;
+    let nominal = f64::from(sc.motor.params(Joint::Shoulder).rotor_inertia);
+    assert_eq!(
+        motor_id::rotor_inertia(j, links, n, nominal),
+        (nominal, false)
+    );
+    // the raw value, were it written
+    r.rotor_inertia = (j - links) / (n * n);
+    assert!(r.rotor_inertia <= 0.0, "{}", r.rotor_inertia);
+    let e = motor_id::checked_block(&r, &sc).unwrap_err();
+    println!("{e}");
+    assert!(e.contains("rotor_inertia"), "{e}");
+}

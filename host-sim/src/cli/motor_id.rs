@@ -10,7 +10,7 @@ use plotters::style::{BLUE, RED};
 
 use super::Failure;
 use super::common::{print_written, write_file, write_json};
-use crate::motor_id::{self, toml_block};
+use crate::motor_id;
 use crate::report::{self, Staging};
 use crate::scenario::Scenario;
 
@@ -85,7 +85,15 @@ pub(super) fn identify_motor(
             "  winding estimate {tw:.2} °C during the steps: R at the model's reference {r:.5} ohm"
         );
     }
-    write_file(&mut staging, "motor.toml", toml_block(&m, sc))?;
+    if !m.rotor_inertia_identified {
+        println!(
+            "  rotor inertia: J - D_jj is not clearly positive (under 2 % of J): the block keeps \
+             the nominal {:.4e} kg m^2",
+            m.rotor_inertia
+        );
+    }
+    let block = motor_id::checked_block(&m, sc).map_err(Failure::Refused)?;
+    write_file(&mut staging, "motor.toml", block)?;
     let err = |v: f64, t: f64| v / t - 1.0;
     let json = serde_json::json!({
         "joint": joint.index(),
@@ -104,6 +112,7 @@ pub(super) fn identify_motor(
             "damping": e.damping,
             "coulomb": e.coulomb,
             "rotor_inertia": m.rotor_inertia,
+            "rotor_inertia_identified": m.rotor_inertia_identified,
             "viscous_friction": m.viscous_friction,
         },
         "true": t,
