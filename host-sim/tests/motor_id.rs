@@ -105,18 +105,22 @@ fn a_wrong_nominal_motor_does_not_bias_the_fit() {
     check(&r, &sc);
 }
 
-/// A warm-running winding: the plant's thermal model on, the drive's estimate of it in the
-/// inputs. The fitted R is the winding's R during the steps (within 2 %), and referred to the
-/// model's reference temperature with the drive's estimate it is the plant's R0.
+/// A warm winding: the plant's thermal model on with a small heat capacity (0.3 J/K behind
+/// 20 K/W: τ 6 s, some 90 K/s at the steps' 17 W), the drive's estimate of it in the inputs,
+/// so that the winding is 20 K and more above the 25 °C the plant's R0 is given at over the
+/// steps (measured: 54.58 °C, the drive's estimate 50.60 °C). The referral `1 + α ΔT̂` is then
+/// 10 %, far beyond the bounds: the fitted R is the winding's R during the steps (0.017 %),
+/// `R / R_ref = 1 + α (T̂ - 25)`, and `R_ref` is R0 carried through that referral within 0.1 %
+/// (with 0.83 K of heating the referral was 0.33 % against a 1 % bound).
 #[test]
 fn resistance_with_the_winding_temperature() {
     let mut text = include_str!("../scenarios/default.toml").replace(
         "current_limit = 20.0\n",
-        "current_limit = 20.0\nthermal = { resistance = 0.6, capacitance = 10.0, ambient = 25.0 }\n",
+        "current_limit = 20.0\nthermal = { resistance = 20.0, capacitance = 0.3, ambient = 25.0 }\n",
     );
     text = text.replace(
         "pll_bandwidth = 1000.0\n",
-        "pll_bandwidth = 1000.0\nthermal = { warning = 75.0, maximum = 90.0, derated_fraction = 0.3 }\n",
+        "pll_bandwidth = 1000.0\nthermal = { warning = 140.0, maximum = 150.0, derated_fraction = 0.3 }\n",
     );
     let sc = Scenario::from_toml(&text).unwrap();
     let r = motor_id::identify(&sc, Joint::Shoulder, None, 1000.0, |_| {}).unwrap();
@@ -124,11 +128,58 @@ fn resistance_with_the_winding_temperature() {
     let e = r.estimate.electrical;
     let tw = e.temperature.unwrap();
     let r_ref = e.reference_resistance.unwrap();
+    let t_plant = r.truth.temperature.unwrap();
     println!(
-        "winding {:?} °C (estimate {tw}), R {} (true {}), at 25 °C {r_ref}",
-        r.truth.temperature, e.resistance, r.truth.resistance
+        "winding {t_plant:.2} °C (estimate {tw:.2}), R {} (true {}), at 25 °C {r_ref} (R0 0.6)",
+        e.resistance, r.truth.resistance
     );
-    assert!((f64::from(r_ref) / 0.6 - 1.0).abs() < 0.01, "{r_ref}");
+    assert!(t_plant - 25.0 >= 20.0, "only {t_plant} °C");
+    assert!((tw - 25.0) >= 20.0, "estimate {tw} °C");
+    let alpha = 0.00393;
+    let k = f64::from(e.resistance) / f64::from(r_ref);
+    assert!(
+        (k / (1.0 + alpha * f64::from(tw - 25.0)) - 1.0).abs() < 1e-5,
+        "{k}"
+    );
+    // R_ref against the plant's R0 carried through the same referral: `R0 (1 + α (T - 25)) /
+    // (1 + α (T̂ - 25))` (the plant's mean winding temperature T over the steps, the drive's
+    // estimate T̂) within 0.1 %; R_ref against R0 itself is off by the estimate's error, the
+    // drive's model 4 K below the plant's winding here (+1.4 % on R_ref: measured 0.60863)
+    let want = 0.6 * (1.0 + alpha * (t_plant - 25.0)) / (1.0 + alpha * f64::from(tw - 25.0));
+    assert!(
+        (f64::from(r_ref) / want - 1.0).abs() < 1e-3,
+        "{r_ref} vs {want}"
+    );
+    assert!((f64::from(r_ref) / 0.6 - 1.0).abs() < 0.02, "{r_ref}");
+}
+
+/// The current sensor reads 0.2 A high (`sensors.adc_offset`): the fit's constant takes it
+/// out (`i_off = -c/R`), and R, L, Kt, J, b and Fc keep their figures.
+#[test]
+fn an_adc_offset_is_taken_out() {
+    let text = include_str!("../scenarios/default.toml")
+        .replace("adc_offset = 0.0\n", "adc_offset = 0.2\n");
+    let sc = Scenario::from_toml(&text).unwrap();
+    for j in Joint::ALL {
+        let r = motor_id::identify(&sc, j, None, 1000.0, |_| {}).unwrap();
+        let e = &r.estimate;
+        println!(
+            "{j}: offset {:.5} A, R {:+.3} %, L {:+.3} %, Kt {:+.3} %, J {:+.3} %, b {:+.3} %, Fc {:+.3} %",
+            e.electrical.current_offset,
+            100.0 * rel(e.electrical.resistance, r.truth.resistance),
+            100.0 * rel(e.electrical.inductance, r.truth.inductance),
+            100.0 * rel(e.torque_constant, r.truth.torque_constant),
+            100.0 * rel(e.joint_inertia, r.truth.joint_inertia),
+            100.0 * rel(e.damping, r.truth.damping),
+            100.0 * rel(e.coulomb, r.truth.coulomb),
+        );
+        assert!(
+            (e.electrical.current_offset - 0.2).abs() < 0.01,
+            "{j}: offset {}",
+            e.electrical.current_offset
+        );
+        check(&r, &sc);
+    }
 }
 
 /// `--current-bandwidth-hz` other than the scenario's: the `[[gains]]` block it writes makes
