@@ -25,7 +25,10 @@
 //! `a t_s`, and the angle between `q0` and `q0 + a t_s²/4` (7.5e-5 rad on a 9.3 kg m² joint,
 //! 0.7 mrad on a 1 kg m² one at 5 A and 10 ms) instead of creeping by `a t_s²/2` per pair;
 //! the last half step brings the speed back to zero. A hold-current error `δi` adds
-//! `N Kt δi t²/(2 J)`: nothing holds position in current mode, so the state ends the run in
+//! `N Kt δi t²/(2 J)` (Settle's current is off by what friction took in that hold, up to the
+//! Coulomb level), so after each pair the hold current is trimmed by a PD on the pair's mean
+//! angle and speed ([`MotorId::step`]; it leaves `N Kt δi / (J0 ω_h²)`, `ω_h = 0.2 / T_pair`).
+//! Nothing else holds position in current mode, so the state ends the run in
 //! [`MotorIdFault::Excursion`] (a position hold) once the angle leaves the origin by more than
 //! [`MotorIdConfig::max_excursion`] or the speed exceeds [`MotorIdConfig::max_speed`].
 //!
@@ -111,7 +114,7 @@ pub struct ResistanceReference {
 pub struct MotorIdConfig {
     /// Control tick `h`, s, `> 0`.
     pub tick_period: f32,
-    /// The motor's nominal parameters: the hold current `g/(N Kt0)` and the scales of the
+    /// The motor's nominal parameters: the fallback hold current `g/(N Kt0)`, the trim's scale and the scales of the
     /// regressors (validated as [`MotorParams::validate`]).
     pub nominal: MotorParams,
     /// Nominal joint inertia `J0`, kg m^2, `> 0` (a regressor scale only).
@@ -1134,7 +1137,7 @@ pub struct MotorIdState {
     hold_ticks: u32,
     /// The Resistance state's hold current, A.
     hold_current: f32,
-    /// The trim of the hold current, A, from the last pair ([`MotorId::trim`]).
+    /// The trim of the hold current, A, from the last pair (`MotorId::trim`).
     trim: f32,
     /// `Σ (q - q0)` over the current pair, rad, and the pair's first angle, rad.
     pair_sum: f32,
