@@ -34,13 +34,14 @@ fn check(r: &MotorIdentified, sc: &Scenario) {
         "{j}: excursion {} rad, bound {bound}",
         r.resistance_excursion
     );
-    // the figures: R, L, Kt within 2 %, J within 5 % (measured: at most 0.35 % for
-    // R, L, Ke, Kt and 0.8 % for J over seeds 1 to 8; a fit that lost the ADC offset or the
+    // the figures: R, L, Kt within 2 %, J within 5 % (measured: at most 0.21 % for
+    // R, L, Ke, Kt and 0.64 % for J over seeds 1 to 8; a fit that lost the ADC offset or the
     // back-EMF term in the steps misses R by several %)
     //
     // damping and Coulomb level against the plant's LuGre (sigma2 0.3 N m s/rad, Fc 0.285 N m,
     // the motor's own viscous friction 0) within 5 %: over seeds 1 to 8 both joints within
-    // 1.2 %, with the nominal motor 20 % off within 1.7 %. The former single fit with the
+    // 1.63 % (b on the shoulder; 1.2 % before the steps swung about zero), with the nominal
+    // motor 20 % off within 1.7 % (not re-measured). The former single fit with the
     // acceleration through the speed loop's transients gave -44 % / +44 % on b and -26 % /
     // -113 % on Fc; pairing the runs with only 20 ms off their ends (the speed still
     // settling) +8 % on the shoulder's Fc.
