@@ -63,6 +63,9 @@ pub struct Bench {
     /// The identification one tick before: a settle tick, a step tick, a window's close (its
     /// row update), the end of the Resistance state (the 4×4 solve).
     motor_states: [MotorIdState; 4],
+    /// A whole short identification on an exact plant, one tick before the end of its Motion
+    /// state, and that tick's measurement ([`Bench::motor_id_end`]).
+    motor_end: (MotorId, MotorIdState, MotorIdInputs),
     /// Accumulates every result so that no call is optimised away.
     pub sink: f32,
 }
@@ -147,6 +150,7 @@ impl Bench {
         }
         let cogging = CoggingTable::new(amps, 16384).map_err(|_| 8u32)?;
         let (motor_id, motor_states) = motor_id_cases().ok_or(9u32)?;
+        let motor_end = motor_id_end_case().ok_or(10u32)?;
         Ok(Self {
             template: axis,
             axis,
@@ -159,6 +163,7 @@ impl Bench {
             cogging,
             motor_id,
             motor_states,
+            motor_end,
             sink: 0.0,
         })
     }
@@ -278,6 +283,16 @@ impl Bench {
         self.sink += c.setpoint.current + c.setpoint.velocity;
     }
 
+    /// The last tick of the Motion state ([`MotorId::step`] from a copied state): its three
+    /// window rows, the back-EMF 2×2 and the mechanical 4×4 solves and the friction from the
+    /// runs, the identification's costliest tick (`case` unused).
+    #[inline(always)]
+    pub fn motor_id_end(&mut self, case: u32) {
+        let (id, mut st, x) = self.motor_end;
+        let c = id.step(&mut st, &x);
+        self.sink += c.setpoint.position + case as f32;
+    }
+
     /// Nothing but the sink: the call overhead a counter subtracts.
     #[inline(always)]
     pub fn empty(&mut self, case: u32) {
@@ -324,6 +339,79 @@ fn motor_id_cases() -> Option<(MotorId, [MotorIdState; 4])> {
     (st.phase() == Phase::Resistance).then_some((id, states))
 }
 
+/// A short identification (the SPEC motor, 1 kg m^2 nominal, 20 settle ticks, two pairs of
+/// 20-tick steps, runs of 30 ms at 0.3 and 0.8 rad/s, 2 ms windows) on an exact plant: the
+/// armature stepped by its zero-order-hold factor, a 1.2 kg m^2 joint under 5 N m of
+/// gravity, 0.3 N m Coulomb and 0.5 N m s/rad, a PI current loop, P velocity and PD position
+/// loops. The state one tick before the Motion state ends, with an estimate to come (checked:
+/// the tick after it is `Done`), and that tick's measurement.
+fn motor_id_end_case() -> Option<(MotorId, MotorIdState, MotorIdInputs)> {
+    let cfg = MotorIdConfig {
+        settle_time: 1e-3,
+        step_time: 1e-3,
+        step_pairs: 2,
+        run_time: 0.03,
+        transient_time: 2e-3,
+        run_margin: 2e-3,
+        mechanical_window: 40,
+        ..MotorIdConfig::spec_default(1.0)
+    };
+    let id = MotorId::new(&cfg).ok()?;
+    let (r, l, ke, kt, n, jj, b, fc, g) = (0.6f32, 1.4e-3, 0.056, 0.056, 100.0, 1.2, 0.5, 0.3, 5.0);
+    let h = cfg.tick_period;
+    // e^(-h R/L) by its series (x = 0.021: the fourth term is 8e-9)
+    let x = h * r / l;
+    let a = 1.0 - x + x * x / 2.0 - x * x * x / 6.0;
+    let nkt0 = cfg.nominal.joint_torque_constant();
+    let mut st = id.start();
+    let (mut i, mut w, mut q, mut u, mut integ) = (0.0f32, 0.0f32, 0.0f32, 0.0f32, 0.0f32);
+    let last = id.total_ticks();
+    for k in 0..=last {
+        let i_inf = (u - ke * n * w) / r;
+        let i1 = i_inf + (i - i_inf) * a;
+        let i_mean = i_inf + (i - i_inf) * (1.0 - a) * l / (r * h);
+        let sgn = if w > 0.0 {
+            1.0
+        } else if w < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
+        let dw = (n * kt * i_mean - g - fc * sgn - b * w) / jj * h;
+        q += (w + 0.5 * dw) * h;
+        w += dw;
+        i = i1;
+        let m = MotorIdInputs {
+            position: q,
+            velocity: w,
+            current: i,
+            voltage: u,
+            gravity: g,
+            temperature: None,
+        };
+        if k == last - 1 {
+            let mut probe = st;
+            id.step(&mut probe, &m);
+            return (probe.phase() == Phase::Done).then_some((id, st, m));
+        }
+        let c = id.step(&mut st, &m);
+        let i_ref = match c.mode {
+            firmware_core::cascade::Mode::Current => c.setpoint.current,
+            firmware_core::cascade::Mode::Velocity => {
+                20.0 * (c.setpoint.velocity - w) + c.setpoint.torque / nkt0
+            }
+            firmware_core::cascade::Mode::Position => {
+                200.0 * (c.setpoint.position - q) - 20.0 * w + c.setpoint.torque / nkt0
+            }
+            _ => 0.0,
+        };
+        let e = i_ref - i;
+        integ += 0.5 * e * h / (l / r);
+        u = 5.0 * (e + integ) + r * i_ref + ke * n * w;
+    }
+    None
+}
+
 /// Bins of the counted cogging table.
 const COGGING_BINS: usize = firmware_core::cogging::STACK_BINS;
 
@@ -342,3 +430,14 @@ const THERMAL: ThermalConfig = ThermalConfig {
 
 /// RAM of one axis' state (the `Cascade`: validated coefficients and loop states), bytes.
 pub const AXIS_BYTES: usize = core::mem::size_of::<Cascade>();
+
+#[cfg(test)]
+mod tests {
+    /// Every counted case builds: the identification's states (the end-of-Motion one with its
+    /// estimate to come, as `motor_id_end_case` checks) and the rest of the bench.
+    #[test]
+    fn the_bench_builds() {
+        assert!(super::motor_id_end_case().is_some());
+        assert!(super::Bench::new().is_ok());
+    }
+}

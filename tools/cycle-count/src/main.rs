@@ -350,6 +350,14 @@ fn run(elf_path: &str, v6m: bool) -> Result<Value, String> {
             base,
         );
     }
+    // the motor identification's last Motion tick: one case (boards/hot-cases motor_id_end)
+    let base = emu.call(sym("bench_empty")?, 0)?;
+    push(
+        "motor_id_end",
+        "end_of_motion",
+        emu.call(sym("bench_motor_id_end")?, 0)?,
+        base,
+    );
     // the arm task's reference has cases of its own (boards/hot-cases REFERENCE_TICKS)
     for (k, case) in REFERENCE_CASES.iter().enumerate() {
         let arg = k as u64;

@@ -103,6 +103,8 @@ entries! {
     bench_cogging_lookup => cogging_lookup;
     /// One motor-identification tick.
     bench_motor_id_step => motor_id_step;
+    /// The motor identification's last Motion tick (its fits).
+    bench_motor_id_end => motor_id_end;
     /// The call overhead.
     bench_empty => empty;
 }
@@ -206,6 +208,7 @@ fn main() -> ! {
         bench_winding_temperature(case);
         bench_cogging_lookup(case);
         bench_motor_id_step(case);
+        bench_motor_id_end(case);
         bench_empty(case);
     }
     debug::exit(if ok { EXIT_SUCCESS } else { EXIT_FAILURE });
