@@ -77,8 +77,11 @@ pub struct MotorIdentified {
     pub estimate: MotorEstimate,
     /// The plant's truth.
     pub truth: MotorTruth,
-    /// The rotor inertia `(J - D_jj(q)) / N²` with the drive's link model, kg m^2.
+    /// The rotor inertia `(J - D_jj(q)) / N²` with the drive's link model, kg m^2, or the
+    /// nominal one where `J - D_jj` is not clearly positive ([`rotor_inertia`]).
     pub rotor_inertia: f64,
+    /// Whether [`MotorIdentified::rotor_inertia`] is the identified one (`false`: nominal).
+    pub rotor_inertia_identified: bool,
     /// The motor-side viscous friction `(b - sigma2_model) / N²` (the drive's friction model's
     /// sigma2 taken out, at least 0), N m s/rad.
     pub viscous_friction: f64,
@@ -88,6 +91,8 @@ pub struct MotorIdentified {
     pub gains: CurrentGains,
     /// The same gains from the plant's true R and L.
     pub true_gains: CurrentGains,
+    /// The plant's largest `|q - q_start|` of the joint in the Resistance state, rad.
+    pub resistance_excursion: f64,
     /// Every 10th tick of the run.
     pub samples: Vec<Sample>,
     /// Duration of the run, s.
@@ -125,7 +130,7 @@ pub fn config(sc: &Scenario, joint: Joint, nominal: MotorParams) -> Result<Motor
         + nominal.reflected_inertia();
     let limit = d.current_limit;
     let a = 0.25 * nominal.joint_torque_constant() * limit / inertia;
-    Ok(MotorIdConfig {
+    let cfg = MotorIdConfig {
         tick_period: sc.simulation.tick as f32,
         nominal,
         joint_inertia: inertia,
@@ -137,6 +142,13 @@ pub fn config(sc: &Scenario, joint: Joint, nominal: MotorParams) -> Result<Motor
             reference_temperature: t.reference_temperature,
         }),
         ..MotorIdConfig::spec_default(inertia)
+    };
+    // the steps' watch for this step current
+    let (max_excursion, max_speed) = cfg.swing_limits();
+    Ok(MotorIdConfig {
+        max_excursion,
+        max_speed,
+        ..cfg
     })
 }
 
@@ -187,6 +199,7 @@ pub fn identify(
     let mut samples = Vec::new();
     let total = id.total_ticks() + 2000;
     let mut pose = [0.0; 2];
+    let (mut q_start, mut excursion) = (None, 0.0f64);
     for k in 0..total {
         if k % 1024 == 0 {
             crate::interrupt::check().map_err(Failure::Interrupted)?;
@@ -227,6 +240,8 @@ pub fn identify(
             t_sum += js.temperature;
             n_r += 1;
             pose = [p.joint(Joint::Shoulder).q, p.joint(Joint::Elbow).q];
+            let q0 = *q_start.get_or_insert(js.q);
+            excursion = excursion.max((js.q - q0).abs());
         }
         cmd = id.step(&mut st, &x);
         if k % 10 == 0 {
@@ -274,7 +289,12 @@ pub fn identify(
     let links = design
         .arm
         .inertia(&Vector2::new(pose[0] as f32, pose[1] as f32))[(j, j)];
-    let rotor_inertia = (f64::from(estimate.joint_inertia) - f64::from(links)) / (n * n);
+    let (rotor_inertia, rotor_inertia_identified) = rotor_inertia(
+        f64::from(estimate.joint_inertia),
+        f64::from(links),
+        n,
+        f64::from(nominal.rotor_inertia),
+    );
     let sigma2_model = j_design(&runner, joint)
         .friction
         .map_or(0.0, |f| f64::from(f.sigma2));
@@ -296,13 +316,60 @@ pub fn identify(
         estimate,
         truth,
         rotor_inertia,
+        rotor_inertia_identified,
         viscous_friction,
         pose,
         gains: ident_gains,
         true_gains,
+        resistance_excursion: excursion,
         samples,
         duration,
     })
+}
+
+/// The rotor inertia from the identified joint inertia `j` and the drive's link inertia
+/// `links` at the pose (kg m^2) behind gear ratio `n`: `((j - links)/n², true)` where
+/// `j - links` is clearly positive, more than 2 % of `j` (J's error over the noise seeds is
+/// within 0.8 %; on the shoulder `j - links` is 1/27 of `j`, so J's error is 27-fold in it and
+/// a J 3.9 % low makes it negative), else `(nominal, false)`: the nominal rotor kept.
+pub fn rotor_inertia(j: f64, links: f64, n: f64, nominal: f64) -> (f64, bool) {
+    let d = j - links;
+    if d > 0.02 * j && (d / (n * n)).is_finite() {
+        (d / (n * n), true)
+    } else {
+        (nominal, false)
+    }
+}
+
+/// [`toml_block`], checked: the scenario with the block appended (its text parsed back, the
+/// identified motor and the gains applied) must validate, or `Err` names the value refused.
+pub fn checked_block(m: &MotorIdentified, sc: &Scenario) -> Result<String, String> {
+    #[derive(serde::Deserialize)]
+    struct Identified {
+        identified: crate::scenario::IdentifiedMotors,
+    }
+    #[derive(serde::Deserialize)]
+    struct Block {
+        motor: Identified,
+        #[serde(default)]
+        gains: Vec<GainOverride>,
+    }
+    let text = toml_block(m, sc);
+    let b: Block = toml::from_str(&text).map_err(|e| format!("the written block: {e}"))?;
+    let mut with = sc.clone();
+    let mine = b.motor.identified.get(m.joint);
+    match m.joint {
+        Joint::Shoulder => with.motor.identified.shoulder = mine,
+        Joint::Elbow => with.motor.identified.elbow = mine,
+    }
+    with.gains.extend(b.gains);
+    with.validate().map_err(|e| {
+        format!(
+            "the identified block refused by the scenario it is for (rotor_inertia = {:e} kg m^2): {e}",
+            m.rotor_inertia
+        )
+    })?;
+    Ok(text)
 }
 
 /// The scenario text of `m`: `[motor.identified.<joint>]`, and a `[[gains]]` current-loop
@@ -322,9 +389,10 @@ pub fn toml_block(m: &MotorIdentified, sc: &Scenario) -> String {
             kp: m.gains.kp,
             ti: Some(m.gains.ti),
             td: 0.0,
+            setpoint_weight: Some(m.gains.setpoint_weight),
         };
         s.push_str(&format!(
-            "\n# the current loop at {} Hz (kp = L wc, Ti = L/R)\n[[gains]]\n{}",
+            "\n# the current loop at {} Hz (kp = L wc, Ti = L/R, setpoint_weight = 1 - R/(L wc))\n[[gains]]\n{}",
             m.gains.bandwidth_hz,
             toml::to_string(&g).unwrap_or_default()
         ));

@@ -306,6 +306,7 @@ pub fn design(o: &mut Opaque) -> ArmDesign {
                     kp: o.near(1.0, 0.5),
                     ti: o.maybe(|o| o.near(0.05, 0.01)),
                     td: 0.0,
+                    setpoint_weight: None,
                 });
         }
     }
@@ -1298,6 +1299,8 @@ impl Harness {
                 electrical_window: o.u32() % 64,
                 mechanical_window: o.u32() % 256,
                 settle_time: o.near(1e-3, 1e-3),
+                max_excursion: o.near(0.02, 0.02),
+                max_speed: o.near(0.5, 0.5),
                 thermal: o.bool().then(|| ResistanceReference {
                     alpha: o.near(0.004, 0.004),
                     reference_temperature: o.f32(100.0),
@@ -1555,6 +1558,7 @@ fn design_step(o: &mut Opaque) {
         kp: o.f32(5.0),
         ti: o.maybe(|o| o.f32(1.0)),
         td: o.f32(1.0),
+        setpoint_weight: o.maybe(|o| o.f32(1.0)),
     });
     keep(g.get(o.pick([Loop::Current, Loop::Velocity, Loop::Position])));
     keep(static_model(&lugre_params(o)));

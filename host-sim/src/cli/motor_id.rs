@@ -10,7 +10,7 @@ use plotters::style::{BLUE, RED};
 
 use super::Failure;
 use super::common::{print_written, write_file, write_json};
-use crate::motor_id::{self, toml_block};
+use crate::motor_id;
 use crate::report::{self, Staging};
 use crate::scenario::Scenario;
 
@@ -76,17 +76,30 @@ pub(super) fn identify_motor(
         "  ADC offset {:.4} A; current loop at {hz} Hz: kp {:.4} V/A, Ti {:.4e} s (true R, L: {:.4}, {:.4e})",
         e.electrical.current_offset, m.gains.kp, m.gains.ti, m.true_gains.kp, m.true_gains.ti
     );
+    println!(
+        "  the joint moved at most {:.3} mrad from where the current steps began",
+        1e3 * m.resistance_excursion
+    );
     if let (Some(tw), Some(r)) = (e.electrical.temperature, e.electrical.reference_resistance) {
         println!(
             "  winding estimate {tw:.2} °C during the steps: R at the model's reference {r:.5} ohm"
         );
     }
-    write_file(&mut staging, "motor.toml", toml_block(&m, sc))?;
+    if !m.rotor_inertia_identified {
+        println!(
+            "  rotor inertia: J - D_jj is not clearly positive (under 2 % of J): the block keeps \
+             the nominal {:.4e} kg m^2",
+            m.rotor_inertia
+        );
+    }
+    let block = motor_id::checked_block(&m, sc).map_err(Failure::Refused)?;
+    write_file(&mut staging, "motor.toml", block)?;
     let err = |v: f64, t: f64| v / t - 1.0;
     let json = serde_json::json!({
         "joint": joint.index(),
         "pose": m.pose,
         "duration": m.duration,
+        "resistance_excursion": m.resistance_excursion,
         "identified": {
             "resistance": e.electrical.resistance,
             "reference_resistance": e.electrical.reference_resistance,
@@ -99,6 +112,7 @@ pub(super) fn identify_motor(
             "damping": e.damping,
             "coulomb": e.coulomb,
             "rotor_inertia": m.rotor_inertia,
+            "rotor_inertia_identified": m.rotor_inertia_identified,
             "viscous_friction": m.viscous_friction,
         },
         "true": t,
