@@ -41,7 +41,7 @@ fn check(r: &MotorIdentified, sc: &Scenario) {
     // damping and Coulomb level against the plant's LuGre (sigma2 0.3 N m s/rad, Fc 0.285 N m,
     // the motor's own viscous friction 0) within 5 %: over seeds 1 to 8 both joints within
     // 1.63 % (b on the shoulder; 1.2 % before the steps swung about zero), with the nominal
-    // motor 20 % off within 1.7 % (not re-measured). The former single fit with the
+    // motor 20 % off (elbow) b -0.90 %, Fc +0.40 %, J -0.35 %. The former single fit with the
     // acceleration through the speed loop's transients gave -44 % / +44 % on b and -26 % /
     // -113 % on Fc; pairing the runs with only 20 ms off their ends (the speed still
     // settling) +8 % on the shoulder's Fc.
@@ -54,6 +54,10 @@ fn check(r: &MotorIdentified, sc: &Scenario) {
         ("b", rel(e.damping, t.damping), 0.05),
         ("Fc", rel(e.coulomb, t.coulomb), 0.05),
     ];
+    for (name, err, _) in cases {
+        print!("{j} {name} {:+.3} %  ", 100.0 * err);
+    }
+    println!();
     for (name, err, tol) in cases {
         assert!(err.abs() < tol, "{j} {name}: {:+.3} %", 100.0 * err);
     }

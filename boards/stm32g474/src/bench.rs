@@ -1,6 +1,7 @@
 //! `--features bench`: the hot functions timed with the DWT cycle counter, the same calls and
 //! input cases as the emulated count (`hot-cases`, `tools/cycle-count`), plus one tick of the
-//! whole two-joint stack in its worst case (the arm-task tick). Each figure is the minimum and
+//! whole two-joint stack in its worst case (the arm-task tick) and the motor identification's
+//! ticks. Each figure is the minimum and
 //! maximum over 256 runs, less the cost of an empty call.
 
 use core::sync::atomic::{Ordering, compiler_fence};
@@ -20,6 +21,9 @@ const FUNCTIONS: [(&str, Call); 7] = [
     ("winding_temperature", |b, c| b.winding_temperature(c)),
     ("cogging_lookup", |b, c| b.cogging_lookup(c)),
 ];
+
+/// The names of [`Bench::motor_id_step`]'s cases, in order.
+const MOTOR_ID_CASES: [&str; 4] = ["settle", "step", "window row", "end of Resistance"];
 
 #[inline(never)]
 fn timed(f: impl FnOnce()) -> u32 {
@@ -72,6 +76,23 @@ pub fn run() -> ! {
             );
         }
     }
+    // the motor identification's ticks (hot_cases::Bench::motor_id_step's four cases) and the
+    // last tick of its Motion state, the costliest
+    for (case, name) in MOTOR_ID_CASES.iter().enumerate() {
+        let (lo, hi) = min_max(|| timed(|| b.motor_id_step(case as u32)));
+        defmt::info!(
+            "motor_id_step {=str}: {}..{} cycles",
+            name,
+            lo.saturating_sub(overhead),
+            hi.saturating_sub(overhead)
+        );
+    }
+    let (lo, hi) = min_max(|| timed(|| b.motor_id_end(0)));
+    defmt::info!(
+        "motor_id_end: {}..{} cycles",
+        lo.saturating_sub(overhead),
+        hi.saturating_sub(overhead)
+    );
     // the whole stack, as the control interrupt runs it, on the board's configuration
     if let Ok(mut servo) = crate::config::design().servo() {
         let x = ServoInputs {
