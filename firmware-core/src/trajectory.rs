@@ -5,12 +5,19 @@
 //!   `qdd_d = J^-1 (pddot - Jdot qd_d)`.
 //! * [`MinimumJerk`]: joint-space point-to-point, `q(τ) = q0 + Δ (10 τ^3 - 15 τ^4 + 6 τ^5)`.
 //! * [`Step`]: a joint-space step at a given time.
+//! * [`Points`](points::Points): timed targets, each followed with the time-optimal
+//!   jerk-limited profile ([`scurve`]) from the state the arm is in when it becomes active;
+//!   in joint space (synchronised or not) or as task-space straight lines. The same planner
+//!   runs a target that changes at any tick in [`online`].
 //!
 //! [`Reference`] samples any of them at a time `t` (s). A drive samples [`TickReference`]
 //! instead, at the integer count of ticks since the reference started, so that nothing it
 //! converts to f32 grows with the time in motion (a circle's phase is a [`TurnPhase`]).
 
+pub mod online;
 mod phase;
+pub mod points;
+pub mod scurve;
 
 use nalgebra::Vector2;
 
@@ -19,6 +26,8 @@ use crate::arm::kinematics::Elbow;
 use crate::arm::{Arm, ArmScalar, lit, non_negative, positive};
 use crate::error::{ConfigError, ErrorKind, check};
 pub use phase::TurnPhase;
+use points::{MAX_POINTS, PointSpace, Points, PointsConfig, Waypoint};
+use scurve::Limits;
 
 /// A task-space reference: position, velocity, acceleration (m, m/s, m/s^2).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -169,21 +178,25 @@ impl<T: ArmScalar> Circle<T> {
     /// Joint-space reference at phase, rate and acceleration `(φ, ω, α)` (see
     /// [`Circle::joint`]).
     fn joint_at(&self, phase: (T, T, T)) -> JointReference<T> {
-        let task = self.task_at(phase);
-        let arm = &self.arm;
-        let q = match arm.inverse_kinematics(&task.p, self.c.elbow) {
-            Ok(q) => q,
-            Err(_) => {
-                return JointReference {
-                    q: Vector2::zeros(),
-                    qd: Vector2::zeros(),
-                    qdd: Vector2::zeros(),
-                };
-            }
-        };
-        let (qd, _) = arm.joint_velocity(&q, &task.pd);
-        let (qdd, _) = arm.joint_velocity(&q, &(task.pdd - arm.jacobian_rate(&q, &qd) * qd));
-        JointReference { q, qd, qdd }
+        self.task_at(phase)
+            .to_joint(&self.arm, self.c.elbow)
+            .unwrap_or(JointReference {
+                q: Vector2::zeros(),
+                qd: Vector2::zeros(),
+                qdd: Vector2::zeros(),
+            })
+    }
+}
+
+impl<T: ArmScalar> TaskReference<T> {
+    /// The joint reference of this task-space one on `arm`'s `elbow` branch:
+    /// `q = IK(p)`, `qd = J^-1 pdot`, `qdd = J^-1 (pddot - Jdot qd)` (`None` where `p` is out of
+    /// reach).
+    pub fn to_joint(&self, arm: &Arm<T>, elbow: Elbow) -> Option<JointReference<T>> {
+        let q = arm.inverse_kinematics(&self.p, elbow).ok()?;
+        let (qd, _) = arm.joint_velocity(&q, &self.pd);
+        let (qdd, _) = arm.joint_velocity(&q, &(self.pdd - arm.jacobian_rate(&q, &qd) * qd));
+        Some(JointReference { q, qd, qdd })
     }
 }
 
@@ -306,6 +319,8 @@ pub enum ReferenceConfig<T: nalgebra::Scalar> {
         /// Duration, s, `> 0`.
         duration: T,
     },
+    /// Timed targets followed with jerk-limited time-optimal profiles ([`points`]).
+    Points(PointsConfig<T>),
 }
 
 impl<T: nalgebra::Scalar + Copy> ReferenceConfig<T> {
@@ -347,6 +362,39 @@ impl<T: nalgebra::Scalar + Copy> ReferenceConfig<T> {
                 start: f(start),
                 duration: f(duration),
             },
+            Self::Points(p) => {
+                let l = |l: Limits<T>| Limits {
+                    velocity: f(l.velocity),
+                    acceleration: f(l.acceleration),
+                    jerk: f(l.jerk),
+                };
+                ReferenceConfig::Points(PointsConfig {
+                    start: p.start.map(&f),
+                    space: match p.space {
+                        PointSpace::Joint {
+                            limits,
+                            synchronised,
+                        } => PointSpace::Joint {
+                            limits: limits.map(l),
+                            synchronised,
+                        },
+                        PointSpace::Task {
+                            limits,
+                            elbow,
+                            margin,
+                        } => PointSpace::Task {
+                            limits: l(limits),
+                            elbow,
+                            margin: f(margin),
+                        },
+                    },
+                    points: p.points.map(|w| Waypoint {
+                        time: f(w.time),
+                        target: w.target.map(&f),
+                    }),
+                    count: p.count,
+                })
+            }
         }
     }
 }
@@ -361,6 +409,8 @@ pub enum Reference<T: nalgebra::Scalar> {
     Step(Step<T>),
     /// A joint-space minimum-jerk move.
     MinimumJerk(MinimumJerk<T>),
+    /// Timed targets, planned.
+    Points(Points<T>),
 }
 
 impl<T: ArmScalar> Reference<T> {
@@ -396,6 +446,7 @@ impl<T: ArmScalar> Reference<T> {
                 start,
                 duration,
             } => Self::MinimumJerk(MinimumJerk::new(from, to, start, duration)?),
+            ReferenceConfig::Points(p) => Self::Points(Points::new(&p, arm)?),
         })
     }
 
@@ -405,6 +456,7 @@ impl<T: ArmScalar> Reference<T> {
             Self::Circle(c) => c.joint(t),
             Self::Step(s) => s.sample(t),
             Self::MinimumJerk(m) => m.sample(t),
+            Self::Points(p) => p.joint(t),
         }
     }
 }
@@ -419,7 +471,8 @@ impl<T: ArmScalar> Reference<T> {
 ///   reduced to `[-π, π]` before f32 sees it;
 /// * step: `k` against the first tick at or after `at`, `k_at = ceil(at / h)`, in integers;
 /// * minimum jerk: the time since the start `(k - k_s) h - δ` with `k_s = floor(start / h)`,
-///   `δ = start - k_s h` in `[0, h)`; `k - k_s` is clamped to the move (bounded by its duration).
+///   `δ = start - k_s h` in `[0, h)`; `k - k_s` is clamped to the move (bounded by its duration);
+/// * points: the same per leg, the last leg whose start is at or before `k h`.
 ///
 /// The tick boundaries are computed once in f64 from `h` as f32 holds it.
 ///
@@ -442,6 +495,9 @@ pub struct TickReference {
 }
 
 /// Each reference with its tick boundaries.
+// a list of points holds its planned profiles (some 1.3 kB in f32) where the others hold a
+// few numbers; with no heap there is nothing to box them in, and a drive holds one
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Sampled {
     Circle {
@@ -469,6 +525,40 @@ enum Sampled {
         /// `ceil(duration / h) + 2`: `k - k_s` past it is after the end.
         end: i64,
     },
+    Points {
+        points: Points<f32>,
+        /// Tick period h, s.
+        h: f32,
+        /// Per leg: `k_s = floor(start / h)`, `δ = start - k_s h` and the end
+        /// `ceil(duration / h) + 2`, as for the minimum-jerk move.
+        legs: [LegTicks; MAX_POINTS],
+    },
+}
+
+/// A leg's start and end in ticks (see [`Sampled::Points`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct LegTicks {
+    start: i64,
+    offset: f32,
+    end: i64,
+}
+
+/// `start` (s) as a tick `k_s = floor(start / h)` and the rest `δ = start - k_s h` in `[0, h)`.
+fn start_tick(start: f32, h: f64) -> (i64, f32) {
+    let s = f64::from(start) / h;
+    let whole = libm::floor(s);
+    (whole as i64, ((s - whole) * h) as f32)
+}
+
+/// `ceil(duration / h) + 2` ticks: past it, after the end.
+fn end_tick(duration: f32, h: f64) -> i64 {
+    (libm::ceil(f64::from(duration) / h) as i64).saturating_add(2)
+}
+
+/// `k - k_s` clamped to `[-1, end]` (bounded before it becomes f32).
+fn since(k: u64, start: i64, end: i64) -> i64 {
+    let since = i64::try_from(k).unwrap_or(i64::MAX).saturating_sub(start);
+    since.max(-1).min(end)
 }
 
 impl TickReference {
@@ -500,15 +590,26 @@ impl TickReference {
                 at: ceil_ticks(step.at),
             },
             Reference::MinimumJerk(motion) => {
-                let s = f64::from(motion.start) / h64;
-                let whole = libm::floor(s);
+                let (start, offset) = start_tick(motion.start, h64);
                 Sampled::MinimumJerk {
                     motion,
                     h,
-                    start: whole as i64,
-                    offset: ((s - whole) * h64) as f32,
-                    end: (libm::ceil(f64::from(motion.duration) / h64) as i64).saturating_add(2),
+                    start,
+                    offset,
+                    end: end_tick(motion.duration, h64),
                 }
+            }
+            Reference::Points(points) => {
+                let mut legs = [LegTicks::default(); MAX_POINTS];
+                for (i, leg) in legs.iter_mut().enumerate().take(points.legs()) {
+                    let (start, offset) = start_tick(points.leg_start(i), h64);
+                    *leg = LegTicks {
+                        start,
+                        offset,
+                        end: end_tick(points.leg_duration(i), h64),
+                    };
+                }
+                Sampled::Points { points, h, legs }
             }
         };
         Ok(Self { sampled })
@@ -538,10 +639,18 @@ impl TickReference {
                 offset,
                 end,
             } => {
-                // k - k_s, clamped to [-1, end]: bounded before it becomes f32
-                let since = i64::try_from(k).unwrap_or(i64::MAX).saturating_sub(*start);
-                let since = since.max(-1).min(*end);
+                let since = since(k, *start, *end);
                 motion.sample_elapsed(crate::math::i64_to_f32(since) * h - offset)
+            }
+            Sampled::Points { points, h, legs } => {
+                // the last leg whose start `k_s h + δ` is at or before `k h`
+                for (i, leg) in legs.iter().enumerate().take(points.legs()).rev() {
+                    let n = since(k, leg.start, leg.end);
+                    if n > 0 || (n == 0 && leg.offset <= 0.0) {
+                        return points.leg(i, crate::math::i64_to_f32(n) * h - leg.offset);
+                    }
+                }
+                points.at_rest()
             }
         }
     }

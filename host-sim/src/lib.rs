@@ -24,6 +24,7 @@ pub mod identify;
 pub mod interrupt;
 pub mod joint;
 pub mod metrics;
+pub mod motion_profile;
 pub mod motor_id;
 pub mod output;
 pub mod pil;

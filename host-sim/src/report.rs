@@ -261,11 +261,15 @@ fn panel(
         .map_err(|e| e.to_string())?;
     for (name, color, pts) in series {
         let c = *color;
-        chart
+        let drawn = chart
             .draw_series(LineSeries::new(drawable(pts), c.stroke_width(1)))
-            .map_err(|e| e.to_string())?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+            .map_err(|e| e.to_string())?;
+        // an unnamed series (the second of a pair of limit lines) has no legend entry
+        if !name.is_empty() {
+            drawn.label(*name).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+            });
+        }
     }
     chart
         .configure_series_labels()

@@ -115,6 +115,7 @@ pub fn run(a: &RunArgs) -> Result<(), Failure> {
         )));
     }
     report::run_plots(&mut staging, &rows)?;
+    crate::motion_profile::plot(&mut staging, &sc)?;
     let files = staging.commit()?;
     let uptime = match sc.simulation.start_time {
         0.0 => String::new(),

@@ -14,6 +14,8 @@ use firmware_core::friction::adaptation::LevelAdaptationConfig;
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::joint::Joint;
 use firmware_core::servo::{ArmServoConfig, Structure};
+use firmware_core::trajectory::points::{MAX_POINTS, PointSpace, PointsConfig, Waypoint};
+use firmware_core::trajectory::scurve::Limits;
 use firmware_core::trajectory::{CircleParams, Reference, ReferenceConfig, Step};
 use firmware_core::{ConfigError, arm::kinematics::Elbow};
 use nalgebra::Vector2;
@@ -21,8 +23,8 @@ use serde::Serialize;
 
 use crate::plant::arm_plant::JointPlant;
 use crate::scenario::{
-    ArmModel, CompensationKind, ElbowArg, FrictionSet, LoopKind, Scenario, Structure as Sc,
-    Trajectory,
+    ArmModel, CompensationKind, ElbowArg, FrictionSet, LoopKind, Scenario, SpaceArg,
+    Structure as Sc, Trajectory,
 };
 
 /// A scenario translated: the drive's design and configuration, the plant, the truth.
@@ -202,10 +204,7 @@ fn reference_config(tr: &Trajectory) -> ReferenceConfig<f64> {
             period,
             start_phase,
             ramp_time,
-            elbow: match elbow {
-                ElbowArg::Positive => Elbow::Positive,
-                ElbowArg::Negative => Elbow::Negative,
-            },
+            elbow: elbow_of(elbow),
             margin: f64::from(CIRCLE_MARGIN),
         }),
         Trajectory::Step { from, to, at } => ReferenceConfig::Step(Step {
@@ -224,6 +223,56 @@ fn reference_config(tr: &Trajectory) -> ReferenceConfig<f64> {
             start,
             duration,
         },
+        Trajectory::Points {
+            space,
+            from,
+            velocity,
+            acceleration,
+            jerk,
+            synchronised,
+            elbow,
+            ref points,
+        } => {
+            let limits = |j: usize| Limits {
+                velocity: velocity.values()[j],
+                acceleration: acceleration.values()[j],
+                jerk: jerk.values()[j],
+            };
+            let mut list = [Waypoint {
+                time: 0.0,
+                target: [0.0; 2],
+            }; MAX_POINTS];
+            for (w, p) in list.iter_mut().zip(points) {
+                *w = Waypoint {
+                    time: p.time,
+                    target: p.target,
+                };
+            }
+            ReferenceConfig::Points(PointsConfig {
+                start: from,
+                space: match space {
+                    SpaceArg::Joint => PointSpace::Joint {
+                        limits: [limits(0), limits(1)],
+                        synchronised,
+                    },
+                    SpaceArg::Task => PointSpace::Task {
+                        limits: limits(0),
+                        elbow: elbow_of(elbow),
+                        margin: f64::from(CIRCLE_MARGIN),
+                    },
+                },
+                points: list,
+                count: points.len().min(MAX_POINTS),
+            })
+        }
+    }
+}
+
+/// The scenario's elbow branch as firmware-core's.
+const fn elbow_of(e: ElbowArg) -> Elbow {
+    match e {
+        ElbowArg::Positive => Elbow::Positive,
+        ElbowArg::Negative => Elbow::Negative,
     }
 }
 

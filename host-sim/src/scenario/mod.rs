@@ -25,7 +25,7 @@ pub use friction::{Adaptation, CompensationKind, Friction, FrictionSet, Identifi
 pub use motor::{IdentifiedMotor, IdentifiedMotors, Motor};
 pub use per_joint::{PerJoint, joint_index};
 pub use protection::ThermalProtection;
-pub use trajectory::{ElbowArg, Trajectory};
+pub use trajectory::{ElbowArg, PointArg, SpaceArg, Trajectory};
 
 use crate::friction_lab::num;
 use crate::sensors::SensorConfig;

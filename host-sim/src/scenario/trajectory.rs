@@ -1,6 +1,9 @@
 //! The `[trajectory]` section: the reference the arm follows.
 
+use firmware_core::trajectory::points::MAX_POINTS;
 use serde::{Deserialize, Serialize};
+
+use super::PerJoint;
 
 /// Elbow branch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
@@ -13,8 +16,29 @@ pub enum ElbowArg {
     Negative,
 }
 
-/// Reference trajectory.
+/// Where a `points` list's targets are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum SpaceArg {
+    /// Joint angles, rad.
+    #[default]
+    Joint,
+    /// End-effector positions, m, joined by straight lines.
+    Task,
+}
+
+/// A `points` target: `{ time = 0.5, target = [0.6, 1.1] }`.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointArg {
+    /// When it becomes active, s from the start.
+    pub time: f64,
+    /// Joint angles (rad) or end-effector position (m).
+    pub target: [f64; 2],
+}
+
+/// Reference trajectory.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(
     deny_unknown_fields,
     tag = "type",
@@ -60,6 +84,26 @@ pub enum Trajectory {
         /// Duration, s.
         duration: f64,
     },
+    /// Timed targets, each followed with a jerk-limited time-optimal profile from the state
+    /// the arm is in when it becomes active (firmware_core::trajectory::points).
+    Points {
+        /// Joint or task space.
+        space: SpaceArg,
+        /// Rest before the first point: joint angles (rad) or end-effector position (m).
+        from: [f64; 2],
+        /// Velocity limit: per joint (rad/s) or along the path (m/s, one value).
+        velocity: PerJoint,
+        /// Acceleration limit (rad/s² or m/s²).
+        acceleration: PerJoint,
+        /// Jerk limit (rad/s³ or m/s³).
+        jerk: PerJoint,
+        /// Joint space: both joints arrive together (default true).
+        synchronised: bool,
+        /// Task space: the inverse kinematics' branch.
+        elbow: ElbowArg,
+        /// The targets, at most `MAX_POINTS`, their times increasing.
+        points: Vec<PointArg>,
+    },
 }
 
 fn ramp() -> f64 {
@@ -85,6 +129,12 @@ struct TrajectoryTable {
     at: Option<f64>,
     start: Option<f64>,
     duration: Option<f64>,
+    space: Option<SpaceArg>,
+    velocity: Option<PerJoint>,
+    acceleration: Option<PerJoint>,
+    jerk: Option<PerJoint>,
+    synchronised: Option<bool>,
+    points: Option<Vec<PointArg>>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -93,6 +143,7 @@ enum TrajectoryKind {
     Circle,
     Step,
     MinJerk,
+    Points,
 }
 
 impl TryFrom<TrajectoryTable> for Trajectory {
@@ -103,6 +154,7 @@ impl TryFrom<TrajectoryTable> for Trajectory {
             TrajectoryKind::Circle => "circle",
             TrajectoryKind::Step => "step",
             TrajectoryKind::MinJerk => "min-jerk",
+            TrajectoryKind::Points => "points",
         };
         fn need<T>(v: Option<T>, field: &str, name: &str) -> Result<T, String> {
             v.ok_or_else(|| format!("trajectory.{field}: missing (type = \"{name}\" needs it)"))
@@ -120,6 +172,12 @@ impl TryFrom<TrajectoryTable> for Trajectory {
             ("at", t.at.is_some()),
             ("start", t.start.is_some()),
             ("duration", t.duration.is_some()),
+            ("space", t.space.is_some()),
+            ("velocity", t.velocity.is_some()),
+            ("acceleration", t.acceleration.is_some()),
+            ("jerk", t.jerk.is_some()),
+            ("synchronised", t.synchronised.is_some()),
+            ("points", t.points.is_some()),
         ];
         let takes: &[&str] = match t.kind {
             TrajectoryKind::Circle => &[
@@ -132,6 +190,16 @@ impl TryFrom<TrajectoryTable> for Trajectory {
             ],
             TrajectoryKind::Step => &["from", "to", "at"],
             TrajectoryKind::MinJerk => &["from", "to", "start", "duration"],
+            TrajectoryKind::Points => &[
+                "space",
+                "from",
+                "velocity",
+                "acceleration",
+                "jerk",
+                "synchronised",
+                "elbow",
+                "points",
+            ],
         };
         if let Some((field, _)) = given.iter().find(|(f, g)| *g && !takes.contains(f)) {
             return Err(format!(
@@ -158,6 +226,78 @@ impl TryFrom<TrajectoryTable> for Trajectory {
                 start: need(t.start, "start", name)?,
                 duration: need(t.duration, "duration", name)?,
             },
+            TrajectoryKind::Points => {
+                let space = t.space.unwrap_or_default();
+                let task = space == SpaceArg::Task;
+                if !task && t.elbow.is_some() {
+                    return Err("trajectory.elbow: only for space = \"task\"".into());
+                }
+                if task && t.synchronised.is_some() {
+                    return Err(
+                        "trajectory.synchronised: only for space = \"joint\" (a line moves \
+                         both joints together)"
+                            .into(),
+                    );
+                }
+                let limit = |v: Option<PerJoint>, field: &str| -> Result<PerJoint, String> {
+                    let v = need(v, field, name)?;
+                    if let (true, PerJoint::Each(x)) = (task, v) {
+                        return Err(format!(
+                            "trajectory.{field} = {x:?}: one value along the path in task space"
+                        ));
+                    }
+                    match v
+                        .values()
+                        .into_iter()
+                        .find(|x| !(x.is_finite() && *x > 0.0))
+                    {
+                        Some(x) => Err(format!("trajectory.{field} = {x}: must be finite and > 0")),
+                        None => Ok(v),
+                    }
+                };
+                let points = need(t.points, "points", name)?;
+                if points.is_empty() || points.len() > MAX_POINTS {
+                    return Err(format!(
+                        "trajectory.points: {} points; a list holds 1 to {MAX_POINTS}",
+                        points.len()
+                    ));
+                }
+                for (i, p) in points.iter().enumerate() {
+                    if !(p.time.is_finite() && p.time >= 0.0) {
+                        return Err(format!(
+                            "trajectory.points[{i}].time = {}: must be finite and >= 0",
+                            p.time
+                        ));
+                    }
+                    if i > 0 && p.time <= points[i - 1].time {
+                        return Err(format!(
+                            "trajectory.points[{i}].time = {}: must be after the point before \
+                             ({})",
+                            p.time,
+                            points[i - 1].time
+                        ));
+                    }
+                    if let Some(x) = p.target.iter().find(|x| !x.is_finite()) {
+                        return Err(format!(
+                            "trajectory.points[{i}].target = {x}: must be finite"
+                        ));
+                    }
+                }
+                let from = need(t.from, "from", name)?;
+                if let Some(x) = from.iter().find(|x| !x.is_finite()) {
+                    return Err(format!("trajectory.from = {x}: must be finite"));
+                }
+                Self::Points {
+                    space,
+                    from,
+                    velocity: limit(t.velocity, "velocity")?,
+                    acceleration: limit(t.acceleration, "acceleration")?,
+                    jerk: limit(t.jerk, "jerk")?,
+                    synchronised: t.synchronised.unwrap_or(true),
+                    elbow: t.elbow.unwrap_or_default(),
+                    points,
+                }
+            }
         })
     }
 }

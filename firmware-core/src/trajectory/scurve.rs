@@ -1,0 +1,488 @@
+//! Time-optimal jerk-limited motion of one axis (the S-curve), planned from any admissible
+//! state to rest at a target, in O(1).
+//!
+//! The jerk is piecewise constant, `j ∈ {-J, 0, +J}`, over at most seven segments: a velocity
+//! change from the start state `(v0, a0)` to a peak velocity `v_p` with zero acceleration
+//! (jerk `s J`, a hold at `s A` if the change needs it, jerk `-s J`), a cruise at `v_p`, and
+//! the velocity change from `(v_p, 0)` to rest. Each velocity change is the time-optimal one
+//! of the double integrator `v'' = j` under `|a| <= A`, `|j| <= J`:
+//!
+//! ```text
+//! s   = sign(v1 - v_stop),  v_stop = v0 + a0 |a0| / (2 J)  (where a ramp of a to 0 ends)
+//! a_p = sqrt((2 J s (v1 - v0) + a0²) / 2),                 (triangle in a)
+//!       else a_p = A with a hold t2 = (s (v1 - v0) - (2 A² - a0²) / (2 J)) / A  (trapezoid)
+//! t1  = (a_p - s a0) / J,   t3 = a_p / J
+//! ```
+//!
+//! The displacement `D(v_p)` of the two changes grows with `v_p`; the time-optimal profile has
+//! the largest `|v_p| <= V` the distance allows: `v_p = ±V` with a cruise of
+//! `(Δ - D(±V)) / (±V)` where `D(-V) <= Δ <= D(V)` fails, else the root of `D(v_p) = Δ` by
+//! bisection (a fixed number of halvings: O(1)). A profile of a longer, given duration `T`
+//! (to synchronise axes) solves `D(v_p) + v_p (T - T_c(v_p)) = Δ` for `v_p` between 0 and the
+//! optimum instead, where `T_c` is the two changes' time.
+//!
+//! A state is *admissible* when the limits can hold from it: `|v| <= V`, `|a| <= A` and
+//! `|v_stop| <= V`. Every state of a planned profile is admissible, so a re-plan from any
+//! point of one (a target changed mid-motion) keeps every limit.
+//!
+//! ```
+//! use firmware_core::trajectory::scurve::{Limits, MotionState, Profile};
+//! let l = Limits::new(1.0f64, 2.0, 10.0).unwrap();
+//! let p = Profile::plan(&MotionState::rest(0.0), 3.0, &l).unwrap();
+//! // rest to rest over 3 rad: accelerate to V in V/A + A/J = 0.7 s (0.7 rad), cruise 1.6 s
+//! assert!((p.duration() - (2.0 * 0.7 + 1.6)).abs() < 1e-9);
+//! assert!((p.sample(1.5).velocity - 1.0).abs() < 1e-9);
+//! assert_eq!(p.sample(5.0).position, 3.0);
+//! ```
+
+use crate::arm::{ArmScalar, lit, positive};
+use crate::error::{ConfigError, ErrorKind};
+
+/// Halvings of the peak-velocity bracket: `2 V / 2^48` is far below an f64 position's
+/// resolution; in f32 the bracket stops shrinking after some 30 (the loop ends there).
+const BISECTIONS: u32 = 48;
+
+/// The limits of one axis: `|v| <= velocity`, `|a| <= acceleration`, `|j| <= jerk` (rad/s,
+/// rad/s², rad/s³ for a joint; m/s, m/s², m/s³ along a task-space path).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Limits<T> {
+    /// Velocity limit V, `> 0`.
+    pub velocity: T,
+    /// Acceleration limit A, `> 0`.
+    pub acceleration: T,
+    /// Jerk limit J, `> 0`.
+    pub jerk: T,
+}
+
+impl<T: ArmScalar> Limits<T> {
+    /// Validated limits (each finite and `> 0`, named `velocity`, `acceleration`, `jerk`).
+    pub fn new(velocity: T, acceleration: T, jerk: T) -> Result<Self, ConfigError> {
+        Ok(Self {
+            velocity: positive(velocity, "velocity")?,
+            acceleration: positive(acceleration, "acceleration")?,
+            jerk: positive(jerk, "jerk")?,
+        })
+    }
+
+    /// These limits validated ([`Limits::new`]).
+    pub fn validated(&self) -> Result<Self, ConfigError> {
+        Self::new(self.velocity, self.acceleration, self.jerk)
+    }
+
+    /// The limits of the same motion run `1/λ` times slower: `λ V`, `λ² A`, `λ³ J` (time
+    /// scaling `t -> t/λ`; for `λ` in `(0, 1]` within these).
+    pub fn time_scaled(&self, lambda: T) -> Self {
+        Self {
+            velocity: self.velocity * lambda,
+            acceleration: self.acceleration * lambda * lambda,
+            jerk: self.jerk * lambda * lambda * lambda,
+        }
+    }
+}
+
+/// Position, velocity, acceleration of one axis (rad, rad/s, rad/s²; or m, m/s, m/s²).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct MotionState<T> {
+    /// Position.
+    pub position: T,
+    /// Velocity.
+    pub velocity: T,
+    /// Acceleration.
+    pub acceleration: T,
+}
+
+impl<T: ArmScalar> MotionState<T> {
+    /// At rest at `position`.
+    pub fn rest(position: T) -> Self {
+        Self {
+            position,
+            velocity: T::zero(),
+            acceleration: T::zero(),
+        }
+    }
+
+    /// The state `t` s later at constant jerk `j`:
+    /// `p + v t + a t²/2 + j t³/6`, `v + a t + j t²/2`, `a + j t`.
+    pub fn advance(&self, jerk: T, t: T) -> Self {
+        let (half, sixth) = (lit::<T>(0.5), lit::<T>(1.0 / 6.0));
+        let (p, v, a) = (self.position, self.velocity, self.acceleration);
+        Self {
+            position: p + t * (v + t * (half * a + sixth * jerk * t)),
+            velocity: v + t * (a + half * jerk * t),
+            acceleration: a + jerk * t,
+        }
+    }
+
+    /// `v + a |a| / (2 J)`: the velocity at which bringing the acceleration to zero at full
+    /// jerk ends.
+    pub fn stop_velocity(&self, limits: &Limits<T>) -> T {
+        let a = self.acceleration;
+        self.velocity + a * a.abs() / (lit::<T>(2.0) * limits.jerk)
+    }
+
+    /// Whether every limit can hold from here: finite, `|v| <= V`, `|a| <= A`,
+    /// `|v + a |a| / (2 J)| <= V` (each with a relative slack of `1e-5` for rounding).
+    pub fn admissible(&self, limits: &Limits<T>) -> bool {
+        let slack = lit::<T>(1.0 + 1e-5);
+        let (v, a) = (limits.velocity * slack, limits.acceleration * slack);
+        self.position.is_finite()
+            && self.velocity.abs() <= v
+            && self.acceleration.abs() <= a
+            && self.stop_velocity(limits).abs() <= v
+    }
+}
+
+/// Why a profile was not planned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
+pub enum PlanError {
+    /// The target (or a duration) is not finite.
+    NonFinite,
+    /// The start state is not admissible under the limits ([`MotionState::admissible`]).
+    Inadmissible,
+}
+
+impl From<PlanError> for ConfigError {
+    fn from(e: PlanError) -> Self {
+        match e {
+            PlanError::NonFinite => ConfigError::new(ErrorKind::NonFinite, "target"),
+            PlanError::Inadmissible => ConfigError::new(ErrorKind::OutOfRange, "state"),
+        }
+    }
+}
+
+/// A piece of constant jerk.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+struct Segment<T> {
+    jerk: T,
+    duration: T,
+}
+
+/// The time-optimal velocity change `(v0, a0) -> (v1, 0)` (module docs).
+fn velocity_change<T: ArmScalar>(v0: T, a0: T, v1: T, l: &Limits<T>) -> [Segment<T>; 3] {
+    let (zero, two) = (T::zero(), lit::<T>(2.0));
+    let (amax, jmax) = (l.acceleration, l.jerk);
+    let v_stop = v0 + a0 * a0.abs() / (two * jmax);
+    let s = if v1 >= v_stop { T::one() } else { -T::one() };
+    let (a0s, dv) = (s * a0, s * (v1 - v0));
+    let mut ap = ((two * jmax * dv + a0s * a0s) / two)
+        .max(zero)
+        .sqrt_portable();
+    let mut hold = zero;
+    if ap > amax {
+        ap = amax;
+        hold = ((dv - (two * amax * amax - a0s * a0s) / (two * jmax)) / amax).max(zero);
+    }
+    [
+        Segment {
+            jerk: s * jmax,
+            duration: ((ap - a0s) / jmax).max(zero),
+        },
+        Segment {
+            jerk: zero,
+            duration: hold,
+        },
+        Segment {
+            jerk: -s * jmax,
+            duration: ap / jmax,
+        },
+    ]
+}
+
+/// The two velocity changes through `v_p` (no cruise), their displacement and time.
+fn through<T: ArmScalar>(st: &MotionState<T>, vp: T, l: &Limits<T>) -> ([Segment<T>; 6], T, T) {
+    let a = velocity_change(st.velocity, st.acceleration, vp, l);
+    let b = velocity_change(vp, T::zero(), T::zero(), l);
+    let segs = [a[0], a[1], a[2], b[0], b[1], b[2]];
+    let (mut x, mut time) = (*st, T::zero());
+    for g in &segs {
+        x = x.advance(g.jerk, g.duration);
+        time += g.duration;
+    }
+    (segs, x.position - st.position, time)
+}
+
+/// A planned motion: seven pieces of constant jerk from a start state to rest at a target.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Profile<T> {
+    start: MotionState<T>,
+    target: T,
+    segments: [Segment<T>; 7],
+    duration: T,
+}
+
+impl<T: ArmScalar> Profile<T> {
+    /// At rest at `position` (duration 0).
+    pub fn hold(position: T) -> Self {
+        let zero = Segment {
+            jerk: T::zero(),
+            duration: T::zero(),
+        };
+        Self {
+            start: MotionState::rest(position),
+            target: position,
+            segments: [zero; 7],
+            duration: T::zero(),
+        }
+    }
+
+    /// The time-optimal profile from `start` to rest at `target` under `limits` (module docs).
+    ///
+    /// Errors: [`PlanError::NonFinite`] for a non-finite target, [`PlanError::Inadmissible`]
+    /// for a start state the limits cannot hold from.
+    pub fn plan(start: &MotionState<T>, target: T, limits: &Limits<T>) -> Result<Self, PlanError> {
+        Self::check(start, target, limits)?;
+        let delta = target - start.position;
+        let v = limits.velocity;
+        let (segs, d_up, _) = through(start, v, limits);
+        if d_up <= delta {
+            return Ok(Self::with_cruise(start, target, segs, (delta - d_up) / v));
+        }
+        let (segs, d_down, _) = through(start, -v, limits);
+        if d_down >= delta {
+            return Ok(Self::with_cruise(start, target, segs, (d_down - delta) / v));
+        }
+        // D(-V) < Δ < D(V): the peak velocity by bisection of D(v_p) - Δ, increasing in v_p
+        let (mut lo, mut hi) = (-v, v);
+        for _ in 0..BISECTIONS {
+            let mid = lit::<T>(0.5) * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            if through(start, mid, limits).1 < delta {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let vp = lit::<T>(0.5) * (lo + hi);
+        let (segs, _, _) = through(start, vp, limits);
+        Ok(Self::with_cruise(start, target, segs, T::zero()))
+    }
+
+    /// A profile from `start` to rest at `target` that lasts `duration` s, or the
+    /// time-optimal one where that is longer (synchronised axes: each takes the slowest's
+    /// time). Its peak velocity is the root of `D(v_p) + v_p (T - T_c(v_p)) = Δ` between 0
+    /// and the optimum's (module docs).
+    pub fn plan_for_duration(
+        start: &MotionState<T>,
+        target: T,
+        limits: &Limits<T>,
+        duration: T,
+    ) -> Result<Self, PlanError> {
+        if !duration.is_finite() {
+            return Err(PlanError::NonFinite);
+        }
+        let fastest = Self::plan(start, target, limits)?;
+        if duration <= fastest.duration {
+            return Ok(fastest);
+        }
+        let delta = target - start.position;
+        // the optimum's peak velocity (the cruise's, or the meeting point of the changes)
+        let v_opt = fastest.peak_velocity();
+        let excess = |vp: T| {
+            let (_, d, t) = through(start, vp, limits);
+            d + vp * (duration - t).max(T::zero()) - delta
+        };
+        // excess(0) <= 0 <= excess(v_opt) for v_opt >= 0, mirrored below
+        let up = v_opt >= T::zero();
+        let (mut lo, mut hi) = if up {
+            (T::zero(), v_opt)
+        } else {
+            (v_opt, T::zero())
+        };
+        for _ in 0..BISECTIONS {
+            let mid = lit::<T>(0.5) * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            if excess(mid) < T::zero() {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let vp = lit::<T>(0.5) * (lo + hi);
+        let (segs, d, t) = through(start, vp, limits);
+        let cruise = if vp.abs() > T::zero() {
+            ((delta - d) / vp).max(T::zero())
+        } else {
+            (duration - t).max(T::zero())
+        };
+        Ok(Self::with_cruise(start, target, segs, cruise))
+    }
+
+    fn check(start: &MotionState<T>, target: T, limits: &Limits<T>) -> Result<(), PlanError> {
+        if !target.is_finite() {
+            return Err(PlanError::NonFinite);
+        }
+        if !start.admissible(limits) {
+            return Err(PlanError::Inadmissible);
+        }
+        Ok(())
+    }
+
+    fn with_cruise(start: &MotionState<T>, target: T, s: [Segment<T>; 6], cruise: T) -> Self {
+        let cruise = Segment {
+            jerk: T::zero(),
+            duration: cruise,
+        };
+        let segments = [s[0], s[1], s[2], cruise, s[3], s[4], s[5]];
+        let duration = segments.iter().fold(T::zero(), |acc, g| acc + g.duration);
+        Self {
+            start: *start,
+            target,
+            segments,
+            duration,
+        }
+    }
+
+    /// The velocity at the end of the first change (the cruise's).
+    fn peak_velocity(&self) -> T {
+        let mut x = self.start;
+        for g in &self.segments[..3] {
+            x = x.advance(g.jerk, g.duration);
+        }
+        x.velocity
+    }
+
+    /// Duration, s.
+    pub fn duration(&self) -> T {
+        self.duration
+    }
+
+    /// The target it ends at rest at.
+    pub fn target(&self) -> T {
+        self.target
+    }
+
+    /// The start state.
+    pub fn start(&self) -> MotionState<T> {
+        self.start
+    }
+
+    /// The state `t` s after the start: the start before it, rest at the target from the
+    /// duration on (the end is the target exactly). O(1): at most seven pieces.
+    pub fn sample(&self, t: T) -> MotionState<T> {
+        if t >= self.duration {
+            return MotionState::rest(self.target);
+        }
+        let mut x = self.start;
+        // before the start, and NaN, fall through to the start
+        if t > T::zero() {
+            let mut left = t;
+            for g in &self.segments {
+                if left <= g.duration {
+                    return x.advance(g.jerk, left);
+                }
+                x = x.advance(g.jerk, g.duration);
+                left -= g.duration;
+            }
+            x = MotionState::rest(self.target);
+        }
+        x
+    }
+
+    /// The jerk `t` s after the start (0 outside the motion).
+    pub fn jerk(&self, t: T) -> T {
+        let mut left = t;
+        if t >= T::zero() && t < self.duration {
+            for g in &self.segments {
+                if left < g.duration {
+                    return g.jerk;
+                }
+                left -= g.duration;
+            }
+        }
+        T::zero()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rest-to-rest duration in closed form (written out separately from the planner):
+    /// `t_a = V/A + A/J` (or `2 sqrt(V/J)` where `V J < A²`) to reach V; beyond the distance
+    /// `V t_a` a cruise; below it the peak velocity of `D = v_p t_a(v_p)`.
+    fn rest_to_rest(d: f64, v: f64, a: f64, j: f64) -> f64 {
+        let t_acc = |vp: f64| {
+            if vp * j >= a * a {
+                vp / a + a / j
+            } else {
+                2.0 * (vp / j).sqrt()
+            }
+        };
+        let d = d.abs();
+        if d >= v * t_acc(v) {
+            return 2.0 * t_acc(v) + (d - v * t_acc(v)) / v;
+        }
+        if d < 2.0 * a * a * a / (j * j) {
+            4.0 * (d / (2.0 * j)).cbrt()
+        } else {
+            let vp = 0.5 * a * (-a / j + (a * a / (j * j) + 4.0 * d / a).sqrt());
+            2.0 * (vp / a + a / j)
+        }
+    }
+
+    #[test]
+    fn rest_to_rest_matches_the_closed_form_in_each_regime() {
+        let l = Limits::new(1.0f64, 2.0, 10.0).unwrap();
+        // 0.01 rad: triangle in a (2 A³/J² = 0.16); 0.3 rad: trapezoid in a, no cruise (V t_a
+        // = 0.7); 3 rad: cruise; and backwards
+        for d in [0.01, 0.3, 0.69, 3.0, -2.0] {
+            let p = Profile::plan(&MotionState::rest(0.5), 0.5 + d, &l).unwrap();
+            let want = rest_to_rest(d, 1.0, 2.0, 10.0);
+            assert!(
+                (p.duration() / want - 1.0).abs() < 1e-9,
+                "{d}: {} vs {want}",
+                p.duration()
+            );
+            let end = p.sample(p.duration() * (1.0 - 1e-12));
+            assert!((end.position - 0.5 - d).abs() < 1e-9 && end.velocity.abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn an_inadmissible_state_is_refused() {
+        let l = Limits::new(1.0f64, 2.0, 10.0).unwrap();
+        // v 0.9 with a 2: a ramp of a to zero ends at 0.9 + 4/20 = 1.1 > V
+        let st = MotionState {
+            position: 0.0,
+            velocity: 0.9,
+            acceleration: 2.0,
+        };
+        assert_eq!(Profile::plan(&st, 1.0, &l), Err(PlanError::Inadmissible));
+        assert_eq!(
+            Profile::plan(&MotionState::rest(0.0), f64::NAN, &l),
+            Err(PlanError::NonFinite)
+        );
+    }
+
+    #[test]
+    fn a_longer_duration_is_met_exactly() {
+        let l = Limits::new(1.0f64, 2.0, 10.0).unwrap();
+        let st = MotionState {
+            position: 0.0,
+            velocity: 0.4,
+            acceleration: -0.5,
+        };
+        let fastest = Profile::plan(&st, 1.0, &l).unwrap().duration();
+        for stretch in [1.0, 1.3, 2.0, 5.0] {
+            let p = Profile::plan_for_duration(&st, 1.0, &l, stretch * fastest).unwrap();
+            assert!(
+                (p.duration() / (stretch * fastest) - 1.0).abs() < 1e-6,
+                "{stretch}"
+            );
+            let end = p.sample(p.duration() * (1.0 - 1e-12));
+            assert!((end.position - 1.0).abs() < 1e-6);
+        }
+    }
+}
