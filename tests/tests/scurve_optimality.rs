@@ -97,6 +97,13 @@ fn general_states_take_the_time_optimal_duration() {
         let plan = Profile::plan(&st, target, &l).unwrap().duration();
         let lp = shortest(&st, target, &l, plan);
         println!("({p}, {v}, {a}) -> {target}: planner {plan:.5} s, linear program {lp:.5} s");
+        // within the 1 %; and not shorter than the grid's own optimum allows (the
+        // planner keeping a limit the program sees, but faster: the grid relaxes |v| <= V
+        // between its points only, by far less than 0.1 %)
         assert!((lp / plan - 1.0).abs() < 0.01, "{lp} vs {plan}");
+        assert!(
+            plan > lp * 0.999,
+            "the planner is faster than the limits allow: {plan} vs {lp}"
+        );
     }
 }

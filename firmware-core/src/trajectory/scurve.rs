@@ -18,8 +18,9 @@
 //! the largest `|v_p| <= V` the distance allows: `v_p = ±V` with a cruise of
 //! `(Δ - D(±V)) / (±V)` where `D(-V) <= Δ <= D(V)` fails, else the root of `D(v_p) = Δ` by
 //! bisection (a fixed number of halvings: O(1)). A profile of a longer, given duration `T`
-//! (to synchronise axes) solves `D(v_p) + v_p (T - T_c(v_p)) = Δ` for `v_p` between 0 and the
-//! optimum instead, where `T_c` is the two changes' time.
+//! (to synchronise axes) takes the peak between the optimum's and 0 whose profile, with the
+//! cruise its displacement needs, lasts `T_c(v_p) + (Δ - D(v_p)) / v_p = T`, where `T_c` is
+//! the two changes' time.
 //!
 //! A state is *admissible* when the limits can hold from it: `|v| <= V`, `|a| <= A` and
 //! `|v_stop| <= V`. Every state of a planned profile is admissible, so a re-plan from any
@@ -215,6 +216,10 @@ pub struct Profile<T> {
     start: MotionState<T>,
     target: T,
     segments: [Segment<T>; 7],
+    /// The cruise's velocity `v_p`: the state is set to `(v_p, 0)` at the cruise's start, so
+    /// that the rounding of the first change (its acceleration ends near `1e-7 A` in f32, not
+    /// 0) is not integrated over a long cruise.
+    peak: T,
     duration: T,
 }
 
@@ -229,6 +234,7 @@ impl<T: ArmScalar> Profile<T> {
             start: MotionState::rest(position),
             target: position,
             segments: [zero; 7],
+            peak: T::zero(),
             duration: T::zero(),
         }
     }
@@ -243,11 +249,23 @@ impl<T: ArmScalar> Profile<T> {
         let v = limits.velocity;
         let (segs, d_up, _) = through(start, v, limits);
         if d_up <= delta {
-            return Ok(Self::with_cruise(start, target, segs, (delta - d_up) / v));
+            return Ok(Self::with_cruise(
+                start,
+                target,
+                segs,
+                v,
+                (delta - d_up) / v,
+            ));
         }
         let (segs, d_down, _) = through(start, -v, limits);
         if d_down >= delta {
-            return Ok(Self::with_cruise(start, target, segs, (d_down - delta) / v));
+            return Ok(Self::with_cruise(
+                start,
+                target,
+                segs,
+                -v,
+                (d_down - delta) / v,
+            ));
         }
         // D(-V) < Δ < D(V): the peak velocity by bisection of D(v_p) - Δ, increasing in v_p
         let (mut lo, mut hi) = (-v, v);
@@ -264,13 +282,13 @@ impl<T: ArmScalar> Profile<T> {
         }
         let vp = lit::<T>(0.5) * (lo + hi);
         let (segs, _, _) = through(start, vp, limits);
-        Ok(Self::with_cruise(start, target, segs, T::zero()))
+        Ok(Self::with_cruise(start, target, segs, vp, T::zero()))
     }
 
     /// A profile from `start` to rest at `target` that lasts `duration` s, or the
     /// time-optimal one where that is longer (synchronised axes: each takes the slowest's
-    /// time). Its peak velocity is the root of `D(v_p) + v_p (T - T_c(v_p)) = Δ` between 0
-    /// and the optimum's (module docs).
+    /// time). Its peak velocity is the root of `T_c(v_p) + (Δ - D(v_p)) / v_p = T` between the
+    /// optimum's and 0 (module docs).
     pub fn plan_for_duration(
         start: &MotionState<T>,
         target: T,
@@ -285,38 +303,39 @@ impl<T: ArmScalar> Profile<T> {
             return Ok(fastest);
         }
         let delta = target - start.position;
-        // the optimum's peak velocity (the cruise's, or the meeting point of the changes)
+        // The profiles through a peak v_p between the optimum's and 0, each with the cruise
+        // its displacement needs, last T(v_p) = T_c(v_p) + (Δ - D(v_p)) / v_p: T_min at the
+        // optimum, growing without bound towards v_p = 0 (the cruise `(Δ - D) / v_p` is >= 0
+        // there, D growing with v_p). Bisect for T(v_p) = T, keeping `fast` with T(fast) <= T.
         let v_opt = fastest.peak_velocity();
-        let excess = |vp: T| {
+        let late = |vp: T| {
             let (_, d, t) = through(start, vp, limits);
-            d + vp * (duration - t).max(T::zero()) - delta
+            t + (delta - d) / vp > duration
         };
-        // excess(0) <= 0 <= excess(v_opt) for v_opt >= 0, mirrored below
-        let up = v_opt >= T::zero();
-        let (mut lo, mut hi) = if up {
-            (T::zero(), v_opt)
-        } else {
-            (v_opt, T::zero())
-        };
+        let (mut fast, mut slow) = (v_opt, T::zero());
         for _ in 0..BISECTIONS {
-            let mid = lit::<T>(0.5) * (lo + hi);
-            if mid <= lo || mid >= hi {
+            let mid = lit::<T>(0.5) * (fast + slow);
+            if mid == fast || mid == slow {
                 break;
             }
-            if excess(mid) < T::zero() {
-                lo = mid;
+            if late(mid) {
+                slow = mid;
             } else {
-                hi = mid;
+                fast = mid;
             }
         }
-        let vp = lit::<T>(0.5) * (lo + hi);
-        let (segs, d, t) = through(start, vp, limits);
-        let cruise = if vp.abs() > T::zero() {
-            ((delta - d) / vp).max(T::zero())
-        } else {
-            (duration - t).max(T::zero())
-        };
-        Ok(Self::with_cruise(start, target, segs, cruise))
+        // the cruise fills the duration, `T - T_c(v_p)`; the displacement then misses Δ by
+        // `v_p (T - T(v_p))`, the bisection's residual (`(Δ - D) / v_p` itself is
+        // ill-conditioned for a peak near zero, as in a joint that waits for the other)
+        let vp = fast;
+        let (segs, _, t) = through(start, vp, limits);
+        Ok(Self::with_cruise(
+            start,
+            target,
+            segs,
+            vp,
+            (duration - t).max(T::zero()),
+        ))
     }
 
     fn check(start: &MotionState<T>, target: T, limits: &Limits<T>) -> Result<(), PlanError> {
@@ -329,7 +348,13 @@ impl<T: ArmScalar> Profile<T> {
         Ok(())
     }
 
-    fn with_cruise(start: &MotionState<T>, target: T, s: [Segment<T>; 6], cruise: T) -> Self {
+    fn with_cruise(
+        start: &MotionState<T>,
+        target: T,
+        s: [Segment<T>; 6],
+        peak: T,
+        cruise: T,
+    ) -> Self {
         let cruise = Segment {
             jerk: T::zero(),
             duration: cruise,
@@ -340,17 +365,14 @@ impl<T: ArmScalar> Profile<T> {
             start: *start,
             target,
             segments,
+            peak,
             duration,
         }
     }
 
     /// The velocity at the end of the first change (the cruise's).
     fn peak_velocity(&self) -> T {
-        let mut x = self.start;
-        for g in &self.segments[..3] {
-            x = x.advance(g.jerk, g.duration);
-        }
-        x.velocity
+        self.peak
     }
 
     /// Duration, s.
@@ -378,11 +400,18 @@ impl<T: ArmScalar> Profile<T> {
         // before the start, and NaN, fall through to the start
         if t > T::zero() {
             let mut left = t;
-            for g in &self.segments {
+            for (i, g) in self.segments.iter().enumerate() {
                 if left <= g.duration {
                     return x.advance(g.jerk, left);
                 }
                 x = x.advance(g.jerk, g.duration);
+                if i == 2 {
+                    // the first change ends at (v_p, 0) exactly
+                    x.velocity = self.peak;
+                    x.acceleration = T::zero();
+                } else if i == 3 {
+                    x.acceleration = T::zero();
+                }
                 left -= g.duration;
             }
             x = MotionState::rest(self.target);
