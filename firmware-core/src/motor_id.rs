@@ -169,7 +169,6 @@ impl MotorIdConfig {
     /// watch at [`MotorIdConfig::swing_limits`].
     pub fn spec_default(joint_inertia: f32) -> Self {
         let nominal = MotorParams::SPEC_DEFAULT;
-        let a = 0.25 * nominal.joint_torque_constant() * 20.0 / joint_inertia;
         let cfg = Self {
             tick_period: 50e-6,
             nominal,
@@ -180,7 +179,7 @@ impl MotorIdConfig {
             step_time: 0.01,
             step_pairs: 20,
             speeds: [0.3, 0.8],
-            acceleration: if a < 30.0 { a } else { 30.0 },
+            acceleration: Self::ramp_acceleration(&nominal, 20.0, joint_inertia),
             run_time: 0.5,
             min_speed: 0.05,
             transient_time: 0.02,
@@ -197,6 +196,15 @@ impl MotorIdConfig {
             max_speed,
             ..cfg
         }
+    }
+
+    /// The speed ramps' acceleration for a joint of nominal inertia `joint_inertia` (kg m^2)
+    /// driven by `nominal` within `±current_limit` (A): a quarter of the torque limit over the
+    /// inertia, `a = 0.25 N Kt0 I_max / J0`, at most 30 rad/s^2 (rad/s^2; the speed loop keeps
+    /// three quarters of its torque for the transient, friction and the gravity model's error).
+    pub fn ramp_acceleration(nominal: &MotorParams, current_limit: f32, joint_inertia: f32) -> f32 {
+        let a = 0.25 * nominal.joint_torque_constant() * current_limit / joint_inertia;
+        if a < 30.0 { a } else { 30.0 }
     }
 
     /// The steps' nominal swing with margins, `(max_excursion, max_speed)` in rad and rad/s:
@@ -337,6 +345,53 @@ impl MotorEstimate {
             voltage_limit,
         )
     }
+}
+
+/// The rotor inertia behind gear ratio `n` from the identified joint inertia `joint_inertia`
+/// and the link inertia `links` the drive's arm model gives at the pose, `D_jj(q)` (kg m^2):
+/// the joint sees `J = D_jj(q) + N² Jm`, so
+///
+/// ```text
+/// Jm = (J - D_jj(q)) / N²
+/// ```
+///
+/// kg m^2, `Some` only where `J - D_jj` is clearly positive: more than 2 % of `J` (the
+/// difference carries J's relative error times `J / (N² Jm)`, 25-fold on a joint whose links
+/// are 96 % of its inertia, so a J a few % low makes it zero or negative); `None` otherwise, or
+/// if the result is not finite (the caller keeps its nominal rotor).
+///
+/// ```
+/// use firmware_core::motor_id::rotor_inertia;
+/// // a 100:1 joint of 9.27 kg m^2, 8.90 of it the links: Jm = 0.37 / 1e4
+/// assert!((rotor_inertia(9.27, 8.90, 100.0).unwrap() - 3.7e-5).abs() < 1e-9);
+/// // a J 4 % low (8.90) leaves nothing for the rotor
+/// assert_eq!(rotor_inertia(8.90, 8.90, 100.0), None);
+/// ```
+pub fn rotor_inertia(joint_inertia: f32, links: f32, gear_ratio: f32) -> Option<f32> {
+    let d = joint_inertia - links;
+    let jm = d / (gear_ratio * gear_ratio);
+    (d > 0.02 * joint_inertia && jm.is_finite()).then_some(jm)
+}
+
+/// The motor-side viscous friction behind gear ratio `n` from the identified joint damping
+/// `damping` (N m s/rad) and the viscous term `sigma2` of the drive's friction model at the
+/// joint (N m s/rad, 0 without one): the joint sees `b = sigma2 + N² bm`, so
+///
+/// ```text
+/// bm = max((b - sigma2) / N², 0)
+/// ```
+///
+/// N m s/rad (a damping below the model's sigma2 leaves the motor none; a non-finite result
+/// is 0).
+///
+/// ```
+/// use firmware_core::motor_id::viscous_friction;
+/// assert!((viscous_friction(0.5, 0.3, 100.0) - 2e-5).abs() < 1e-10);
+/// assert_eq!(viscous_friction(0.29, 0.3, 100.0), 0.0);
+/// ```
+pub fn viscous_friction(damping: f32, sigma2: f32, gear_ratio: f32) -> f32 {
+    let bm = (damping - sigma2) / (gear_ratio * gear_ratio);
+    if bm > 0.0 && bm.is_finite() { bm } else { 0.0 }
 }
 
 /// Normal equations `A θ = b` of a least-squares fit with `P` parameters, in running sums.
@@ -1173,6 +1228,37 @@ mod tests {
     use super::*;
     use crate::ErrorKind;
     use proptest::prelude::*;
+
+    /// The ramp rule `0.25 N Kt0 I_max / J0`, capped at 30 rad/s^2, is spec_default's.
+    #[test]
+    fn ramp_acceleration_is_a_quarter_of_the_torque_limit_over_the_inertia() {
+        let m = MotorParams::SPEC_DEFAULT;
+        // 0.25 * 5.6 N m/A * 20 A / 9.27 kg m^2 = 3.0205 rad/s^2
+        let a = MotorIdConfig::ramp_acceleration(&m, 20.0, 9.27);
+        assert!((a - 0.25 * 5.6 * 20.0 / 9.27).abs() < 1e-5, "{a}");
+        assert_eq!(MotorIdConfig::spec_default(9.27).acceleration, a);
+        // 28 rad/s^2 at 1 kg m^2 stays; 0.1 kg m^2 (280) is capped
+        assert!((MotorIdConfig::ramp_acceleration(&m, 20.0, 1.0) - 28.0).abs() < 1e-4);
+        assert_eq!(MotorIdConfig::ramp_acceleration(&m, 20.0, 0.1), 30.0);
+    }
+
+    /// `(J - D_jj)/N²` and `max((b - sigma2)/N², 0)` against hand values, and the 2 % margin:
+    /// a J - D_jj of 2 % of J or less, or a non-finite result, is no rotor inertia.
+    #[test]
+    fn rotor_inertia_and_viscous_friction_from_the_joint() {
+        let jm = rotor_inertia(0.986, 0.62, 100.0).unwrap();
+        assert!((jm - 3.66e-5).abs() < 1e-9, "{jm}");
+        assert_eq!(rotor_inertia(1.0, 0.985, 100.0), None);
+        assert!(rotor_inertia(1.0, 0.975, 100.0).is_some());
+        assert_eq!(rotor_inertia(1.0, 1.1, 100.0), None);
+        assert_eq!(rotor_inertia(1.0, 0.5, 0.0), None);
+        assert_eq!(rotor_inertia(f32::NAN, 0.5, 100.0), None);
+        let bm = viscous_friction(0.31, 0.3, 100.0);
+        assert!((bm - 1e-6).abs() < 1e-9, "{bm}");
+        assert_eq!(viscous_friction(0.2, 0.3, 100.0), 0.0);
+        assert_eq!(viscous_friction(0.2, 0.0, 0.0), 0.0);
+        assert_eq!(viscous_friction(f32::NAN, 0.0, 100.0), 0.0);
+    }
 
     #[test]
     fn refused_fields_are_named() {

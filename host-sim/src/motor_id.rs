@@ -120,7 +120,8 @@ impl MotorIdentified {
 
 /// The identification's configuration for `joint` of `sc`: the drive's nominal motor, its
 /// velocity-loop inertia as the scale, the ramps at a quarter of the torque limit over that
-/// inertia (at most 30 rad/s^2), the thermal model's reference where the drive has one.
+/// inertia (at most 30 rad/s^2: [`MotorIdConfig::ramp_acceleration`]), the thermal model's
+/// reference where the drive has one.
 pub fn config(sc: &Scenario, joint: Joint, nominal: MotorParams) -> Result<MotorIdConfig, String> {
     let probe = Runner::commanded(sc, joint)?;
     let d = j_design(&probe, joint);
@@ -129,14 +130,13 @@ pub fn config(sc: &Scenario, joint: Joint, nominal: MotorParams) -> Result<Motor
     let inertia = arm.inertia(&Vector2::new(q[0], q[1]))[(joint.index(), joint.index())]
         + nominal.reflected_inertia();
     let limit = d.current_limit;
-    let a = 0.25 * nominal.joint_torque_constant() * limit / inertia;
     let cfg = MotorIdConfig {
         tick_period: sc.simulation.tick as f32,
         nominal,
         joint_inertia: inertia,
         current_limit: limit,
         step_current: 0.25 * limit,
-        acceleration: a.min(30.0),
+        acceleration: MotorIdConfig::ramp_acceleration(&nominal, limit, inertia),
         thermal: d.thermal.map(|t| ResistanceReference {
             alpha: t.alpha,
             reference_temperature: t.reference_temperature,
@@ -266,8 +266,6 @@ pub fn identify(
     };
     let plant = runner.plant();
     let qv = Vector2::new(pose[0], pose[1]);
-    let jp = plant.joint(joint);
-    let _ = jp;
     let motor = sc.motor.params(joint);
     let n = f64::from(motor.gear_ratio);
     let true_friction = runner.true_friction(joint);
@@ -295,10 +293,12 @@ pub fn identify(
         n,
         f64::from(nominal.rotor_inertia),
     );
-    let sigma2_model = j_design(&runner, joint)
-        .friction
-        .map_or(0.0, |f| f64::from(f.sigma2));
-    let viscous_friction = ((f64::from(estimate.damping) - sigma2_model) / (n * n)).max(0.0);
+    let sigma2_model = j_design(&runner, joint).friction.map_or(0.0, |f| f.sigma2);
+    let viscous_friction = f64::from(firmware_core::motor_id::viscous_friction(
+        estimate.damping,
+        sigma2_model,
+        motor.gear_ratio,
+    ));
     let wc = std::f64::consts::TAU * bandwidth_hz;
     let vmax = j_design(&runner, joint).bus_voltage;
     let ident_gains = gains(&estimate.current_loop(wc as f32, vmax), bandwidth_hz);
@@ -328,16 +328,15 @@ pub fn identify(
 }
 
 /// The rotor inertia from the identified joint inertia `j` and the drive's link inertia
-/// `links` at the pose (kg m^2) behind gear ratio `n`: `((j - links)/n², true)` where
-/// `j - links` is clearly positive, more than 2 % of `j` (J's error over the noise seeds is
-/// within 0.8 %; on the shoulder `j - links` is 1/27 of `j`, so J's error is 27-fold in it and
-/// a J 3.9 % low makes it negative), else `(nominal, false)`: the nominal rotor kept.
+/// `links` at the pose (kg m^2) behind gear ratio `n`, by
+/// [`firmware_core::motor_id::rotor_inertia`]: `((j - links)/n², true)` where `j - links` is
+/// more than 2 % of `j` (J's error over the noise seeds is within 0.8 %; on the shoulder
+/// `j - links = N² Jm` is 3.95 % of `j`, so J's error is 25-fold in it and a J 3.95 % low makes
+/// it zero), else `(nominal, false)`: the nominal rotor kept.
 pub fn rotor_inertia(j: f64, links: f64, n: f64, nominal: f64) -> (f64, bool) {
-    let d = j - links;
-    if d > 0.02 * j && (d / (n * n)).is_finite() {
-        (d / (n * n), true)
-    } else {
-        (nominal, false)
+    match firmware_core::motor_id::rotor_inertia(j as f32, links as f32, n as f32) {
+        Some(jm) => (f64::from(jm), true),
+        None => (nominal, false),
     }
 }
 

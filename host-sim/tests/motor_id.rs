@@ -219,20 +219,33 @@ fn the_gains_block_is_the_reported_loop() {
     assert!(want.setpoint_weight < 1.0);
 }
 
-/// The rotor inertia `(J - D_jj)/N²` carries J's error some 25-fold on the shoulder: a J
-/// 4.5 % low (within the 5 % J bound) makes it negative, and the block the next run would refuse is refused here, naming the
-/// value; where `J - D_jj` is not clearly positive the nominal rotor is kept.
+/// The rotor inertia `(J - D_jj)/N²` carries J's error `J / (N² Jm)`-fold, 25-fold on the
+/// shoulder: `J - D_jj` reaches zero at a J low by `N² Jm / J` (3.95 % there, computed here
+/// from the plant: 0.366 of 9.27 kg m²), within the 5 % J bound; the block the next run would
+/// refuse is refused here, naming the value; where `J - D_jj` is not clearly positive the
+/// nominal rotor is kept.
 #[test]
 fn a_block_the_next_run_refuses_is_not_written() {
     let sc = Scenario::default_scenario();
     let mut r = motor_id::identify(&sc, Joint::Shoulder, None, 1000.0, |_| {}).unwrap();
     assert!(r.rotor_inertia_identified);
     motor_id::checked_block(&r, &sc).unwrap();
-    // the shoulder's J 4.5 % low
-    let n = f64::from(sc.motor.params(Joint::Shoulder).gear_ratio);
+    let m = sc.motor.params(Joint::Shoulder);
+    let n = f64::from(m.gear_ratio);
     let links = f64::from(r.estimate.joint_inertia) - n * n * r.rotor_inertia;
-    let j = 0.955 * r.truth.joint_inertia;
-    let nominal = f64::from(sc.motor.params(Joint::Shoulder).rotor_inertia);
+    // the J at which J - D_jj is zero, against the plant's J: the reflected rotor's share
+    let threshold = 1.0 - links / r.truth.joint_inertia;
+    let share = f64::from(m.reflected_inertia()) / r.truth.joint_inertia;
+    println!(
+        "shoulder: J - D_jj is zero at a J {:.2} % low (N² Jm / J = {:.2} %)",
+        100.0 * threshold,
+        100.0 * share
+    );
+    assert!((threshold - share).abs() < 1e-3, "{threshold} vs {share}");
+    assert!(threshold > 0.038 && threshold < 0.041, "{threshold}");
+    // a J half a percent past it
+    let j = (1.0 - threshold - 0.005) * r.truth.joint_inertia;
+    let nominal = f64::from(m.rotor_inertia);
     assert_eq!(
         motor_id::rotor_inertia(j, links, n, nominal),
         (nominal, false)
