@@ -63,6 +63,9 @@
 //! resistance at the temperature of that moment; with a drive's winding estimate in the inputs
 //! and [`MotorIdConfig::thermal`] set, it is also referred to the thermal model's reference
 //! temperature, `R_ref = R / (1 + α (T̄ - T_ref))` (`T̄` the estimate's mean over the state).
+//! The winding keeps heating in the speed runs that follow; there the back-EMF fit takes
+//! each window's R from the estimate too, `R_ref (1 + α (T̂_w - T_ref))` (`T̂_w` the window's
+//! mean), so that `ū - R ī` does not carry the rise `ΔR ī` into Ke.
 //!
 //! ```
 //! use firmware_core::motor_id::{MotorId, MotorIdConfig, MotorIdInputs, Phase};
@@ -753,6 +756,8 @@ impl MotorId {
             runs: [Run::EMPTY; 4],
             temperature_sum: 0.0,
             temperature_ticks: 0,
+            window_temperature: 0.0,
+            window_temperature_ticks: 0,
             hold_sum: 0.0,
             hold_ticks: 0,
             hold_current: 0.0,
@@ -870,6 +875,24 @@ impl MotorId {
             / self.cfg.nominal.joint_torque_constant();
         let lim = self.cfg.current_limit;
         crate::math::clamp(i, -lim, lim)
+    }
+
+    /// The armature resistance over the electrical window just closed in the Motion state,
+    /// ohm: with a temperature reference and the drive's winding estimate, the fitted R carried
+    /// to the window's mean estimate `T̂_w`, `R_ref (1 + α (T̂_w - T_ref))` (the winding keeps
+    /// heating in the runs after R was fitted; with R held, `ū - R ī` would carry `ΔR ī` into
+    /// the back-EMF fit); else, or if that is not a positive number, the fitted R.
+    fn window_resistance(&self, fit: &ElectricalEstimate, st: &MotorIdState) -> f32 {
+        if let (Some(t), Some(r_ref)) = (self.cfg.thermal, fit.reference_resistance)
+            && st.window_temperature_ticks > 0
+        {
+            let tw = st.window_temperature / st.window_temperature_ticks as f32;
+            let r = r_ref * (1.0 + t.alpha * (tw - t.reference_temperature));
+            if r > 0.0 && r.is_finite() {
+                return r;
+            }
+        }
+        fit.resistance
     }
 
     fn hold_torque(&self, gravity: f32) -> f32 {
@@ -1045,9 +1068,15 @@ impl MotorId {
                     .electrical_window
                     .as_mut()
                     .and_then(|w| w.add(x, i0, self.cfg.electrical_window, h, min));
+                if let Some(t) = x.temperature {
+                    st.window_temperature += t;
+                    st.window_temperature_ticks = st.window_temperature_ticks.saturating_add(1);
+                }
                 if let Some(c) = closed {
-                    let y =
-                        c.voltage - fit.resistance * c.current - fit.inductance * c.current_rate;
+                    let r = self.window_resistance(&fit, st);
+                    st.window_temperature = 0.0;
+                    st.window_temperature_ticks = 0;
+                    let y = c.voltage - r * c.current - fit.inductance * c.current_rate;
                     st.back_emf.add(&[ke_n / r0 * c.speed, 1.0], y);
                 }
                 let closed = st
@@ -1187,6 +1216,10 @@ pub struct MotorIdState {
     runs: [Run; 4],
     temperature_sum: f32,
     temperature_ticks: u32,
+    /// The drive's winding estimate summed over the Motion state's current electrical window,
+    /// °C, and the ticks that gave one ([`MotorId::window_resistance`]).
+    window_temperature: f32,
+    window_temperature_ticks: u32,
     /// `Σ i` over the second half of Settle, A, and its ticks.
     hold_sum: f32,
     hold_ticks: u32,

@@ -116,7 +116,9 @@ fn a_wrong_nominal_motor_does_not_bias_the_fit() {
 /// steps (measured: 54.58 °C, the drive's estimate 50.60 °C). The referral `1 + α ΔT̂` is then
 /// 10 %, far beyond the bounds: the fitted R is the winding's R during the steps (0.017 %),
 /// `R / R_ref = 1 + α (T̂ - 25)`, and `R_ref` is R0 carried through that referral within 0.1 %
-/// (with 0.83 K of heating the referral was 0.33 % against a 1 % bound).
+/// (with 0.83 K of heating the referral was 0.33 % against a 1 % bound). The winding heats on
+/// in the speed runs: with the steps' R held there, `ū - R ī` carried `ΔR ī` and Ke came out
+/// +1.212 %; with each window's R from the drive's estimate, +0.002 %.
 #[test]
 fn resistance_with_the_winding_temperature() {
     let mut text = include_str!("../scenarios/default.toml").replace(
