@@ -19,6 +19,16 @@ fn check(r: &MotorIdentified, sc: &Scenario) {
     // what the hold trim leaves of a hold-current error as large as the Coulomb level,
     // `Fc / (J ω_h²)`, ω_h = 10 rad/s (firmware_core::motor_id); 20 % on top. Before the
     // half first step, Settle's measured current and the trim: +35 mrad on the elbow.
+    //
+    // Measured (seeds 1 to 8): 0.076-0.100 mrad on the shoulder (bound 0.46), 0.654-0.658 mrad
+    // on the elbow (bound 4.32), 1.01 mrad on the elbow with a 0.2 A ADC offset. The bound is
+    // not tightened to what a doubling would break: its second term is a worst case of an
+    // unknown, the friction Settle's hold left in the hold current (anywhere in ±Fc at rest,
+    // here it happens to be small), and it is that term, not the swing `a t_s²/4` (0.71 mrad
+    // on the elbow, 0.076 on the shoulder, which the measurements are), that dominates the
+    // bound. A bound on the swing alone would be broken by a legitimate friction state; the
+    // failures this catches are the creep of a full first step or a missing trim (tens of
+    // mrad).
     let cfg = motor_id::config(sc, j, sc.motor.params(j)).unwrap();
     let n = f64::from(cfg.nominal.gear_ratio);
     let a = n * t.torque_constant * f64::from(cfg.step_current) / t.joint_inertia;
@@ -35,8 +45,15 @@ fn check(r: &MotorIdentified, sc: &Scenario) {
         r.resistance_excursion
     );
     // the issue's figures: R, L, Kt within 2 %, J within 5 % (measured: at most 0.21 % for
-    // R, L, Ke, Kt and 0.64 % for J over seeds 1 to 8; a fit that lost the ADC offset or the
+    // R, L, Kt and 0.64 % for J over seeds 1 to 8; a fit that lost the ADC offset or the
     // back-EMF term in the steps misses R by several %)
+    //
+    // Ke (the issue sets no figure): within 0.05 %. Over seeds 1 to 8 both joints' Ke are
+    // within 0.0054 % (shoulder -0.0047 %, elbow -0.0054 % at worst), +0.002 % on the warm
+    // winding, -0.002 % with the ADC offset, +0.001 % with the nominal motor 20 % off: the
+    // runs' 0.3 and 0.8 rad/s put 1.7 and 4.5 V of back-EMF against 0.02 A of ADC noise. The
+    // bound is 10x that spread and 1/24 of what the warm winding's resistance rise did to Ke
+    // when the back-EMF fit held the steps' R (+1.212 %), so a bias of that kind breaks it.
     //
     // damping and Coulomb level against the plant's LuGre (sigma2 0.3 N m s/rad, Fc 0.285 N m,
     // the motor's own viscous friction 0) within 5 %: over seeds 1 to 8 both joints within
@@ -48,7 +65,7 @@ fn check(r: &MotorIdentified, sc: &Scenario) {
     let cases = [
         ("R", rel(e.electrical.resistance, t.resistance), 0.02),
         ("L", rel(e.electrical.inductance, t.inductance), 0.02),
-        ("Ke", rel(e.back_emf_constant, t.back_emf_constant), 0.02),
+        ("Ke", rel(e.back_emf_constant, t.back_emf_constant), 5e-4),
         ("Kt", rel(e.torque_constant, t.torque_constant), 0.02),
         ("J", rel(e.joint_inertia, t.joint_inertia), 0.05),
         ("b", rel(e.damping, t.damping), 0.05),
@@ -59,11 +76,11 @@ fn check(r: &MotorIdentified, sc: &Scenario) {
     }
     println!();
     for (name, err, tol) in cases {
-        assert!(err.abs() < tol, "{j} {name}: {:+.3} %", 100.0 * err);
+        assert!(err.abs() < tol, "{j} {name}: {:+.4} %", 100.0 * err);
     }
-    // the gains are the design's formula of the identified R and L: within their errors
-    assert!((r.gains.kp / r.true_gains.kp - 1.0).abs() < 0.02);
-    assert!((r.gains.ti / r.true_gains.ti - 1.0).abs() < 0.04);
+    // (no check of the gains here: kp = L ωc and Ti = L/R are the identified R and L through
+    // CascadeConfig::current_loop_design, so their errors are L's and L/R's, asserted above;
+    // that the written block is exactly that design is `the_gains_block_is_the_reported_loop`)
 }
 
 #[test]
