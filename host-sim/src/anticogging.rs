@@ -81,14 +81,21 @@ fn run(
     Ok(())
 }
 
+/// The calibration's motor speed, refused unless finite and > 0 rad/s (naming the flag).
+pub fn check_motor_speed(motor_speed: f64) -> Result<(), Failure> {
+    if motor_speed.is_finite() && motor_speed > 0.0 {
+        Ok(())
+    } else {
+        Err(Failure::Refused(format!(
+            "--motor-speed {motor_speed}: must be finite and > 0 rad/s"
+        )))
+    }
+}
+
 /// Calibrate joint `joint`'s table at motor speed `motor_speed` (rad/s, > 0) on `sc` (the
 /// joint's own `[anticogging]` table removed first; the other joint's, if any, holds with it).
 pub fn calibrate(sc: &Scenario, joint: Joint, motor_speed: f64) -> Result<Calibrated, Failure> {
-    if !(motor_speed.is_finite() && motor_speed > 0.0) {
-        return Err(Failure::Refused(format!(
-            "--motor-speed {motor_speed}: must be finite and > 0 rad/s"
-        )));
-    }
+    check_motor_speed(motor_speed)?;
     let sc = with_table(sc, joint, None);
     let cpr = sc.sensors.encoder_counts.get(joint);
     // what the drive knows: its own arm model and torque constant, not the plant's

@@ -39,6 +39,8 @@ pub fn calibrate_cogging(a: &CalibrateCoggingArgs) -> Result<(), Failure> {
             a.joint
         )));
     };
+    // every refusal of the arguments before the header
+    anticogging::check_motor_speed(a.motor_speed)?;
     let mut staging = Staging::new(&a.out)?;
     println!(
         "servo-sim calibrate-cogging: {} joint {} at {} rad/s motor speed",

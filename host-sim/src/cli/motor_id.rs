@@ -29,6 +29,20 @@ pub(super) fn identify_motor(
             0.5 / sc.simulation.tick
         )));
     }
+    // the design needs ωc >= R/L: checked against the nominal motor the run starts from, and
+    // again against the identified one after it
+    let nominal = sc.motor.params(joint);
+    let below_rl = |rl: f64, which: &str| {
+        Failure::Refused(format!(
+            "--current-bandwidth-hz {hz}: 2π f = {:.1} rad/s must be at least the {which} \
+             R/L = {rl:.1} rad/s",
+            hz * std::f64::consts::TAU
+        ))
+    };
+    let rl0 = f64::from(nominal.resistance) / f64::from(nominal.inductance);
+    if hz * std::f64::consts::TAU < rl0 {
+        return Err(below_rl(rl0, "nominal motor's"));
+    }
     let mut staging = Staging::new(out)?;
     println!(
         "servo-sim identify --motor: {} joint {}",
@@ -40,9 +54,7 @@ pub(super) fn identify_motor(
     let e = &m.estimate;
     let rl = f64::from(e.electrical.resistance) / f64::from(e.electrical.inductance);
     if hz * std::f64::consts::TAU < rl {
-        return Err(Failure::Refused(format!(
-            "--current-bandwidth-hz {hz}: 2π f must be at least R/L = {rl:.1} rad/s"
-        )));
+        return Err(below_rl(rl, "identified"));
     }
     let t = &m.truth;
     let rows = [
