@@ -678,3 +678,144 @@ fn output_directory_is_replaced_as_a_whole() {
     assert_eq!(out.status.code(), Some(2));
     assert_eq!(listing(&d), ["o", "short.toml"]);
 }
+
+/// `servo-sim identify --motor` as a command on the embedded default scenario (the elbow: its
+/// sequence is 2.75 s): exit 0, motor.toml, motor.json and motor.png written, the block parsed
+/// back into the scenario it is for validates and carries the JSON's values, the figures within
+/// the bounds. Refused, each with exit 2, the flag or field and its value on stderr, no
+/// header on stdout (validated before anything is printed) and nothing written: a NaN
+/// bandwidth, a bandwidth without `--motor`, joint 2, a missing scenario file, and a bandwidth
+/// below the motor's R/L (0.6 ohm / 1.4 mH = 428.6 rad/s; 50 Hz is 314.2 rad/s), refused up
+/// front against the nominal motor, not after the run.
+#[test]
+fn identify_motor_writes_a_block_the_scenario_takes_and_refuses_bad_flags() {
+    let d = tmpdir("identify-motor");
+    let out_dir = d.join("out");
+    let out_s = out_dir.to_str().unwrap();
+    let o = servo_sim(&["identify", "--motor", "--joint", "1", "--out", out_s]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        stdout.starts_with("servo-sim identify --motor: "),
+        "{stdout}"
+    );
+    assert_eq!(listing(&out_dir), ["motor.json", "motor.png", "motor.toml"]);
+    assert!(is_png(&out_dir.join("motor.png")));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("motor.json")).unwrap())
+            .unwrap();
+    assert_eq!(v["joint"], 1);
+    // the elbow's sequence, 0.2 + 0.4 + 1.042 + 1.113 s, and 0.1 s of hold
+    let duration = v["duration"].as_f64().unwrap();
+    assert!((duration - 2.8548).abs() < 1e-3, "{duration}");
+    for (name, tol) in [("R [ohm]", 0.02), ("L [H]", 0.02), ("Kt [N m/A]", 0.02)] {
+        let e = v["relative_error"][name].as_f64().unwrap();
+        assert!(e.abs() < tol, "{name}: {e}");
+    }
+    let block = std::fs::read_to_string(out_dir.join("motor.toml")).unwrap();
+    assert!(block.contains("[motor.identified.elbow]"), "{block}");
+    let text = edited("default.toml", &[]) + "\n" + &block;
+    let sc = host_sim::scenario::Scenario::from_toml(&text).unwrap();
+    let m = sc.motor.identified.elbow.unwrap();
+    assert!(sc.motor.identified.shoulder.is_none());
+    let r = v["identified"]["resistance"].as_f64().unwrap();
+    assert!(
+        (m.resistance / r - 1.0).abs() < 1e-6,
+        "{} vs {r}",
+        m.resistance
+    );
+    let l = v["identified"]["inductance"].as_f64().unwrap();
+    assert!(
+        (m.inductance / l - 1.0).abs() < 1e-6,
+        "{} vs {l}",
+        m.inductance
+    );
+
+    let missing = d.join("no-such.toml");
+    let cases: [(Vec<&str>, &str); 5] = [
+        (
+            vec![
+                "identify",
+                "--motor",
+                "--joint",
+                "1",
+                "--current-bandwidth-hz",
+                "NaN",
+            ],
+            "--current-bandwidth-hz NaN",
+        ),
+        (
+            vec!["identify", "--joint", "1", "--current-bandwidth-hz", "500"],
+            "--current-bandwidth-hz 500: only with --motor",
+        ),
+        (vec!["identify", "--motor", "--joint", "2"], "--joint 2"),
+        (
+            vec![
+                "identify",
+                missing.to_str().unwrap(),
+                "--motor",
+                "--joint",
+                "0",
+            ],
+            "no-such.toml",
+        ),
+        (
+            vec![
+                "identify",
+                "--motor",
+                "--joint",
+                "0",
+                "--current-bandwidth-hz",
+                "50",
+            ],
+            "--current-bandwidth-hz 50: 2π f = 314.2 rad/s must be at least the nominal motor's R/L = 428.6 rad/s",
+        ),
+    ];
+    for (k, (args, needle)) in cases.into_iter().enumerate() {
+        let out = d.join(format!("refused-{k}"));
+        let args = [&args[..], &["--out", out.to_str().unwrap()]].concat();
+        let o = servo_sim(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(
+            o.stdout.is_empty(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+        assert!(!out.exists(), "{args:?}: {:?}", listing(&out));
+    }
+}
+
+/// `calibrate-cogging --motor-speed 0` is refused before its header is printed: exit 2, the
+/// flag and value on stderr, nothing on stdout, nothing written.
+#[test]
+fn calibrate_cogging_refuses_a_zero_speed_before_printing() {
+    let d = tmpdir("cogging-speed");
+    let out = d.join("out");
+    let o = servo_sim(&[
+        "calibrate-cogging",
+        "--joint",
+        "0",
+        "--motor-speed",
+        "0",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--motor-speed 0: must be finite and > 0"),
+        "{err}"
+    );
+    assert!(
+        o.stdout.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert!(!out.exists());
+}
