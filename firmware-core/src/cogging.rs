@@ -130,16 +130,36 @@ impl<const N: usize> CoggingCalibration<N> {
         if !(amps.is_finite() && crate::math::abs(amps) <= MAX_CURRENT) {
             return;
         }
-        let cpr = u64::from(self.counts_per_rev);
-        let c = u64::from(count).checked_rem(cpr).unwrap_or(0);
-        // nearest bin centre k cpr / N: round(c N / cpr), in integers (c < 2^32 and N <= 2^16:
-        // no overflow)
-        let k = (2 * c * N as u64 + cpr).checked_div(2 * cpr).unwrap_or(0) as usize;
-        let k = if k < N { k } else { 0 };
+        let k = self.bin(count);
         if let (Some(s), Some(n)) = (self.sum.get_mut(k), self.samples.get_mut(k)) {
             *s += amps;
             *n = n.saturating_add(1);
         }
+    }
+
+    /// The bin of encoder count `count`: the nearest bin centre `k cpr / N` to `c = count mod
+    /// cpr`, `k = round(c N / cpr) = floor((2 c N + cpr) / (2 cpr))` (wrapped to 0 at `N`), in
+    /// integers. `count` and `cpr` are u32, so is `c` (a u32 remainder: one UDIV on a
+    /// Cortex-M4). The quotient is taken in u32 where `2 c N + cpr` and `2 cpr` fit, which
+    /// covers every table whose `2 cpr N` is below 2^32 (the stack's 512 bins up to
+    /// 4.19 million counts per revolution), else in u64 (`c < 2^32`, `N <= 2^16`: no overflow
+    /// there); both are the exact integer quotient, so the bin is the same either way.
+    fn bin(&self, count: u32) -> usize {
+        let cpr = self.counts_per_rev;
+        let c = count.checked_rem(cpr).unwrap_or(0);
+        // 2 N <= 2^17 (N <= MAX_BINS, validated by `new`)
+        let n2 = 2 * N as u32;
+        let k = match (
+            c.checked_mul(n2).and_then(|x| x.checked_add(cpr)),
+            cpr.checked_mul(2),
+        ) {
+            (Some(num), Some(den)) => num.checked_div(den).unwrap_or(0) as usize,
+            _ => {
+                let (c, cpr) = (u64::from(c), u64::from(cpr));
+                (2 * c * N as u64 + cpr).checked_div(2 * cpr).unwrap_or(0) as usize
+            }
+        };
+        if k < N { k } else { 0 }
     }
 
     /// Samples per bin.
@@ -195,6 +215,65 @@ mod tests {
         // counts beyond the revolution wrap
         assert_eq!(t.current_at(cpr + 5), t.current_at(5));
         assert!(t.current_at(u32::MAX).is_finite());
+    }
+
+    /// The bin in u32 where it fits and in u64 beyond is the u64 formula's everywhere
+    /// (`floor((2 c N + cpr) / (2 cpr))`, `c = count mod cpr`, 0 at N): counts over and around
+    /// each revolution, the ties between bins, and revolutions on both sides of the u32 path's
+    /// limit `2 c N + cpr < 2^32`.
+    #[test]
+    fn the_bin_is_the_u64_formula_s() {
+        fn reference<const N: usize>(count: u32, cpr: u32) -> usize {
+            let (c, cpr) = (u64::from(count) % u64::from(cpr), u64::from(cpr));
+            let k = ((2 * c * N as u64 + cpr) / (2 * cpr)) as usize;
+            if k < N { k } else { 0 }
+        }
+        fn check<const N: usize>(cpr: u32) {
+            let cal = CoggingCalibration::<N>::new(cpr).unwrap();
+            let half = cpr / (2 * N as u32);
+            let mut counts = std::vec![
+                0,
+                1,
+                cpr - 1,
+                cpr,
+                cpr.wrapping_add(1),
+                u32::MAX,
+                u32::MAX - 1
+            ];
+            for k in [0u32, 1, N as u32 / 2, N as u32 - 1] {
+                let centre = (u64::from(k) * u64::from(cpr) / N as u64) as u32;
+                for d in [0, 1, half.saturating_sub(1), half, half + 1] {
+                    counts.push(centre.saturating_add(d));
+                    counts.push(centre.saturating_sub(d));
+                }
+            }
+            let step = (cpr / 4099).max(1);
+            counts.extend((0..cpr).step_by(step as usize).take(5000));
+            for c in counts {
+                assert_eq!(
+                    cal.bin(c),
+                    reference::<N>(c, cpr),
+                    "count {c}, cpr {cpr}, N {N}"
+                );
+            }
+        }
+        for cpr in [
+            512, 1000, 4096, 16384, 65535, 4_194_303, 4_194_304, 4_194_305,
+        ] {
+            check::<512>(cpr);
+        }
+        for cpr in [1 << 20, 1 << 31, (1 << 31) + 1, u32::MAX - 1, u32::MAX] {
+            check::<512>(cpr);
+            check::<65_536>(cpr);
+            check::<2>(cpr);
+        }
+        check::<65_536>(65_536);
+        check::<3>(7);
+        // the stack's table: every count of a revolution
+        let cal = CoggingCalibration::<STACK_BINS>::new(16384).unwrap();
+        for c in 0..16384 * 2 {
+            assert_eq!(cal.bin(c), reference::<STACK_BINS>(c, 16384));
+        }
     }
 
     /// Recording a curve plus a constant (friction, load) gives the curve back, its mean

@@ -20,7 +20,7 @@
 use firmware_core::arm::Arm;
 use firmware_core::arm::computed_torque::{ComputedTorque, JointReference};
 use firmware_core::cascade::{Cascade, CascadeConfig, Command, Measurement, Mode, Setpoint};
-use firmware_core::cogging::CoggingTable;
+use firmware_core::cogging::{CoggingCalibration, CoggingTable};
 use firmware_core::fault::{FaultInputs, FaultMonitor};
 use firmware_core::friction::compensation::CompensationConfig;
 use firmware_core::friction::lugre::LugreParams;
@@ -66,6 +66,9 @@ pub struct Bench {
     /// A whole short identification on an exact plant, one tick before the end of its Motion
     /// state, and that tick's measurement ([`Bench::motor_id_end`]).
     motor_end: (MotorId, MotorIdState, MotorIdInputs),
+    /// The anticogging calibration's accumulator (the stack's 512 bins over 16384 counts, 4 KiB),
+    /// last: only [`Bench::cogging_record`] reads it.
+    calibration: CoggingCalibration<COGGING_BINS>,
     /// Accumulates every result so that no call is optimised away.
     pub sink: f32,
 }
@@ -151,6 +154,7 @@ impl Bench {
         let cogging = CoggingTable::new(amps, 16384).map_err(|_| 8u32)?;
         let (motor_id, motor_states) = motor_id_cases().ok_or(9u32)?;
         let motor_end = motor_id_end_case().ok_or(10u32)?;
+        let calibration = CoggingCalibration::new(16384).map_err(|_| 11u32)?;
         Ok(Self {
             template: axis,
             axis,
@@ -164,6 +168,7 @@ impl Bench {
             motor_id,
             motor_states,
             motor_end,
+            calibration,
             sink: 0.0,
         })
     }
@@ -268,6 +273,15 @@ impl Bench {
     pub fn cogging_lookup(&mut self, case: u32) {
         let count = [0u32, 5_000, 16_383, 70_000][(case & 3) as usize];
         self.sink += self.cogging.current_at(count);
+    }
+
+    /// One sample of the anticogging calibration ([`CoggingCalibration::record`], per tick
+    /// while a board calibrates) at a count of the case's (as `cogging_lookup`: 70000 is past
+    /// the revolution) with a current of 0.5 A.
+    #[inline(always)]
+    pub fn cogging_record(&mut self, case: u32) {
+        let count = [0u32, 5_000, 16_383, 70_000][(case & 3) as usize];
+        self.calibration.record(count, 0.5);
     }
 
     /// One motor-identification tick ([`MotorId::step`]) from the case's state (copied in:

@@ -12,7 +12,7 @@ use hot_cases::{Bench, CASES};
 
 type Call = fn(&mut Bench, u32);
 
-const FUNCTIONS: [(&str, Call); 7] = [
+const FUNCTIONS: [(&str, Call); 8] = [
     ("current_loop_step", |b, c| b.current_loop(c)),
     ("cascade_tick_current_only", |b, c| b.cascade_tick(c)),
     ("lugre_observer_step", |b, c| b.lugre_observer(c)),
@@ -20,6 +20,7 @@ const FUNCTIONS: [(&str, Call); 7] = [
     ("fault_monitor_check", |b, c| b.fault_monitor(c)),
     ("winding_temperature", |b, c| b.winding_temperature(c)),
     ("cogging_lookup", |b, c| b.cogging_lookup(c)),
+    ("cogging_record", |b, c| b.cogging_record(c)),
 ];
 
 /// The names of [`Bench::motor_id_step`]'s cases, in order.

@@ -344,6 +344,12 @@ fn run(elf_path: &str, v6m: bool) -> Result<Value, String> {
             base,
         );
         push(
+            "cogging_record",
+            case,
+            emu.call(sym("bench_cogging_record")?, arg)?,
+            base,
+        );
+        push(
             "motor_id_step",
             case,
             emu.call(sym("bench_motor_id_step")?, arg)?,

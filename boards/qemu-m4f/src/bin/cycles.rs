@@ -101,6 +101,8 @@ entries! {
     bench_winding_temperature => winding_temperature;
     /// The anticogging table's lookup.
     bench_cogging_lookup => cogging_lookup;
+    /// One sample of the anticogging calibration.
+    bench_cogging_record => cogging_record;
     /// One motor-identification tick.
     bench_motor_id_step => motor_id_step;
     /// The motor identification's last Motion tick (its fits).
@@ -207,6 +209,7 @@ fn main() -> ! {
         bench_arm_reference(case);
         bench_winding_temperature(case);
         bench_cogging_lookup(case);
+        bench_cogging_record(case);
         bench_motor_id_step(case);
         bench_motor_id_end(case);
         bench_empty(case);
