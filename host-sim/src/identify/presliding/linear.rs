@@ -172,3 +172,159 @@ pub(super) fn points(rec: &Record, theta: &[f64; 4], sd: &[f64]) -> Vec<Response
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Matrix2;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    use super::super::{Mechanics, Plan, Record};
+    use super::*;
+    use firmware_core::joint::Joint;
+
+    /// Both joints' true bristles, `[sigma0_0, d_0, sigma0_1, d_1]` (N m/rad, N m s/rad; `d`
+    /// = sigma1 + sigma2), and the linearised arm about a hold (a paper-arm-like inertia and
+    /// gravity stiffness, coupled).
+    const THETA: [f64; 4] = [400.0, 4.0, 150.0, 1.2];
+
+    fn mechanics() -> Mechanics {
+        Mechanics {
+            d: Matrix2::new(9.3, 0.45, 0.45, 0.62),
+            kg: Matrix2::new(40.0, 6.0, 6.0, 6.0),
+        }
+    }
+
+    /// The record of `joint` excited at `f` (Hz): only what the fit reads is filled in.
+    fn record(joint: Joint, f: Vec<f64>) -> Record {
+        Record {
+            joint,
+            mech: mechanics(),
+            f,
+            lines: Vec::new(),
+            peak: 0.0,
+            rms: 0.0,
+            count: [3.8e-4; 2],
+            duration: 0.0,
+            plan: Plan {
+                segments: Vec::new(),
+                dither: Vec::new(),
+                window: 4.0,
+                windows: 0,
+                settle: (0.0, 0.0),
+            },
+            hold: nalgebra::Vector2::zeros(),
+            t: Vec::new(),
+            tau: [Vec::new(), Vec::new()],
+            tick: 50e-6,
+            kt: [5.6; 2],
+            current_bandwidth: 6283.0,
+            adc_noise: 0.02,
+        }
+    }
+
+    /// `windows` windows of `rec`'s lines from the exact linear model at `THETA`: the excited
+    /// joint's angle `X` (1.5 counts), the other joint's a small fraction of it (held), both
+    /// torques `T = Z X`, and on the excited joint's torque a complex Gaussian error of `rel`
+    /// times its magnitude per window (the fit's noise model: the same relative scatter on
+    /// every line).
+    fn lines(rec: &Record, windows: usize, rel: f64, rng: &mut ChaCha8Rng) -> Vec<Vec<[C; 3]>> {
+        let (j, o) = (rec.joint.index(), 1 - rec.joint.index());
+        let n = Normal::new(0.0, rel / std::f64::consts::SQRT_2).unwrap();
+        (0..windows)
+            .map(|_| {
+                rec.f
+                    .iter()
+                    .map(|&f| {
+                        let z = rec.mech.impedance(std::f64::consts::TAU * f, &THETA);
+                        let x = C::new(5.7e-4, 0.0);
+                        let x_o = C::new(-0.02, 0.01) * x;
+                        let t = z[j][j] * x + z[j][o] * x_o;
+                        let t_o = z[o][j] * x + z[o][o] * x_o;
+                        let e = C::new(n.sample(rng), n.sample(rng)) * t.norm();
+                        [x, t + e, t_o]
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// The lines at 0.6 to 2.4 of each joint's bristle resonance `sqrt((sigma0 + k_g)/D)`.
+    fn records() -> [Record; 2] {
+        Joint::ALL.map(|joint| {
+            let j = joint.index();
+            let m = mechanics();
+            let wn = ((THETA[2 * j] + m.kg[(j, j)]) / m.d[(j, j)]).sqrt();
+            let f = [0.6, 0.85, 1.2, 1.7, 2.4]
+                .iter()
+                .map(|r| r * wn / std::f64::consts::TAU)
+                .collect();
+            record(joint, f)
+        })
+    }
+
+    /// Noise-free lines give the bristles back exactly (to the Gauss-Newton's tolerance); with
+    /// 1 % relative noise, over 200 noise draws, the fitted parameters scatter about the truth
+    /// as the fit's stated Cramér-Rao 1-sigma says: the mean within 3 standard errors of the
+    /// truth, the scatter of `(theta - truth) / sd` within 0.8 to 1.25 (its own sampling error
+    /// over 200 draws is 5 %, and the stated sd carries the pooled variance estimate's, 70
+    /// degrees of freedom a record: 8.5 %), and the fit's `chi^2 / dof` about 1.
+    #[test]
+    fn the_linear_fit_recovers_the_bristles_with_its_stated_sigma() {
+        let recs = records();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        // a noise of 1e-12 keeps the weights finite
+        let exact = [
+            lines(&recs[0], 8, 1e-12, &mut rng),
+            lines(&recs[1], 8, 1e-12, &mut rng),
+        ];
+        let fit0 = fit(&recs, [&exact[0], &exact[1]]).unwrap();
+        for (got, want) in fit0.theta.iter().zip(THETA) {
+            assert!((got / want - 1.0).abs() < 1e-6, "{:?}", fit0.theta);
+        }
+
+        let trials = 200;
+        let mut z = vec![[0.0f64; 4]; trials];
+        let mut err = vec![[0.0f64; 4]; trials];
+        let mut sd = [0.0f64; 4];
+        let mut chi2 = 0.0;
+        for k in 0..trials {
+            let l = [
+                lines(&recs[0], 8, 0.01, &mut rng),
+                lines(&recs[1], 8, 0.01, &mut rng),
+            ];
+            let fit = fit(&recs, [&l[0], &l[1]]).unwrap();
+            for i in 0..4 {
+                err[k][i] = fit.theta[i] - THETA[i];
+                z[k][i] = err[k][i] / fit.fisher_sd[i];
+                sd[i] += fit.fisher_sd[i] / trials as f64;
+            }
+            chi2 += fit.chi2_dof / trials as f64;
+        }
+        for i in 0..4 {
+            let mean = err.iter().map(|e| e[i]).sum::<f64>() / trials as f64;
+            let spread = (err.iter().map(|e| (e[i] - mean).powi(2)).sum::<f64>()
+                / (trials as f64 - 1.0))
+                .sqrt();
+            let zs = (z.iter().map(|z| z[i] * z[i]).sum::<f64>() / trials as f64).sqrt();
+            println!(
+                "theta[{i}] = {}: mean error {:+.3e} ({:+.3} %), scatter {:.3e}, stated 1-sigma \
+                 {:.3e} ({:.3} %), RMS of error / sigma {zs:.3}",
+                THETA[i],
+                mean,
+                100.0 * mean / THETA[i],
+                spread,
+                sd[i],
+                100.0 * sd[i] / THETA[i]
+            );
+            assert!(
+                mean.abs() < 3.0 * spread / (trials as f64).sqrt(),
+                "theta[{i}]: biased by {mean}"
+            );
+            assert!(zs > 0.8 && zs < 1.25, "theta[{i}]: error / sigma RMS {zs}");
+        }
+        println!("chi^2 / dof {chi2:.3}");
+        assert!(chi2 > 0.8 && chi2 < 1.2, "{chi2}");
+    }
+}
