@@ -63,6 +63,9 @@
 //! resistance at the temperature of that moment; with a drive's winding estimate in the inputs
 //! and [`MotorIdConfig::thermal`] set, it is also referred to the thermal model's reference
 //! temperature, `R_ref = R / (1 + α (T̄ - T_ref))` (`T̄` the estimate's mean over the state).
+//! The winding keeps heating in the speed runs that follow; there the back-EMF fit takes
+//! each window's R from the estimate too, `R_ref (1 + α (T̂_w - T_ref))` (`T̂_w` the window's
+//! mean), so that `ū - R ī` does not carry the rise `ΔR ī` into Ke.
 //!
 //! ```
 //! use firmware_core::motor_id::{MotorId, MotorIdConfig, MotorIdInputs, Phase};
@@ -169,7 +172,6 @@ impl MotorIdConfig {
     /// watch at [`MotorIdConfig::swing_limits`].
     pub fn spec_default(joint_inertia: f32) -> Self {
         let nominal = MotorParams::SPEC_DEFAULT;
-        let a = 0.25 * nominal.joint_torque_constant() * 20.0 / joint_inertia;
         let cfg = Self {
             tick_period: 50e-6,
             nominal,
@@ -180,7 +182,7 @@ impl MotorIdConfig {
             step_time: 0.01,
             step_pairs: 20,
             speeds: [0.3, 0.8],
-            acceleration: if a < 30.0 { a } else { 30.0 },
+            acceleration: Self::ramp_acceleration(&nominal, 20.0, joint_inertia),
             run_time: 0.5,
             min_speed: 0.05,
             transient_time: 0.02,
@@ -197,6 +199,15 @@ impl MotorIdConfig {
             max_speed,
             ..cfg
         }
+    }
+
+    /// The speed ramps' acceleration for a joint of nominal inertia `joint_inertia` (kg m^2)
+    /// driven by `nominal` within `±current_limit` (A): a quarter of the torque limit over the
+    /// inertia, `a = 0.25 N Kt0 I_max / J0`, at most 30 rad/s^2 (rad/s^2; the speed loop keeps
+    /// three quarters of its torque for the transient, friction and the gravity model's error).
+    pub fn ramp_acceleration(nominal: &MotorParams, current_limit: f32, joint_inertia: f32) -> f32 {
+        let a = 0.25 * nominal.joint_torque_constant() * current_limit / joint_inertia;
+        if a < 30.0 { a } else { 30.0 }
     }
 
     /// The steps' nominal swing with margins, `(max_excursion, max_speed)` in rad and rad/s:
@@ -337,6 +348,53 @@ impl MotorEstimate {
             voltage_limit,
         )
     }
+}
+
+/// The rotor inertia behind gear ratio `n` from the identified joint inertia `joint_inertia`
+/// and the link inertia `links` the drive's arm model gives at the pose, `D_jj(q)` (kg m^2):
+/// the joint sees `J = D_jj(q) + N² Jm`, so
+///
+/// ```text
+/// Jm = (J - D_jj(q)) / N²
+/// ```
+///
+/// kg m^2, `Some` only where `J - D_jj` is clearly positive: more than 2 % of `J` (the
+/// difference carries J's relative error times `J / (N² Jm)`, 25-fold on a joint whose links
+/// are 96 % of its inertia, so a J a few % low makes it zero or negative); `None` otherwise, or
+/// if the result is not finite (the caller keeps its nominal rotor).
+///
+/// ```
+/// use firmware_core::motor_id::rotor_inertia;
+/// // a 100:1 joint of 9.27 kg m^2, 8.90 of it the links: Jm = 0.37 / 1e4
+/// assert!((rotor_inertia(9.27, 8.90, 100.0).unwrap() - 3.7e-5).abs() < 1e-9);
+/// // a J 4 % low (8.90) leaves nothing for the rotor
+/// assert_eq!(rotor_inertia(8.90, 8.90, 100.0), None);
+/// ```
+pub fn rotor_inertia(joint_inertia: f32, links: f32, gear_ratio: f32) -> Option<f32> {
+    let d = joint_inertia - links;
+    let jm = d / (gear_ratio * gear_ratio);
+    (d > 0.02 * joint_inertia && jm.is_finite()).then_some(jm)
+}
+
+/// The motor-side viscous friction behind gear ratio `n` from the identified joint damping
+/// `damping` (N m s/rad) and the viscous term `sigma2` of the drive's friction model at the
+/// joint (N m s/rad, 0 without one): the joint sees `b = sigma2 + N² bm`, so
+///
+/// ```text
+/// bm = max((b - sigma2) / N², 0)
+/// ```
+///
+/// N m s/rad (a damping below the model's sigma2 leaves the motor none; a non-finite result
+/// is 0).
+///
+/// ```
+/// use firmware_core::motor_id::viscous_friction;
+/// assert!((viscous_friction(0.5, 0.3, 100.0) - 2e-5).abs() < 1e-10);
+/// assert_eq!(viscous_friction(0.29, 0.3, 100.0), 0.0);
+/// ```
+pub fn viscous_friction(damping: f32, sigma2: f32, gear_ratio: f32) -> f32 {
+    let bm = (damping - sigma2) / (gear_ratio * gear_ratio);
+    if bm > 0.0 && bm.is_finite() { bm } else { 0.0 }
 }
 
 /// Normal equations `A θ = b` of a least-squares fit with `P` parameters, in running sums.
@@ -698,6 +756,8 @@ impl MotorId {
             runs: [Run::EMPTY; 4],
             temperature_sum: 0.0,
             temperature_ticks: 0,
+            window_temperature: 0.0,
+            window_temperature_ticks: 0,
             hold_sum: 0.0,
             hold_ticks: 0,
             hold_current: 0.0,
@@ -815,6 +875,24 @@ impl MotorId {
             / self.cfg.nominal.joint_torque_constant();
         let lim = self.cfg.current_limit;
         crate::math::clamp(i, -lim, lim)
+    }
+
+    /// The armature resistance over the electrical window just closed in the Motion state,
+    /// ohm: with a temperature reference and the drive's winding estimate, the fitted R carried
+    /// to the window's mean estimate `T̂_w`, `R_ref (1 + α (T̂_w - T_ref))` (the winding keeps
+    /// heating in the runs after R was fitted; with R held, `ū - R ī` would carry `ΔR ī` into
+    /// the back-EMF fit); else, or if that is not a positive number, the fitted R.
+    fn window_resistance(&self, fit: &ElectricalEstimate, st: &MotorIdState) -> f32 {
+        if let (Some(t), Some(r_ref)) = (self.cfg.thermal, fit.reference_resistance)
+            && st.window_temperature_ticks > 0
+        {
+            let tw = st.window_temperature / st.window_temperature_ticks as f32;
+            let r = r_ref * (1.0 + t.alpha * (tw - t.reference_temperature));
+            if r > 0.0 && r.is_finite() {
+                return r;
+            }
+        }
+        fit.resistance
     }
 
     fn hold_torque(&self, gravity: f32) -> f32 {
@@ -990,9 +1068,15 @@ impl MotorId {
                     .electrical_window
                     .as_mut()
                     .and_then(|w| w.add(x, i0, self.cfg.electrical_window, h, min));
+                if let Some(t) = x.temperature {
+                    st.window_temperature += t;
+                    st.window_temperature_ticks = st.window_temperature_ticks.saturating_add(1);
+                }
                 if let Some(c) = closed {
-                    let y =
-                        c.voltage - fit.resistance * c.current - fit.inductance * c.current_rate;
+                    let r = self.window_resistance(&fit, st);
+                    st.window_temperature = 0.0;
+                    st.window_temperature_ticks = 0;
+                    let y = c.voltage - r * c.current - fit.inductance * c.current_rate;
                     st.back_emf.add(&[ke_n / r0 * c.speed, 1.0], y);
                 }
                 let closed = st
@@ -1132,6 +1216,10 @@ pub struct MotorIdState {
     runs: [Run; 4],
     temperature_sum: f32,
     temperature_ticks: u32,
+    /// The drive's winding estimate summed over the Motion state's current electrical window,
+    /// °C, and the ticks that gave one ([`MotorId::window_resistance`]).
+    window_temperature: f32,
+    window_temperature_ticks: u32,
     /// `Σ i` over the second half of Settle, A, and its ticks.
     hold_sum: f32,
     hold_ticks: u32,
@@ -1173,6 +1261,37 @@ mod tests {
     use super::*;
     use crate::ErrorKind;
     use proptest::prelude::*;
+
+    /// The ramp rule `0.25 N Kt0 I_max / J0`, capped at 30 rad/s^2, is spec_default's.
+    #[test]
+    fn ramp_acceleration_is_a_quarter_of_the_torque_limit_over_the_inertia() {
+        let m = MotorParams::SPEC_DEFAULT;
+        // 0.25 * 5.6 N m/A * 20 A / 9.27 kg m^2 = 3.0205 rad/s^2
+        let a = MotorIdConfig::ramp_acceleration(&m, 20.0, 9.27);
+        assert!((a - 0.25 * 5.6 * 20.0 / 9.27).abs() < 1e-5, "{a}");
+        assert_eq!(MotorIdConfig::spec_default(9.27).acceleration, a);
+        // 28 rad/s^2 at 1 kg m^2 stays; 0.1 kg m^2 (280) is capped
+        assert!((MotorIdConfig::ramp_acceleration(&m, 20.0, 1.0) - 28.0).abs() < 1e-4);
+        assert_eq!(MotorIdConfig::ramp_acceleration(&m, 20.0, 0.1), 30.0);
+    }
+
+    /// `(J - D_jj)/N²` and `max((b - sigma2)/N², 0)` against hand values, and the 2 % margin:
+    /// a J - D_jj of 2 % of J or less, or a non-finite result, is no rotor inertia.
+    #[test]
+    fn rotor_inertia_and_viscous_friction_from_the_joint() {
+        let jm = rotor_inertia(0.986, 0.62, 100.0).unwrap();
+        assert!((jm - 3.66e-5).abs() < 1e-9, "{jm}");
+        assert_eq!(rotor_inertia(1.0, 0.985, 100.0), None);
+        assert!(rotor_inertia(1.0, 0.975, 100.0).is_some());
+        assert_eq!(rotor_inertia(1.0, 1.1, 100.0), None);
+        assert_eq!(rotor_inertia(1.0, 0.5, 0.0), None);
+        assert_eq!(rotor_inertia(f32::NAN, 0.5, 100.0), None);
+        let bm = viscous_friction(0.31, 0.3, 100.0);
+        assert!((bm - 1e-6).abs() < 1e-9, "{bm}");
+        assert_eq!(viscous_friction(0.2, 0.3, 100.0), 0.0);
+        assert_eq!(viscous_friction(0.2, 0.0, 0.0), 0.0);
+        assert_eq!(viscous_friction(f32::NAN, 0.0, 100.0), 0.0);
+    }
 
     #[test]
     fn refused_fields_are_named() {
