@@ -3,9 +3,122 @@
 //! quickest stop does not sweep over), the end exactly at the target, synchronised joints
 //! arriving together.
 
+use firmware_core::arm::Arm;
 use firmware_core::trajectory::online::{Online, plan_joints};
+use firmware_core::trajectory::points::{MAX_POINTS, PointSpace, Points, PointsConfig, Waypoint};
 use firmware_core::trajectory::scurve::{Limits, MotionState, Profile};
+use firmware_core::trajectory::{Reference, ReferenceConfig, TickReference};
 use proptest::prelude::*;
+
+/// The rest-to-rest duration in closed form (written out apart from the planner):
+/// `t_a = V/A + A/J` (or `2 sqrt(V/J)` where `V J < A²`) to reach V; beyond the distance
+/// `V t_a` a cruise; below it the peak velocity of `D = v_p t_a(v_p)`:
+/// `T = 4 (D / (2J))^(1/3)` under `2 A³/J²`, else `v_p = A/2 (sqrt(A²/J² + 4D/A) - A/J)`,
+/// `T = 2 (v_p/A + A/J)`.
+fn rest_to_rest(d: f64, l: &Limits<f64>) -> f64 {
+    let (v, a, j) = (l.velocity, l.acceleration, l.jerk);
+    let t_acc = |vp: f64| {
+        if vp * j >= a * a {
+            vp / a + a / j
+        } else {
+            2.0 * (vp / j).sqrt()
+        }
+    };
+    let d = d.abs();
+    if d >= v * t_acc(v) {
+        return 2.0 * t_acc(v) + (d - v * t_acc(v)) / v;
+    }
+    if d < 2.0 * a * a * a / (j * j) {
+        4.0 * (d / (2.0 * j)).cbrt()
+    } else {
+        let vp = 0.5 * a * (-a / j + (a * a / (j * j) + 4.0 * d / a).sqrt());
+        2.0 * (vp / a + a / j)
+    }
+}
+
+#[test]
+fn rest_to_rest_matches_the_closed_form_in_each_regime() {
+    let l = Limits::new(1.0f64, 2.0, 10.0).unwrap();
+    // 0.01 rad: triangle in a (2 A³/J² = 0.16); 0.3 rad: trapezoid in a, no cruise (V t_a
+    // = 0.7); 3 rad: cruise; and backwards
+    for d in [0.01, 0.3, 0.69, 3.0, -2.0] {
+        let p = Profile::plan(&MotionState::rest(0.5), 0.5 + d, &l).unwrap();
+        let want = rest_to_rest(d, &l);
+        assert!(
+            (p.duration() / want - 1.0).abs() < 1e-9,
+            "{d}: {} vs {want}",
+            p.duration()
+        );
+        let end = p.sample(p.duration() * (1.0 - 1e-12));
+        assert!((end.position - 0.5 - d).abs() < 1e-9 && end.velocity.abs() < 1e-6);
+    }
+}
+
+/// `points.toml`'s list (host-sim/scenarios): its first leg, from rest, takes the slower
+/// joint's closed-form time; the drive's f32 reference, sampled per 50 µs tick, follows the
+/// host's f64 one within f32 rounding over the whole 7 s.
+#[test]
+fn a_points_list_takes_the_closed_form_time_and_the_tick_reference_follows_it() {
+    let l = [
+        Limits::new(1.2f64, 4.0, 40.0).unwrap(),
+        Limits::new(2.0, 8.0, 100.0).unwrap(),
+    ];
+    let pts = [
+        (0.2, [0.8, 1.2]),
+        (0.8, [-0.3, 0.2]),
+        (2.5, [0.5, -0.6]),
+        (3.1, [0.6, 0.9]),
+        (5.0, [0.0, 0.5]),
+    ];
+    let mut points = [Waypoint {
+        time: 0.0,
+        target: [0.0; 2],
+    }; MAX_POINTS];
+    for (w, &(time, target)) in points.iter_mut().zip(&pts) {
+        *w = Waypoint { time, target };
+    }
+    let cfg = PointsConfig {
+        start: [0.0, 0.5],
+        space: PointSpace::Joint {
+            limits: l,
+            synchronised: true,
+        },
+        points,
+        count: pts.len(),
+    };
+    let arm = Arm::<f64>::paper();
+    let p = Points::new(&cfg, &arm).unwrap();
+    // the first leg: 0.8 rad (shoulder) and 0.7 rad (elbow) from rest
+    let want = rest_to_rest(0.8, &l[0]).max(rest_to_rest(0.7, &l[1]));
+    assert!(
+        (p.leg_duration(0) / want - 1.0).abs() < 1e-9,
+        "{} vs {want}",
+        p.leg_duration(0)
+    );
+    // the third leg starts at rest (the second has ended by 2.5 s): closed form again
+    let want = rest_to_rest(0.8, &l[0]).max(rest_to_rest(0.8, &l[1]));
+    assert!((p.leg_duration(2) / want - 1.0).abs() < 1e-9);
+    let h = 50e-6f32;
+    let host = Reference::new(&ReferenceConfig::Points(cfg), &arm).unwrap();
+    let cfg32 = ReferenceConfig::Points(cfg).map(|x| x as f32);
+    let arm32 = Arm::<f32>::paper();
+    let drive = TickReference::new(&cfg32, &arm32, h).unwrap();
+    let mut worst = (0.0f64, 0.0f64);
+    for k in (0..140_000u64).step_by(7) {
+        let (a, b) = (host.joint(k as f64 * f64::from(h)), drive.joint(k));
+        for j in 0..2 {
+            worst.0 = worst.0.max((a.q[j] - f64::from(b.q[j])).abs());
+            worst.1 = worst.1.max((a.qd[j] - f64::from(b.qd[j])).abs());
+        }
+    }
+    println!(
+        "drive's f32 reference against the host's f64: {:.2e} rad, {:.2e} rad/s",
+        worst.0, worst.1
+    );
+    // f32 holds 0.9 rad to 6e-8; a leg's start rounded to its tick (`k_s h + δ` in f32)
+    // shifts it by ~1e-7 s, some 1e-7 rad at 1.2 rad/s (measured 4.2e-7 rad, 2.2e-6 rad/s)
+    assert!(worst.0 < 1e-6 && worst.1 < 1e-5, "{worst:?}");
+}
 
 /// The sampling step of the checks, s.
 const H: f64 = 1e-3;
@@ -25,7 +138,7 @@ fn admissible(l: &Limits<f64>, p: f64, v: f64, a: f64) -> Option<MotionState<f64
         (-l.velocity).max(-l.velocity - shift),
         l.velocity.min(l.velocity - shift),
     );
-    (lo <= hi).then(|| MotionState {
+    (lo <= hi).then_some(MotionState {
         position: p,
         velocity: lo + (hi - lo) * (0.5 + 0.5 * v),
         acceleration: a,

@@ -438,47 +438,6 @@ impl<T: ArmScalar> Profile<T> {
 mod tests {
     use super::*;
 
-    /// The rest-to-rest duration in closed form (written out separately from the planner):
-    /// `t_a = V/A + A/J` (or `2 sqrt(V/J)` where `V J < A²`) to reach V; beyond the distance
-    /// `V t_a` a cruise; below it the peak velocity of `D = v_p t_a(v_p)`.
-    fn rest_to_rest(d: f64, v: f64, a: f64, j: f64) -> f64 {
-        let t_acc = |vp: f64| {
-            if vp * j >= a * a {
-                vp / a + a / j
-            } else {
-                2.0 * (vp / j).sqrt()
-            }
-        };
-        let d = d.abs();
-        if d >= v * t_acc(v) {
-            return 2.0 * t_acc(v) + (d - v * t_acc(v)) / v;
-        }
-        if d < 2.0 * a * a * a / (j * j) {
-            4.0 * (d / (2.0 * j)).cbrt()
-        } else {
-            let vp = 0.5 * a * (-a / j + (a * a / (j * j) + 4.0 * d / a).sqrt());
-            2.0 * (vp / a + a / j)
-        }
-    }
-
-    #[test]
-    fn rest_to_rest_matches_the_closed_form_in_each_regime() {
-        let l = Limits::new(1.0f64, 2.0, 10.0).unwrap();
-        // 0.01 rad: triangle in a (2 A³/J² = 0.16); 0.3 rad: trapezoid in a, no cruise (V t_a
-        // = 0.7); 3 rad: cruise; and backwards
-        for d in [0.01, 0.3, 0.69, 3.0, -2.0] {
-            let p = Profile::plan(&MotionState::rest(0.5), 0.5 + d, &l).unwrap();
-            let want = rest_to_rest(d, 1.0, 2.0, 10.0);
-            assert!(
-                (p.duration() / want - 1.0).abs() < 1e-9,
-                "{d}: {} vs {want}",
-                p.duration()
-            );
-            let end = p.sample(p.duration() * (1.0 - 1e-12));
-            assert!((end.position - 0.5 - d).abs() < 1e-9 && end.velocity.abs() < 1e-6);
-        }
-    }
-
     #[test]
     fn an_inadmissible_state_is_refused() {
         let l = Limits::new(1.0f64, 2.0, 10.0).unwrap();
