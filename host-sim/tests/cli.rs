@@ -819,3 +819,70 @@ fn calibrate_cogging_refuses_a_zero_speed_before_printing() {
     );
     assert!(!out.exists());
 }
+
+/// A bad `points` list is refused naming the point, its field and value, with exit 2 and
+/// nothing written: a target out of the workspace (found by the drive's planner: the list's
+/// first prefix it refuses), a line through the base's hole, times out of order, a per-joint
+/// limit in task space, a list too long.
+#[test]
+fn bad_points_lists_name_the_point_exit_2_and_write_nothing() {
+    let d = tmpdir("badpoints");
+    let many = (0..9)
+        .map(|k| format!("{{ time = {k}.5, target = [1.2, 0.4] }}"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let line = "points = [{ time = 0.2, target = [1.0, 0.9] }, { time = 1.5, target = [1.5, 0.2] }, { time = 2.0, target = [0.6, 0.5] }, { time = 4.0, target = [1.2, 0.4] }]";
+    let cases = [
+        (
+            edited(
+                "points-line.toml",
+                &[("target = [1.5, 0.2]", "target = [2.5, 0.2]")],
+            ),
+            "trajectory.points[1].target = [2.5, 0.2]: is out of range (each point, and the line to it, must stay 2 cm inside the workspace)",
+        ),
+        (
+            edited(
+                "points-line.toml",
+                &[("from = [1.2, 0.4]", "from = [2.2, 0.4]")],
+            ),
+            "trajectory.from = [2.2, 0.4]: is out of range",
+        ),
+        (
+            edited(
+                "points-line.toml",
+                &[("target = [0.6, 0.5]", "target = [-0.75, -0.1]")],
+            ),
+            "trajectory.points[2].target = [-0.75, -0.1]: is out of range",
+        ),
+        (
+            edited("points-line.toml", &[("time = 1.5", "time = 0.1")]),
+            "trajectory.points[1].time = 0.1: must be after the point before (0.2)",
+        ),
+        (
+            edited(
+                "points-line.toml",
+                &[("velocity = 0.8", "velocity = [0.8, 1.0]")],
+            ),
+            "trajectory.velocity = [0.8, 1.0]: one value along the path in task space",
+        ),
+        (
+            edited("points-line.toml", &[(line, &format!("points = [{many}]"))]),
+            "trajectory.points: 9 points; a list holds 1 to 8",
+        ),
+        (
+            edited(
+                "points.toml",
+                &[("jerk = [40.0, 100.0]", "jerk = [40.0, 0.0]")],
+            ),
+            "trajectory.jerk = 0: must be finite and > 0",
+        ),
+    ];
+    for (text, needle) in cases {
+        std::fs::write(d.join("bad.toml"), text).unwrap();
+        let out = servo_sim_in(&d, &["run", "bad.toml", "--out", "o", "--quiet"]);
+        assert_eq!(out.status.code(), Some(2), "{needle}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "expected {needle:?} in {err}");
+        assert_eq!(listing(&d), ["bad.toml"], "{needle}: left files");
+    }
+}

@@ -318,6 +318,42 @@ fn value_of(section: &impl Serialize, field: &str) -> Option<String> {
         .map(|v| v.to_string())
 }
 
+/// A `points` list's refusal as the point it came from: the first list prefix the reference
+/// refuses ends at it.
+fn describe_points(e: &DesignError, sc: &Scenario) -> String {
+    let field = e.error.field;
+    let requirement = e.error.kind.requirement();
+    let (Trajectory::Points { from, points, .. }, ReferenceConfig::Points(mut cfg)) =
+        (&sc.trajectory, reference_config(&sc.trajectory))
+    else {
+        return format!("trajectory.{field}: {requirement}");
+    };
+    let margin = format!(
+        " (each point, and the line to it, must stay {} cm inside the workspace)",
+        CIRCLE_MARGIN * 100.0
+    );
+    if field == "start" {
+        return format!("trajectory.from = {from:?}: {requirement}{margin}");
+    }
+    let first = plant_arm(&sc.arm).ok().and_then(|arm| {
+        (1..=cfg.count).find(|&n| {
+            cfg.count = n;
+            Reference::new(&ReferenceConfig::Points(cfg), &arm).is_err()
+        })
+    });
+    match first.and_then(|n| points.get(n - 1).map(|p| (n - 1, p))) {
+        Some((i, p)) if field == "target" => format!(
+            "trajectory.points[{i}].target = {:?}: {requirement}{margin}",
+            p.target
+        ),
+        Some((i, p)) if field == "time" => {
+            format!("trajectory.points[{i}].time = {}: {requirement}", p.time)
+        }
+        Some((i, _)) => format!("trajectory.points[{i}]: {}", e.error),
+        None => format!("trajectory: {}", e.error),
+    }
+}
+
 /// A design error as the scenario field it came from: `path = value: requirement`.
 fn describe(e: &DesignError, sc: &Scenario) -> String {
     let field = e.error.field;
@@ -480,6 +516,9 @@ fn describe(e: &DesignError, sc: &Scenario) -> String {
             "control.pll_bandwidth".into(),
             Some(c.pll_bandwidth.to_string()),
         ),
+        Part::Reference if matches!(sc.trajectory, Trajectory::Points { .. }) => {
+            return describe_points(e, sc);
+        }
         Part::Reference => {
             let hint = if e.error.kind == ErrorKind::OutOfRange {
                 format!(
