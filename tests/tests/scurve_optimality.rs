@@ -87,6 +87,8 @@ fn general_states_take_the_time_optimal_duration() {
         ((0.0, -0.6, 1.8), 0.05), // near, braking the wrong way
         ((0.0, 0.9, 0.0), 0.2),   // too near to stop at: overshoot and come back
         ((0.0, 0.3, 1.9), 0.4),   // a limit-high acceleration towards a near target
+        ((0.0, 0.3, 1.9), 0.19),  // the same, the target just past where braking at once ends
+        ((0.0, 0.3, 1.9), 0.23),
     ];
     for ((p, v, a), target) in cases {
         let st = MotionState {

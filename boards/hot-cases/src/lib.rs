@@ -27,6 +27,9 @@ use firmware_core::friction::lugre::LugreParams;
 use firmware_core::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
 use firmware_core::motor_id::{MotorId, MotorIdConfig, MotorIdInputs, MotorIdState, Phase};
 use firmware_core::thermal::{ThermalConfig, WindingTemperature};
+use firmware_core::trajectory::online::plan_joints;
+use firmware_core::trajectory::points::{MAX_POINTS, PointSpace, PointsConfig, Waypoint};
+use firmware_core::trajectory::scurve::{Limits, MotionState, Profile};
 use firmware_core::trajectory::{CircleParams, ReferenceConfig, TickReference};
 use nalgebra::Vector2;
 
@@ -55,7 +58,6 @@ pub struct Bench {
     observer_state: ObserverState,
     monitor: FaultMonitor,
     ct: ComputedTorque<f32>,
-    reference: TickReference,
     /// The axis as constructed (each cascade call starts from a copy of it).
     template: Cascade,
     cogging: CoggingTable<COGGING_BINS>,
@@ -66,6 +68,10 @@ pub struct Bench {
     /// A whole short identification on an exact plant, one tick before the end of its Motion
     /// state, and that tick's measurement ([`Bench::motor_id_end`]).
     motor_end: (MotorId, MotorIdState, MotorIdInputs),
+    /// The default circle, and a points list (its profiles some 1.3 kB: after the small
+    /// objects).
+    reference: TickReference,
+    points: TickReference,
     /// The anticogging calibration's accumulator (the stack's 512 bins over 16384 counts, 4 KiB),
     /// last: only [`Bench::cogging_record`] reads it.
     calibration: CoggingCalibration<COGGING_BINS>,
@@ -155,6 +161,8 @@ impl Bench {
         let (motor_id, motor_states) = motor_id_cases().ok_or(9u32)?;
         let motor_end = motor_id_end_case().ok_or(10u32)?;
         let calibration = CoggingCalibration::new(16384).map_err(|_| 11u32)?;
+        let points =
+            TickReference::new(&points_list(), &Arm::paper(), REFERENCE_TICK).map_err(|_| 12u32)?;
         Ok(Self {
             template: axis,
             axis,
@@ -163,6 +171,7 @@ impl Bench {
             ct,
             monitor,
             reference,
+            points,
             winding,
             cogging,
             motor_id,
@@ -307,11 +316,116 @@ impl Bench {
         self.sink += c.setpoint.position + case as f32;
     }
 
+    /// The trajectory generator: 0 a plan from rest over 1 rad (a cruise: no bisection), 1 a
+    /// plan from a moving, decelerating start to a near target (the peak's bisection), 2 both
+    /// joints synchronised from moving starts (two plans and the duration's bisection: a
+    /// re-target of [`Online`]), 3 a points list's reference mid-leg
+    /// ([`TickReference::joint`], as the arm task samples it).
+    #[inline(always)]
+    pub fn trajectory(&mut self, case: u32) {
+        let c = (case & 3) as usize;
+        let l = &PLAN_LIMITS;
+        match c {
+            0 | 1 => {
+                let (st, target) = PLAN_CASES[c];
+                if let Ok(p) = Profile::plan(&st, target, &l[0]) {
+                    self.sink += p.duration();
+                }
+            }
+            2 => {
+                if let Ok(p) = plan_joints(&SYNC_STARTS, SYNC_TARGETS, l, true) {
+                    self.sink += p[0].duration() + p[1].duration();
+                }
+            }
+            _ => {
+                let r = self.points.joint(POINTS_TICK);
+                self.sink += r.q.x + r.qd.y + r.qdd.x;
+            }
+        }
+    }
+
     /// Nothing but the sink: the call overhead a counter subtracts.
     #[inline(always)]
     pub fn empty(&mut self, case: u32) {
         self.sink += case as f32;
     }
+}
+
+/// The planner cases' limits (shoulder, elbow): rad/s, rad/s², rad/s³.
+const PLAN_LIMITS: [Limits<f32>; 2] = [
+    Limits {
+        velocity: 1.2,
+        acceleration: 4.0,
+        jerk: 40.0,
+    },
+    Limits {
+        velocity: 2.0,
+        acceleration: 8.0,
+        jerk: 100.0,
+    },
+];
+
+/// [`Bench::trajectory`]'s cases 0 and 1: a start and a target.
+const PLAN_CASES: [(MotionState<f32>, f32); 2] = [
+    (
+        MotionState {
+            position: 0.0,
+            velocity: 0.0,
+            acceleration: 0.0,
+        },
+        1.0,
+    ),
+    (
+        MotionState {
+            position: 0.0,
+            velocity: 0.8,
+            acceleration: -2.0,
+        },
+        0.1,
+    ),
+];
+
+/// Case 2: both joints moving.
+const SYNC_STARTS: [MotionState<f32>; 2] = [
+    MotionState {
+        position: 0.0,
+        velocity: 0.5,
+        acceleration: 1.0,
+    },
+    MotionState {
+        position: 0.2,
+        velocity: -0.3,
+        acceleration: 0.5,
+    },
+];
+const SYNC_TARGETS: [f32; 2] = [1.0, -0.4];
+
+/// Case 3's tick: 0.5 s, in the list's first leg.
+const POINTS_TICK: u64 = 10_000;
+
+/// A joint-space list of two points, synchronised ([`Bench::trajectory`] case 3).
+fn points_list() -> ReferenceConfig<f32> {
+    let mut points = [Waypoint {
+        time: 0.0,
+        target: [0.0; 2],
+    }; MAX_POINTS];
+    points[0] = Waypoint {
+        time: 0.2,
+        target: [0.8, 1.2],
+    };
+    points[1] = Waypoint {
+        time: 0.8,
+        target: [-0.3, 0.2],
+    };
+    ReferenceConfig::Points(PointsConfig {
+        start: [0.0, 0.5],
+        space: PointSpace::Joint {
+            limits: PLAN_LIMITS,
+            synchronised: true,
+        },
+        points,
+        count: 2,
+    })
 }
 
 /// The tick of each motor-identification case ([`Bench::motor_id_step`]).

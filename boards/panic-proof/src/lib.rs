@@ -33,7 +33,7 @@
 //! | faults | [`FaultMonitor`] `new`, `check`, `condition`, `latch`, `clear`, `bus_ok`, `fault`, `config`; [`ResidualFilter`] `new`, `update`, `above`, `value`, `reset`; [`armature_residual`]; [`FaultConfig::validate`], [`ResidualConfig::validate`]; [`Fault`] `code`, `from_code`, `name`, `reaction`, `reaction_elsewhere`; [`Reaction::name`]; [`TickTiming`] `new`, `start`, `end`, `period` |
 //! | drive states, bridge | [`DriveState`] `after`, `drives`, `code`, `from_code`, `name`; [`Control`] `code`, `from_code`; [`Chopper`] `new`, `start`, `next`, `model_current`; [`Bridge`] `code`, `from_code`, `name` |
 //! | arm (`f32` and `f64`) | [`Arm`] `paper`, `from_coefficients`, `from_physical`, `with_reflected_inertia`, `coefficients`, `gravity_coefficients`, `lengths`, `inertia`, `inertia_at`, `inertia_rate`, `coriolis`, `coriolis_at`, `coriolis_torque_at`, `gravity`, `gravity_at`, `potential_energy`, `kinetic_energy`, `inverse_dynamics`, `inverse_dynamics_at`, `forward_kinematics`, `jacobian`, `jacobian_rate`, `inverse_kinematics` (both elbows), `joint_velocity`, `singular_sin`; [`Trig`] `of`, `from_joints`; [`ComputedTorque`] `new`, `torque`, `feedforward`, `arm` |
-//! | trajectory (`f32` and `f64`) | [`Circle`] `new`, `task`, `joint`; [`MinimumJerk`] `new`, `sample`; [`Step::sample`]; [`Reference`] `new`, `joint`; [`ReferenceConfig::map`]; [`TickReference`] `new`, `joint` (any tick count); [`TurnPhase`] `new`, `at`, `radians`, `increment` |
+//! | trajectory (`f32` and `f64`) | [`Circle`] `new`, `task`, `joint`; [`MinimumJerk`] `new`, `sample`; [`Step::sample`]; [`Reference`] `new`, `joint`; [`ReferenceConfig::map`]; [`TickReference`] `new`, `joint` (any tick count; a points list among the stack's references); [`TurnPhase`] `new`, `at`, `radians`, `increment`; [`Limits`] `validated`, `time_scaled`; [`MotionState`] `rest`, `advance`, `admissible`, `stop_velocity`; [`Profile`] `plan`, `plan_for_duration`, `hold`, `sample`, `jerk`, `duration`, `target`, `start`; [`plan_joints`]; [`Online`] `new`, `retarget`, `advance`, `state`, `reference`, `duration`, `done`, `profiles`; [`Points`] `new` (joint and task space, any count), `joint`, `leg`, `at_rest`, `legs`, `leg_start`, `leg_duration`, `active` |
 //! | telemetry | [`Recorder`] `new`, `record`, `dropped` |
 //! | anticogging | [`CoggingTable`] `new`, `current_at` (any count), `amps`; [`CoggingCalibration`] `new`, `record` (any count and current), `samples`, `table` |
 //! | motor identification | [`MotorId`] `new`, `step` (any measurement), `start`, `config`, `total_ticks`, `speed_reference` (any tick); [`MotorIdState`] `phase`, `electrical`, `estimate`, `origin`; [`MotorEstimate::current_loop`]; [`MotorIdConfig::spec_default`]; [`CascadeConfig::current_loop_design`] |
@@ -95,6 +95,9 @@ use firmware_core::schedule::LoopPhases;
 use firmware_core::servo::{ArmServo, ServoInputs, Structure};
 use firmware_core::telemetry::{Recorder, TelemetryQueue};
 use firmware_core::thermal::{ThermalConfig, WindingTemperature};
+use firmware_core::trajectory::online::{Online, plan_joints};
+use firmware_core::trajectory::points::{MAX_POINTS, PointSpace, Points, PointsConfig, Waypoint};
+use firmware_core::trajectory::scurve::{Limits, MotionState, Profile};
 use firmware_core::trajectory::{
     Circle, CircleParams, MinimumJerk, Reference, ReferenceConfig, Step, TickReference, TurnPhase,
 };
@@ -250,6 +253,36 @@ impl Opaque {
     }
 }
 
+/// A joint-space `points` list the stack can follow: two targets, the second mid-motion.
+fn points_reference() -> ReferenceConfig<f32> {
+    let l = Limits {
+        velocity: 1.0,
+        acceleration: 4.0,
+        jerk: 40.0,
+    };
+    let mut points = [Waypoint {
+        time: 0.0,
+        target: [0.0; 2],
+    }; MAX_POINTS];
+    points[0] = Waypoint {
+        time: 0.005,
+        target: [0.3, -0.2],
+    };
+    points[1] = Waypoint {
+        time: 0.1,
+        target: [-0.1, 0.1],
+    };
+    ReferenceConfig::Points(PointsConfig {
+        start: [0.0; 2],
+        space: PointSpace::Joint {
+            limits: [l, l],
+            synchronised: true,
+        },
+        points,
+        count: 2,
+    })
+}
+
 /// An opaque drive design: structure, compensation (with and without adaptation), joint
 /// friction, gain overrides and reference all opaque, every number too. At run time one of the
 /// valid combinations, one time in 8 with a field out of its range.
@@ -295,6 +328,7 @@ pub fn design(o: &mut Opaque) -> ArmDesign {
             duration: 0.2,
         },
         ReferenceConfig::Circle(CircleParams::SEED),
+        points_reference(),
     ]);
     for j in &mut d.joints {
         j.friction = friction;
@@ -1514,6 +1548,76 @@ fn arm_step<T: ArmScalar>(o: &mut Opaque, s: fn(f32) -> T) {
             duration: x(o, 1.0),
         },
     ];
+    // the S-curve planner, the online generator and a list of points, on any numbers
+    let l = Limits {
+        velocity: x(o, 5.0),
+        acceleration: x(o, 50.0),
+        jerk: x(o, 500.0),
+    };
+    keep(l.validated());
+    keep(l.time_scaled(x(o, 1.0)));
+    let st = MotionState {
+        position: x(o, 5.0),
+        velocity: x(o, 5.0),
+        acceleration: x(o, 50.0),
+    };
+    keep((st.admissible(&l), st.stop_velocity(&l)));
+    keep(st.advance(x(o, 100.0), x(o, 1.0)));
+    keep(MotionState::rest(x(o, 1.0)));
+    if let Ok(p) = Profile::plan(&st, x(o, 5.0), &l) {
+        keep((p.sample(x(o, 10.0)), p.jerk(x(o, 10.0))));
+        keep((p.duration(), p.target(), p.start()));
+    }
+    if let Ok(p) = Profile::plan_for_duration(&st, x(o, 5.0), &l, x(o, 10.0)) {
+        keep(p.sample(x(o, 10.0)));
+    }
+    keep(Profile::hold(x(o, 1.0)).sample(x(o, 1.0)));
+    keep(plan_joints(&[st, st], [x(o, 1.0), x(o, 1.0)], &[l, l], o.one_in(2)).map(|p| p[0]));
+    if let Ok(mut g) = Online::new([l, l], [x(o, 1.0), x(o, 1.0)], o.one_in(2)) {
+        keep(g.retarget([x(o, 3.0), x(o, 3.0)]));
+        keep(g.advance(x(o, 1e-2)));
+        keep((
+            g.state(),
+            g.reference(),
+            g.duration(),
+            g.done(),
+            g.profiles()[1],
+        ));
+    }
+    let w = |o: &mut Opaque| Waypoint {
+        time: x(o, 3.0),
+        target: [x(o, 2.0), x(o, 2.0)],
+    };
+    let points = [w(o), w(o), w(o), w(o), w(o), w(o), w(o), w(o)];
+    let space = if o.one_in(2) {
+        PointSpace::Joint {
+            limits: [l, l],
+            synchronised: o.one_in(2),
+        }
+    } else {
+        PointSpace::Task {
+            limits: l,
+            elbow,
+            margin: x(o, 0.1),
+        }
+    };
+    let list = black_box(PointsConfig {
+        start: [x(o, 2.0), x(o, 2.0)],
+        space,
+        points,
+        count: o.u32() as usize % (MAX_POINTS + 2),
+    });
+    if let Ok(p) = Points::new(&list, &arm) {
+        let i = o.u32() as usize % (MAX_POINTS + 2);
+        keep((p.joint(x(o, 10.0)), p.leg(i, x(o, 3.0)), p.at_rest()));
+        keep((
+            p.legs(),
+            p.leg_start(i),
+            p.leg_duration(i),
+            p.active(x(o, 5.0)),
+        ));
+    }
+    let all = [all[0], all[1], all[2], ReferenceConfig::Points(list)];
     let cfg = o.pick(all);
     keep(cfg.map(|v| v));
     let f32_cfg = black_box(ReferenceConfig::Circle(CircleParams::SEED));

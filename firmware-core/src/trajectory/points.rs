@@ -178,15 +178,22 @@ impl<T: ArmScalar> Points<T> {
                     limits[1].validated().map_err(|e| e.within("elbow"))?,
                 ];
                 let mut legs = [start.map(Profile::hold); MAX_POINTS];
-                let mut now = start.map(MotionState::rest);
-                for (i, w) in cfg.points.iter().take(cfg.count).enumerate() {
-                    if i > 0 {
-                        let dt = w.time - starts[i - 1];
-                        now = legs[i - 1].map(|p| p.sample(dt));
-                    }
-                    starts[i] = w.time;
-                    legs[i] = plan_joints(&now, w.target, &limits, synchronised)
+                // the leg before (its start, its profiles): the state each re-plan starts from
+                let mut before: Option<(T, [Profile<T>; 2])> = None;
+                let each = cfg
+                    .points
+                    .iter()
+                    .zip(starts.iter_mut())
+                    .zip(legs.iter_mut());
+                for ((w, leg_start), leg) in each.take(cfg.count) {
+                    let now = match before {
+                        Some((t0, p)) => p.map(|p| p.sample(w.time - t0)),
+                        None => start.map(MotionState::rest),
+                    };
+                    *leg_start = w.time;
+                    *leg = plan_joints(&now, w.target, &limits, synchronised)
                         .map_err(|e| ConfigError::from(e).within("points"))?;
+                    before = Some((w.time, *leg));
                 }
                 (start, Legs::Joint(legs))
             }
@@ -220,7 +227,12 @@ impl<T: ArmScalar> Points<T> {
                 };
                 let mut lines = [blank; MAX_POINTS];
                 let (mut from, mut from_joint, mut free) = (start, rest, T::zero());
-                for (i, w) in cfg.points.iter().take(cfg.count).enumerate() {
+                let each = cfg
+                    .points
+                    .iter()
+                    .zip(starts.iter_mut())
+                    .zip(lines.iter_mut());
+                for ((w, leg_start), line) in each.take(cfg.count) {
                     let out = || ConfigError::new(ErrorKind::OutOfRange, "target").within("points");
                     let d = [w.target[0] - from[0], w.target[1] - from[1]];
                     let length = norm(d);
@@ -243,9 +255,9 @@ impl<T: ArmScalar> Points<T> {
                     };
                     let profile = Profile::plan(&MotionState::rest(T::zero()), length, &limits)
                         .map_err(|_| out())?;
-                    starts[i] = w.time.max(free);
-                    free = starts[i] + profile.duration();
-                    lines[i] = Line {
+                    *leg_start = w.time.max(free);
+                    free = *leg_start + profile.duration();
+                    *line = Line {
                         from,
                         direction,
                         profile,
@@ -275,16 +287,14 @@ impl<T: ArmScalar> Points<T> {
     /// The reference at `t` s: at rest at the start before the first point's time.
     pub fn joint(&self, t: T) -> JointReference<T> {
         match self.active(t) {
-            Some(i) => self.leg(i, t - self.starts[i]),
+            Some(i) => self.leg(i, t - self.leg_start(i)),
             None => self.at_rest(),
         }
     }
 
     /// The last leg started at or before `t` (none before the first, or for a NaN `t`).
     pub fn active(&self, t: T) -> Option<usize> {
-        (0..self.count.min(MAX_POINTS))
-            .rev()
-            .find(|&i| t >= self.starts[i])
+        self.starts.iter().take(self.count).rposition(|&s| t >= s)
     }
 
     /// Number of legs (points).

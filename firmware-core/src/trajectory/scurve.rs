@@ -43,6 +43,10 @@ use crate::error::{ConfigError, ErrorKind};
 /// resolution; in f32 the bracket stops shrinking after some 30 (the loop ends there).
 const BISECTIONS: u32 = 48;
 
+/// Peaks a synchronised profile tries between the optimum's and 0 where its first search
+/// lands on a crossing that needs a negative cruise ([`Profile::plan_for_duration`]).
+const GRID: u32 = 32;
+
 /// The limits of one axis: `|v| <= velocity`, `|a| <= acceleration`, `|j| <= jerk` (rad/s,
 /// rad/s², rad/s³ for a joint; m/s, m/s², m/s³ along a task-space path).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -267,8 +271,23 @@ impl<T: ArmScalar> Profile<T> {
                 (d_down - delta) / v,
             ));
         }
-        // D(-V) < Δ < D(V): the peak velocity by bisection of D(v_p) - Δ, increasing in v_p
-        let (mut lo, mut hi) = (-v, v);
+        // D(-V) < Δ < D(V): the peak velocity by bisection of D(v_p) - Δ. A peak between 0
+        // and v_stop is a velocity the motion passes with its acceleration touching zero and
+        // turning back (a dip, not a peak): such profiles are longer than one without the
+        // touch, and D is not monotone over them. The search takes the peaks outside that
+        // band, on whichever side reaches Δ; only a Δ between the band's two ends (where no
+        // peak outside it reaches) is searched inside it: a valid profile, not the quickest
+        // (measured up to 14 % longer than the optimum; the README says where).
+        let stop = start.stop_velocity(limits).max(-v).min(v);
+        let (band_lo, band_hi) = (stop.min(T::zero()), stop.max(T::zero()));
+        let (lo, hi) = if delta <= through(start, band_lo, limits).1 {
+            (-v, band_lo)
+        } else if delta >= through(start, band_hi, limits).1 {
+            (band_hi, v)
+        } else {
+            (band_lo, band_hi)
+        };
+        let (mut lo, mut hi) = (lo, hi);
         for _ in 0..BISECTIONS {
             let mid = lit::<T>(0.5) * (lo + hi);
             if mid <= lo || mid >= hi {
@@ -327,7 +346,50 @@ impl<T: ArmScalar> Profile<T> {
         // the cruise fills the duration, `T - T_c(v_p)`; the displacement then misses Δ by
         // `v_p (T - T(v_p))`, the bisection's residual (`(Δ - D) / v_p` itself is
         // ill-conditioned for a peak near zero, as in a joint that waits for the other)
-        let vp = fast;
+        let mut vp = fast;
+        let ok = |vp: T| {
+            let (_, d, t) = through(start, vp, limits);
+            let tol = lit::<T>(1e-5) * duration;
+            t <= duration + tol && (vp == T::zero() || (delta - d) / vp >= -tol)
+        };
+        if !ok(vp) {
+            // The crossing found needs a negative cruise: T(v_p) crosses T more than once
+            // where the peak lies between 0 and v_stop (see `plan`). The first crossing from
+            // the optimum between valid peaks on a grid of GRID, then bisected; none: the
+            // time-optimal profile, which arrives early rather than late.
+            let mut a = v_opt;
+            let mut found = None;
+            for k in 1..GRID {
+                let b = v_opt * (T::one() - lit::<T>(f64::from(k) / f64::from(GRID)));
+                if ok(b) {
+                    if late(b) {
+                        found = Some((a, b));
+                        break;
+                    }
+                    a = b;
+                }
+            }
+            let Some((mut a, mut b)) = found else {
+                return Ok(fastest);
+            };
+            for _ in 0..BISECTIONS {
+                let mid = lit::<T>(0.5) * (a + b);
+                if mid == a || mid == b {
+                    break;
+                }
+                if late(mid) || !ok(mid) {
+                    b = mid;
+                } else {
+                    a = mid;
+                }
+            }
+            // the bracket may have closed on the loss of validity rather than on T
+            let (_, d, t) = through(start, a, limits);
+            if (t + (delta - d) / a - duration).abs() > lit::<T>(1e-6) * duration {
+                return Ok(fastest);
+            }
+            vp = a;
+        }
         let (segs, _, t) = through(start, vp, limits);
         Ok(Self::with_cruise(
             start,

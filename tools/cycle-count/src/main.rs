@@ -29,6 +29,13 @@ const SIZE: u64 = 4 << 20;
 /// Unmapped return address: the emulation stops when the callee returns here.
 const SENTINEL: u64 = 0x0300_0000;
 const CASES: [&str; 4] = ["rest", "sliding", "saturated", "faulted"];
+/// The trajectory generator's cases (boards/hot-cases `Bench::trajectory`).
+const TRAJECTORY_CASES: [&str; 4] = [
+    "plan_cruise",
+    "plan_bisection",
+    "retarget_synchronised",
+    "points_sample",
+];
 /// The arm-reference cases (boards/hot-cases `REFERENCE_CASES`: ticks since the motion started).
 const REFERENCE_CASES: [&str; 4] = ["ramp", "10s", "86400s", "1e6s"];
 /// Clock of the STM32G4 the budget is stated for.
@@ -353,6 +360,17 @@ fn run(elf_path: &str, v6m: bool) -> Result<Value, String> {
             "motor_id_step",
             case,
             emu.call(sym("bench_motor_id_step")?, arg)?,
+            base,
+        );
+    }
+    // the trajectory generator: cases of its own (boards/hot-cases Bench::trajectory)
+    for (k, case) in TRAJECTORY_CASES.iter().enumerate() {
+        let arg = k as u64;
+        let base = emu.call(sym("bench_empty")?, arg)?;
+        push(
+            "trajectory",
+            case,
+            emu.call(sym("bench_trajectory")?, arg)?,
             base,
         );
     }

@@ -107,6 +107,8 @@ entries! {
     bench_motor_id_step => motor_id_step;
     /// The motor identification's last Motion tick (its fits).
     bench_motor_id_end => motor_id_end;
+    /// The trajectory generator's plans and a points list's reference.
+    bench_trajectory => trajectory;
     /// The call overhead.
     bench_empty => empty;
 }
@@ -212,6 +214,7 @@ fn main() -> ! {
         bench_cogging_record(case);
         bench_motor_id_step(case);
         bench_motor_id_end(case);
+        bench_trajectory(case);
         bench_empty(case);
     }
     debug::exit(if ok { EXIT_SUCCESS } else { EXIT_FAILURE });
