@@ -91,10 +91,16 @@
 //! assert!((e.inductance - 1.4e-3).abs() < 1e-2 * 1.4e-3);
 //! ```
 
+use nalgebra::Vector2;
+
 use crate::cascade::{CascadeConfig, Mode, Setpoint};
+use crate::design::ArmDesign;
 use crate::error::{ConfigError, check};
+use crate::joint::Joint;
 use crate::motor::MotorParams;
 use crate::pid::PidConfig;
+
+pub mod commissioning;
 
 /// How the fitted R is referred to a reference temperature.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -209,6 +215,66 @@ impl MotorIdConfig {
         let ts = self.step_time;
         (0.02 + a * ts * ts, 0.2 + 1.5 * a * ts)
     }
+
+    /// The identification of `joint` on a drive of design `design` at the pose `pose` (rad),
+    /// with the nominal motor `nominal` (the design's own, `design.joints[j].motor`, if
+    /// `None`): the design's tick, the inertia scale `J0 = D_jj(pose) + N² Jm` (the links'
+    /// model at the pose plus the nominal rotor), the design's current limit `I_max`, steps of
+    /// `ΔI = I_max / 4`, ramps at `0.25 N Kt0 I_max / J0` (at most 30 rad/s²), R referred to
+    /// the design's thermal model where it has one, the steps' watch at
+    /// [`MotorIdConfig::swing_limits`] and [`MotorIdConfig::spec_default`] for the rest. Host
+    /// and drive derive the configuration by this one function.
+    ///
+    /// `Err`: `NonFinite("pose")`; every other field is validated by [`MotorId::new`].
+    ///
+    /// ```
+    /// use firmware_core::design::ArmDesign;
+    /// use firmware_core::joint::Joint;
+    /// use firmware_core::motor_id::{MotorId, MotorIdConfig};
+    /// let d = ArmDesign::spec_default();
+    /// let cfg = MotorIdConfig::for_design(&d, Joint::Elbow, None, d.origin).unwrap();
+    /// assert_eq!((cfg.current_limit, cfg.step_current), (20.0, 5.0));
+    /// assert!(MotorId::new(&cfg).is_ok());
+    /// assert!(MotorIdConfig::for_design(&d, Joint::Elbow, None, [f32::NAN, 0.0]).is_err());
+    /// ```
+    pub fn for_design(
+        design: &ArmDesign,
+        joint: Joint,
+        nominal: Option<MotorParams>,
+        pose: [f32; 2],
+    ) -> Result<Self, ConfigError> {
+        check::finite(pose[0], "pose")?;
+        check::finite(pose[1], "pose")?;
+        let d = joint.of(&design.joints);
+        let nominal = nominal.unwrap_or(d.motor);
+        let m = design.arm.inertia(&Vector2::new(pose[0], pose[1]));
+        let links = match joint {
+            Joint::Shoulder => m.m11,
+            Joint::Elbow => m.m22,
+        };
+        let inertia = links + nominal.reflected_inertia();
+        let limit = d.current_limit;
+        let a = 0.25 * nominal.joint_torque_constant() * limit / inertia;
+        let cfg = Self {
+            tick_period: design.tick_period,
+            nominal,
+            joint_inertia: inertia,
+            current_limit: limit,
+            step_current: 0.25 * limit,
+            acceleration: a.min(30.0),
+            thermal: d.thermal.map(|t| ResistanceReference {
+                alpha: t.alpha,
+                reference_temperature: t.reference_temperature,
+            }),
+            ..Self::spec_default(inertia)
+        };
+        let (max_excursion, max_speed) = cfg.swing_limits();
+        Ok(Self {
+            max_excursion,
+            max_speed,
+            ..cfg
+        })
+    }
 }
 
 /// The state the sequence is in.
@@ -228,23 +294,63 @@ pub enum Phase {
     Failed(MotorIdFault),
 }
 
+impl Phase {
+    /// The phase's code on a link: Settle 1, Resistance 2, Motion 3, Done 4, `Failed(f)`
+    /// `16 + f.code()` (explicit: a code keeps its meaning when variants are added).
+    ///
+    /// ```
+    /// use firmware_core::motor_id::{MotorIdFault, Phase};
+    /// assert_eq!(Phase::Done.code(), 4);
+    /// assert_eq!(Phase::Failed(MotorIdFault::Excursion).code(), 20);
+    /// for c in 0..=255 {
+    ///     assert!(Phase::from_code(c).is_none_or(|p| p.code() == c));
+    /// }
+    /// ```
+    pub const fn code(self) -> u8 {
+        match self {
+            Self::Settle => 1,
+            Self::Resistance => 2,
+            Self::Motion => 3,
+            Self::Done => 4,
+            Self::Failed(f) => 16 + f as u8,
+        }
+    }
+
+    /// The phase with `code`, `None` for a code this build does not know.
+    pub const fn from_code(code: u8) -> Option<Self> {
+        Some(match code {
+            1 => Self::Settle,
+            2 => Self::Resistance,
+            3 => Self::Motion,
+            4 => Self::Done,
+            16 => Self::Failed(MotorIdFault::NonFiniteInput),
+            17 => Self::Failed(MotorIdFault::Electrical),
+            18 => Self::Failed(MotorIdFault::BackEmf),
+            19 => Self::Failed(MotorIdFault::Mechanical),
+            20 => Self::Failed(MotorIdFault::Excursion),
+            _ => return None,
+        })
+    }
+}
+
 /// Why the sequence stopped without an estimate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
+#[repr(u8)]
 pub enum MotorIdFault {
     /// A measurement was NaN or infinite.
-    NonFiniteInput,
+    NonFiniteInput = 0,
     /// The electrical fit was singular or gave a non-positive R or L.
-    Electrical,
+    Electrical = 1,
     /// The back-EMF fit was singular or gave a non-positive Ke.
-    BackEmf,
+    BackEmf = 2,
     /// The mechanical fit was singular or gave a non-positive Kt or J, or a constant-speed
     /// run was empty.
-    Mechanical,
+    Mechanical = 3,
     /// In the Resistance state (current mode) the angle left the origin by more than
     /// [`MotorIdConfig::max_excursion`] or the speed exceeded [`MotorIdConfig::max_speed`].
-    Excursion,
+    Excursion = 4,
 }
 
 /// One tick's measurements.
@@ -294,6 +400,7 @@ pub struct MotorIdCommand {
 /// The Resistance state's fit.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct ElectricalEstimate {
     /// Armature resistance at the winding's temperature during the steps, ohm.
     pub resistance: f32,
@@ -311,6 +418,7 @@ pub struct ElectricalEstimate {
 /// The whole estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct MotorEstimate {
     /// The electrical part.
     pub electrical: ElectricalEstimate,
