@@ -77,6 +77,12 @@ pub enum Kind {
     /// Host → drive: [`crate::message::ControlFrame`], a command to a drive that measures for
     /// itself (the STM32 board).
     Control = 6,
+    /// Host → drive: [`crate::message::MotorIdRequest`], start a motor identification or ask
+    /// how it stands.
+    MotorId = 7,
+    /// Drive → host: [`crate::message::MotorIdReply`], the answer to each
+    /// [`Kind::MotorId`].
+    MotorIdReply = 8,
 }
 
 impl Kind {
@@ -89,6 +95,8 @@ impl Kind {
             4 => Some(Self::Command),
             5 => Some(Self::Stop),
             6 => Some(Self::Control),
+            7 => Some(Self::MotorId),
+            8 => Some(Self::MotorIdReply),
             _ => None,
         }
     }
@@ -102,6 +110,8 @@ impl Kind {
             Self::Command => 96,
             Self::Stop => 0,
             Self::Control => 16,
+            Self::MotorId => 48,
+            Self::MotorIdReply => 128,
         }
     }
 }

@@ -10,6 +10,11 @@
 //! the stored answer is sent again), both mod 2^32, is counted as late and refused: the
 //! sequence wraps from `2^32 − 1` to 0 (after 2.5 days at 20 kHz) like any other step.
 //!
+//! A [`MotorIdRequest`] (any time after the setup) starts a motor identification on one joint
+//! or asks for its status; the drive answers a [`MotorIdReply`]. While it runs, each
+//! measurement advances it by one tick ([`crate::drive::DriveEnd`]) and the command frame
+//! carries its phase; the estimate comes in the reply to a `Report`.
+//!
 //! The setup carries the drive's description (motor, bandwidths, limits, friction model, arm,
 //! reference) rather than the derived gains: host and firmware then derive the same
 //! configuration by the same code, and nothing of the design lives in this crate.
@@ -18,9 +23,12 @@ use firmware_core::bridge::Bridge;
 use firmware_core::cascade::Mode;
 use firmware_core::design::{ArmDesign, DesignError, Part};
 use firmware_core::drive_state::{Control, DriveState, Refused};
+use firmware_core::error::ConfigError;
 use firmware_core::error::ErrorKind;
 use firmware_core::fault::Fault;
 use firmware_core::joint::Joint;
+use firmware_core::motor::MotorParams;
+use firmware_core::motor_id::{MotorEstimate, Phase};
 use firmware_core::servo::{ArmServo, ServoInputs, ServoOutputs};
 use serde::{Deserialize, Serialize};
 
@@ -125,6 +133,9 @@ pub struct CommandFrame {
     /// Frames with a good CRC refused: payload not a valid message, or a kind the drive does
     /// not take.
     pub malformed: u32,
+    /// The motor identification's [`Phase::code`] after this tick, while one runs
+    /// ([`MotorIdRequest::Start`]); `None` for none.
+    pub motor_id: Option<u8>,
 }
 
 /// A mode or fault code this build does not know (a newer drive's): refused, never read as
@@ -309,6 +320,80 @@ impl CommandFrame {
             link,
             late,
             malformed,
+            motor_id: None,
         }
     }
+}
+
+/// A motor identification, host → drive ([`Kind::MotorId`](crate::frame::Kind::MotorId));
+/// the drive answers every request with a [`MotorIdReply`]. On the wire by variant position
+/// (`Start` 0, `Report` 1; pinned by the `codes` test): new variants go at the end.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum MotorIdRequest {
+    /// Start identifying joint `joint` ([`Joint::index`]: 0 the shoulder, 1 the elbow) where
+    /// the joints are, replacing any identification running: the drive derives the
+    /// configuration from its design ([`MotorIdConfig::for_design`](firmware_core::motor_id::MotorIdConfig::for_design)) with the nominal motor
+    /// `nominal` (the design's if `None`), and from the next measurement on each tick
+    /// advances it by one ([`firmware_core::motor_id::commissioning`]).
+    Start {
+        /// [`Joint::index`] of the joint.
+        joint: u8,
+        /// The nominal motor the sequence scales by, if not the design's.
+        nominal: Option<MotorParams>,
+    },
+    /// How the identification stands.
+    Report,
+}
+
+/// Where an identification stands.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MotorIdStatus {
+    /// [`Joint::index`] of the joint.
+    pub joint: u8,
+    /// [`Phase::code`] after the last tick.
+    pub phase: u8,
+    /// Ticks from the start to [`Phase::Done`] ([`MotorId::total_ticks`]).
+    ///
+    /// [`MotorId::total_ticks`]: firmware_core::motor_id::MotorId::total_ticks
+    pub ticks: u32,
+    /// The estimate, once [`Phase::Done`].
+    pub estimate: Option<MotorEstimate>,
+}
+
+impl MotorIdStatus {
+    /// The phase, `None` for a code this build does not know.
+    pub const fn phase(&self) -> Option<Phase> {
+        Phase::from_code(self.phase)
+    }
+}
+
+/// A refused field: a [`ConfigError`] as sent (its strings borrowed from the frame).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FieldRefused<'a> {
+    /// What is wrong.
+    pub kind: ErrorKind,
+    /// The sub-configuration, if any.
+    pub scope: Option<&'a str>,
+    /// The field.
+    pub field: &'a str,
+}
+
+impl From<ConfigError> for FieldRefused<'static> {
+    fn from(e: ConfigError) -> Self {
+        Self {
+            kind: e.kind,
+            scope: e.scope,
+            field: e.field,
+        }
+    }
+}
+
+/// The drive's answer to a [`MotorIdRequest`]: where the identification stands (`None`:
+/// none was started), or the field of a `Start` refused (`joint` for an unknown joint, else
+/// the [`MotorIdConfig`](firmware_core::motor_id::MotorIdConfig) field); a refused start leaves a running identification as it was.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MotorIdReply<'a> {
+    /// The status, or the refused field.
+    #[serde(borrow)]
+    pub result: Result<Option<MotorIdStatus>, FieldRefused<'a>>,
 }

@@ -97,12 +97,93 @@ fn the_widest_command_frame_fits_its_payload_limit() {
         },
         late: u32::MAX,
         malformed: u32::MAX,
+        motor_id: Some(255),
     };
     let mut buf = [0u8; 256];
     let payload = postcard::to_slice(&c, &mut buf).unwrap().len();
-    // 5 + 8 + 2 + 2 + 2 + 4 + 4 + 8 + 10 + 8 + 10 + 20 + 5 + 5
-    assert_eq!(payload, 93);
+    // 5 + 8 + 2 + 2 + 2 + 4 + 4 + 8 + 10 + 8 + 10 + 20 + 5 + 5 + 2
+    assert_eq!(payload, 95);
     assert!(payload <= Kind::Command.max_len());
     let mut frame = [0u8; MAX_FRAME];
     assert!(encode(Kind::Command, &c, &mut frame).is_ok());
+}
+
+/// The motor identification's wire codes: the phases by [`Phase::code`] (explicit), the
+/// request's variants by position, and the widest request and reply within their kinds'
+/// limits.
+#[test]
+fn motor_id_codes_and_sizes() {
+    use firmware_core::motor::MotorParams;
+    use firmware_core::motor_id::{ElectricalEstimate, MotorEstimate, MotorIdFault, Phase};
+    use servo_link::frame::{Kind, MAX_FRAME, encode};
+    use servo_link::message::{FieldRefused, MotorIdReply, MotorIdRequest, MotorIdStatus};
+    let phases = [
+        (Phase::Settle, 1),
+        (Phase::Resistance, 2),
+        (Phase::Motion, 3),
+        (Phase::Done, 4),
+        (Phase::Failed(MotorIdFault::NonFiniteInput), 16),
+        (Phase::Failed(MotorIdFault::Electrical), 17),
+        (Phase::Failed(MotorIdFault::BackEmf), 18),
+        (Phase::Failed(MotorIdFault::Mechanical), 19),
+        (Phase::Failed(MotorIdFault::Excursion), 20),
+    ];
+    for (p, c) in phases {
+        assert_eq!((p.code(), Phase::from_code(c)), (c, Some(p)), "{p:?}");
+    }
+    assert_eq!(bytes(&MotorIdRequest::Report), [1]);
+    assert_eq!(
+        bytes(&MotorIdRequest::Start {
+            joint: 1,
+            nominal: None
+        }),
+        [0, 1, 0]
+    );
+    let mut buf = [0u8; MAX_FRAME];
+    let start = MotorIdRequest::Start {
+        joint: 255,
+        nominal: Some(MotorParams::SPEC_DEFAULT),
+    };
+    let n = postcard::to_slice(&start, &mut buf).unwrap().len();
+    assert_eq!(n, 3 + 28);
+    assert!(n <= Kind::MotorId.max_len());
+    let e = ElectricalEstimate {
+        resistance: 1.0,
+        inductance: 1.0,
+        current_offset: 1.0,
+        temperature: Some(1.0),
+        reference_resistance: Some(1.0),
+    };
+    let status = MotorIdStatus {
+        joint: 255,
+        phase: 255,
+        ticks: u32::MAX,
+        estimate: Some(MotorEstimate {
+            electrical: e,
+            back_emf_constant: 1.0,
+            torque_constant: 1.0,
+            joint_inertia: 1.0,
+            damping: 1.0,
+            coulomb: 1.0,
+        }),
+    };
+    let ok = MotorIdReply {
+        result: Ok(Some(status)),
+    };
+    let n = postcard::to_slice(&ok, &mut buf).unwrap().len();
+    // result, option, joint, phase, ticks 5, option, electrical 22, five f32
+    assert_eq!(n, 1 + 1 + 1 + 1 + 5 + 1 + 22 + 20);
+    let field = "a_field_name_of_forty_characters_at_most";
+    let refused = MotorIdReply {
+        result: Err(FieldRefused {
+            kind: firmware_core::error::ErrorKind::OutOfRange,
+            scope: Some("nominal"),
+            field,
+        }),
+    };
+    let m = postcard::to_slice(&refused, &mut buf).unwrap().len();
+    assert_eq!(m, 1 + 1 + 1 + 1 + 7 + 1 + 40);
+    for r in [ok, refused] {
+        assert!(encode(Kind::MotorIdReply, &r, &mut buf).is_ok());
+    }
 }

@@ -10,8 +10,11 @@
 //! stored answer again; any other sequence is counted late and refused; frames with bad
 //! framing, CRC or payload are counted and dropped (the decoder resynchronises). If no valid
 //! measurement arrives for [`WATCHDOG_S`] once ticks have started, both axes trip
-//! [`Fault::Watchdog`]: duty 0 from then on, and every later answer carries the fault. `Stop`
-//! ends the session: the counters go out over semihosting and QEMU exits 0.
+//! [`Fault::Watchdog`]: duty 0 from then on, and every later answer carries the fault. A
+//! `MotorId` request starts a motor identification on one joint (or asks for its status) and
+//! is answered with a `MotorIdReply`; while it runs, each measurement advances it by one tick
+//! ([`DriveEnd`], the same code the host runs in process). `Stop` ends the session: the
+//! counters go out over semihosting and QEMU exits 0.
 //!
 //! Time comes from SysTick on the core clock (25 MHz on mps2-an386), polled: no interrupts.
 #![no_std]
@@ -30,10 +33,12 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::debug::{self, EXIT_SUCCESS};
 use firmware_core::fault::Fault;
 use firmware_core::joint::Joint;
-use firmware_core::servo::ArmServo;
 use report::{fault_name, line};
+use servo_link::drive::DriveEnd;
 use servo_link::frame::{Decoder, Kind, MAX_FRAME, decode, encode};
-use servo_link::message::{CommandFrame, MeasurementFrame, Setup, SetupError, SetupReply, serve};
+use servo_link::message::{
+    CommandFrame, MeasurementFrame, MotorIdRequest, Setup, SetupError, SetupReply,
+};
 use servo_link::watchdog::LinkWatchdog;
 
 /// Core clock of the MPS2 AN386, Hz.
@@ -70,7 +75,7 @@ impl Clock {
 }
 
 struct Session {
-    servo: Option<ArmServo>,
+    servo: Option<DriveEnd>,
     /// The stack's uptime at the setup, ticks.
     uptime: u64,
     /// Sequence number the next tick must carry (mod 2^32).
@@ -86,7 +91,7 @@ struct Session {
 fn ticks_done(s: &Session) -> i64 {
     s.servo
         .as_ref()
-        .map_or(0, |v| v.ticks().wrapping_sub(s.uptime) as i64)
+        .map_or(0, |v| v.servo().ticks().wrapping_sub(s.uptime) as i64)
 }
 
 #[entry]
@@ -114,7 +119,7 @@ fn main() -> ! {
         let lap = clock.as_mut().map_or(0, Clock::lap);
         if s.watchdog.elapse(lap) {
             if let Some(servo) = &mut s.servo {
-                servo.trip(Fault::Watchdog);
+                servo.servo_mut().trip(Fault::Watchdog);
             }
             line()
                 .text("PIL watchdog: silent after tick ")
@@ -135,10 +140,7 @@ fn main() -> ! {
         let reply = match kind {
             Kind::Setup => match decode::<Setup>(payload) {
                 Ok(setup) => {
-                    let built = setup
-                        .design
-                        .servo_at(setup.uptime)
-                        .map_err(SetupError::from);
+                    let built = DriveEnd::new(&setup).map_err(SetupError::from);
                     let result = built.as_ref().map(|_| ()).map_err(|e| *e);
                     s.servo = built.ok();
                     s.uptime = setup.uptime;
@@ -156,17 +158,7 @@ fn main() -> ! {
             Kind::Measurement => match (decode::<MeasurementFrame>(payload), &mut s.servo) {
                 (Ok(m), Some(servo)) if m.seq == s.expected => {
                     // the host's command (if any), then the tick: as in process
-                    let (o, refused) = serve(servo, &m);
-                    let c = CommandFrame {
-                        refused,
-                        ..CommandFrame::from_outputs(
-                            m.seq,
-                            &o,
-                            decoder.stats(),
-                            s.late,
-                            s.malformed,
-                        )
-                    };
+                    let c: CommandFrame = servo.answer(&m, decoder.stats(), s.late, s.malformed);
                     s.last = Some(c);
                     s.expected = s.expected.wrapping_add(1);
                     s.watchdog.heard();
@@ -180,6 +172,15 @@ fn main() -> ! {
                 (Ok(_), Some(_)) => {
                     s.late = s.late.wrapping_add(1);
                     None
+                }
+                _ => {
+                    s.malformed = s.malformed.wrapping_add(1);
+                    None
+                }
+            },
+            Kind::MotorId => match (decode::<MotorIdRequest>(payload), &mut s.servo) {
+                (Ok(r), Some(servo)) => {
+                    encode(Kind::MotorIdReply, &servo.motor_id(&r), &mut out).ok()
                 }
                 _ => {
                     s.malformed = s.malformed.wrapping_add(1);
@@ -215,17 +216,19 @@ fn main() -> ! {
                     .text(fault_name(
                         s.servo
                             .as_ref()
-                            .and_then(|v| v.drive(Joint::Shoulder).fault()),
+                            .and_then(|v| v.servo().drive(Joint::Shoulder).fault()),
                     ))
                     .text(",")
                     .text(fault_name(
-                        s.servo.as_ref().and_then(|v| v.drive(Joint::Elbow).fault()),
+                        s.servo
+                            .as_ref()
+                            .and_then(|v| v.servo().drive(Joint::Elbow).fault()),
                     ))
                     .emit();
                 debug::exit(EXIT_SUCCESS);
                 None
             }
-            Kind::SetupReply | Kind::Command | Kind::Control => {
+            Kind::SetupReply | Kind::Command | Kind::Control | Kind::MotorIdReply => {
                 s.malformed = s.malformed.wrapping_add(1);
                 None
             }
