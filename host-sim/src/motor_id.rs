@@ -1,24 +1,32 @@
-//! Motor identification on the simulated plant: firmware-core's state machine
-//! ([`firmware_core::motor_id`]) drives one joint's cascade tick by tick through
-//! [`Runner::step_commanded`] with the drive's own measurements (decoded encoder angle, PLL
-//! speed, ADC current, the duty it applied times the measured bus voltage) and the drive's
-//! gravity model at the measured pose, while the other joint holds its position. The result,
-//! against the plant's truth, and the current-loop gains the design derives from it
-//! ([`MotorEstimate::current_loop`], the same function [`CascadeConfig::tuned`] uses).
+//! Motor identification on the simulated plant, run by the drive: the host starts it over the
+//! link ([`MotorIdRequest::Start`]) and sends one measurement per tick; the drive's end
+//! ([`DriveEnd`], in this process, or the PIL firmware in QEMU running the same code) owns
+//! firmware-core's state machine ([`firmware_core::motor_id::commissioning`]), which drives
+//! one joint's cascade tick by tick with the drive's own measurements (decoded encoder angle,
+//! PLL speed, ADC current, the duty it applied times the measured bus voltage) and the
+//! drive's gravity model at the measured pose, while the other joint holds its position; the
+//! estimate is read back ([`MotorIdRequest::Report`]). The result, against the plant's truth,
+//! and the current-loop gains the design derives from it ([`MotorEstimate::current_loop`],
+//! the same function [`CascadeConfig::tuned`] uses).
 //!
 //! [`CascadeConfig::tuned`]: firmware_core::cascade::CascadeConfig::tuned
 
+use std::path::Path;
+
 use firmware_core::joint::Joint;
 use firmware_core::motor::MotorParams;
-use firmware_core::motor_id::{
-    MotorEstimate, MotorId, MotorIdConfig, MotorIdInputs, Phase, ResistanceReference,
-};
+use firmware_core::motor_id::{MotorEstimate, MotorId, MotorIdConfig, Phase};
 use firmware_core::pid::Gains;
 use nalgebra::Vector2;
+use servo_link::drive::DriveEnd;
+use servo_link::message::{
+    CommandFrame, FieldRefused, MeasurementFrame, MotorIdRequest, MotorIdStatus, Setup as LinkSetup,
+};
 
 use crate::cli::Failure;
-use crate::runner::Runner;
-use crate::scenario::{GainOverride, IdentifiedMotor, LoopKind, Scenario};
+use crate::pil::QemuDrive;
+use crate::runner::{Drive, Runner};
+use crate::scenario::{GainOverride, IdentifiedMotor, LoopKind, Scenario, Structure};
 
 /// The plant's true values the identification is measured against.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -118,38 +126,67 @@ impl MotorIdentified {
     }
 }
 
-/// The identification's configuration for `joint` of `sc`: the drive's nominal motor, its
-/// velocity-loop inertia as the scale, the ramps at a quarter of the torque limit over that
-/// inertia (at most 30 rad/s^2), the thermal model's reference where the drive has one.
+/// The identification's configuration for `joint` of `sc` with the nominal motor `nominal`:
+/// [`MotorIdConfig::for_design`] on the scenario's drive design at its origin, the function
+/// the drive itself derives it by (the cascade structure, as the identification runs).
 pub fn config(sc: &Scenario, joint: Joint, nominal: MotorParams) -> Result<MotorIdConfig, String> {
-    let probe = Runner::commanded(sc, joint)?;
-    let d = j_design(&probe, joint);
-    let arm = probe.design().arm;
-    let q = probe.design().origin;
-    let inertia = arm.inertia(&Vector2::new(q[0], q[1]))[(joint.index(), joint.index())]
-        + nominal.reflected_inertia();
-    let limit = d.current_limit;
-    let a = 0.25 * nominal.joint_torque_constant() * limit / inertia;
-    let cfg = MotorIdConfig {
-        tick_period: sc.simulation.tick as f32,
-        nominal,
-        joint_inertia: inertia,
-        current_limit: limit,
-        step_current: 0.25 * limit,
-        acceleration: a.min(30.0),
-        thermal: d.thermal.map(|t| ResistanceReference {
-            alpha: t.alpha,
-            reference_temperature: t.reference_temperature,
-        }),
-        ..MotorIdConfig::spec_default(inertia)
-    };
-    // the steps' watch for this step current
-    let (max_excursion, max_speed) = cfg.swing_limits();
-    Ok(MotorIdConfig {
-        max_excursion,
-        max_speed,
-        ..cfg
-    })
+    let mut sc = sc.clone();
+    sc.control.structure = Structure::Cascade;
+    let probe = Runner::new(&sc)?;
+    let d = probe.design();
+    MotorIdConfig::for_design(d, joint, Some(nominal), d.origin)
+        .map_err(|e| format!("motor identification: {e}"))
+}
+
+/// A drive that runs a motor identification on request ([`servo_link::drive::DriveEnd`] in
+/// this process, the PIL firmware in QEMU): each tick is a [`Drive`] tick, the identification
+/// is started and read by [`MotorIdRequest`]s.
+pub trait Commissioned: Drive {
+    /// Send `r`; the drive's status (`None`: no identification started), `Err` with the refused
+    /// field or a link failure.
+    fn motor_id(&mut self, r: &MotorIdRequest) -> Result<Option<MotorIdStatus>, String>;
+}
+
+/// The message of a refused start.
+pub fn refused(e: &FieldRefused<'_>) -> String {
+    format!(
+        "the drive refused the motor identification: {}{}{} {}",
+        e.scope.unwrap_or(""),
+        if e.scope.is_none() { "" } else { "." },
+        e.field,
+        e.kind.requirement()
+    )
+}
+
+impl Commissioned for DriveEnd {
+    fn motor_id(&mut self, r: &MotorIdRequest) -> Result<Option<MotorIdStatus>, String> {
+        DriveEnd::motor_id(self, r).result.map_err(|e| refused(&e))
+    }
+}
+
+impl Commissioned for QemuDrive {
+    fn motor_id(&mut self, r: &MotorIdRequest) -> Result<Option<MotorIdStatus>, String> {
+        QemuDrive::motor_id(self, r)
+    }
+}
+
+/// A drive whose last frame pair is kept (the identification reads each tick's measurement
+/// and answer).
+struct Tap<'a, D> {
+    drive: &'a mut D,
+    last: Option<(MeasurementFrame, CommandFrame)>,
+}
+
+impl<D: Drive> Drive for Tap<'_, D> {
+    fn tick(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String> {
+        let c = self.drive.tick(m)?;
+        self.last = Some((*m, c));
+        Ok(c)
+    }
+
+    fn silence(&mut self, seconds: f64) -> Result<(), String> {
+        self.drive.silence(seconds)
+    }
 }
 
 fn j_design(r: &Runner, joint: Joint) -> firmware_core::design::JointDesign {
@@ -169,31 +206,81 @@ fn gains(e: &firmware_core::pid::PidConfig, hz: f64) -> CurrentGains {
     }
 }
 
-/// Identify `joint`'s motor on `sc` (the scenario's faults dropped), with the drive's nominal
-/// motor `nominal` (the scenario's own if `None`), and derive the current loop for
+/// Identify `joint`'s motor on `sc` (the scenario's faults dropped) with the drive's end of
+/// the link in this process ([`DriveEnd`], the code the PIL firmware runs), with the nominal
+/// motor `nominal` (the drive design's if `None`), and derive the current loop for
 /// `bandwidth_hz`.
 pub fn identify(
     sc: &Scenario,
     joint: Joint,
     nominal: Option<MotorParams>,
     bandwidth_hz: f64,
-    mut progress: impl FnMut(f64),
+    progress: impl FnMut(f64),
 ) -> Result<MotorIdentified, Failure> {
+    let connect = |s: &LinkSetup| DriveEnd::new(s).map_err(|e| format!("the drive: {e}"));
+    identify_with(sc, joint, nominal, bandwidth_hz, progress, connect).map(|(m, _)| m)
+}
+
+/// [`identify`] with the firmware in QEMU (`qemu` on the PIL ELF `firmware`) over the
+/// emulated UART; returns also what the firmware printed.
+pub fn identify_pil(
+    sc: &Scenario,
+    joint: Joint,
+    nominal: Option<MotorParams>,
+    bandwidth_hz: f64,
+    qemu: &str,
+    firmware: &Path,
+    progress: impl FnMut(f64),
+) -> Result<(MotorIdentified, String), Failure> {
+    let connect = |s: &LinkSetup| QemuDrive::start(qemu, firmware, s);
+    let (m, drive) = identify_with(sc, joint, nominal, bandwidth_hz, progress, connect)?;
+    let log = drive.stop()?;
+    Ok((m, log))
+}
+
+/// The identification on the drive `connect` makes of the run's setup: the start requested,
+/// then one measurement per tick until 2000 ticks past the sequence's end, the estimate read
+/// back.
+fn identify_with<D: Commissioned>(
+    sc: &Scenario,
+    joint: Joint,
+    nominal: Option<MotorParams>,
+    bandwidth_hz: f64,
+    mut progress: impl FnMut(f64),
+    connect: impl FnOnce(&LinkSetup) -> Result<D, String>,
+) -> Result<(MotorIdentified, D), Failure> {
     let mut sc = sc.clone();
     sc.faults.clear();
     sc.commands.clear();
-    let nominal = nominal.unwrap_or_else(|| sc.motor.params(joint));
-    let cfg = config(&sc, joint, nominal)?;
+    // the sequence drives the cascade's own loops (as every experiment does)
+    sc.control.structure = Structure::Cascade;
+    let probe = Runner::new(&sc)?;
+    let design = *probe.design();
+    let cfg = MotorIdConfig::for_design(&design, joint, nominal, design.origin)
+        .map_err(|e| format!("motor identification: {e}"))?;
     let id = MotorId::new(&cfg).map_err(|e| format!("motor identification: {e}"))?;
     let h = sc.simulation.tick;
     // the sequence, 0.1 s of hold after it
     let duration = f64::from(id.total_ticks()) * h + 0.1;
     sc.simulation.duration = duration;
-    let mut runner = Runner::commanded(&sc, joint)?;
-    let design = *runner.design();
+    let mut runner = Runner::new(&sc)?;
+    let mut drive = connect(&runner.link_setup())?;
+    let start = MotorIdRequest::Start {
+        joint: joint.index() as u8,
+        nominal,
+    };
+    let status = drive
+        .motor_id(&start)?
+        .ok_or_else(|| Failure::Refused("the drive started no motor identification".into()))?;
+    if status.ticks != id.total_ticks() {
+        return Err(Failure::Refused(format!(
+            "the drive's motor identification takes {} ticks, this side's {}",
+            status.ticks,
+            id.total_ticks()
+        )));
+    }
     let j = joint.index();
-    let mut st = id.start();
-    let mut cmd = id.step(&mut st, &MotorIdInputs::at_rest(design.origin[j]));
+    let mut phase = status.phase();
     let mut prev_voltage = 0.0f32;
     let (mut r_sum, mut t_sum, mut n_r) = (0.0, 0.0, 0u32);
     let mut samples = Vec::new();
@@ -205,7 +292,14 @@ pub fn identify(
             crate::interrupt::check().map_err(Failure::Interrupted)?;
             progress(f64::from(k) / f64::from(total));
         }
-        let (_, frame, out) = runner.step_commanded(joint, cmd.mode, cmd.setpoint)?;
+        let mut tap = Tap {
+            drive: &mut drive,
+            last: None,
+        };
+        runner.step_with(&mut tap)?;
+        let (frame, cmd) = tap
+            .last
+            .ok_or_else(|| Failure::Refused("the drive did not answer".into()))?;
         if let Some(d) = &runner.metrics().diverged {
             return Err(Failure::Diverged(format!(
                 "the motor identification run: {d}"
@@ -217,18 +311,8 @@ pub fn identify(
                 f.joint, f.fault, f.t
             )));
         }
-        let m = out.measurements;
-        let q = Vector2::new(m[0].position, m[1].position);
-        let x = MotorIdInputs {
-            position: m[j].position,
-            velocity: m[j].velocity.unwrap_or(0.0),
-            current: *joint.of(&frame.current),
-            voltage: prev_voltage,
-            gravity: design.arm.gravity(&q)[j],
-            temperature: out.commands[j].winding_temperature,
-        };
-        prev_voltage = out.commands[j].duty * frame.bus_voltage;
-        if st.phase() == Phase::Resistance {
+        // the phase this tick ran in (the last tick's), as the plant's truth is averaged
+        if phase == Some(Phase::Resistance) {
             let p = runner.plant();
             let js = p.joint(joint);
             let r0 = sc.motor.resistance.get(joint);
@@ -243,25 +327,35 @@ pub fn identify(
             let q0 = *q_start.get_or_insert(js.q);
             excursion = excursion.max((js.q - q0).abs());
         }
-        cmd = id.step(&mut st, &x);
+        phase = cmd.motor_id.and_then(Phase::from_code);
+        let Some(now) = phase else {
+            return Err(Failure::Refused(format!(
+                "tick {}: the drive sent motor identification phase {:?}",
+                frame.seq, cmd.motor_id
+            )));
+        };
         if k % 10 == 0 {
             samples.push(Sample {
                 t: f64::from(k) * h,
-                current: f64::from(x.current),
-                voltage: f64::from(x.voltage),
-                speed: f64::from(x.velocity),
+                current: f64::from(*joint.of(&frame.current)),
+                voltage: f64::from(prev_voltage),
+                speed: f64::from(joint.of(&cmd.velocity).unwrap_or(0.0)),
             });
         }
-        if let Phase::Failed(f) = st.phase() {
+        prev_voltage = *joint.of(&cmd.duty) * frame.bus_voltage;
+        if let Phase::Failed(f) = now {
             return Err(Failure::Refused(format!(
                 "motor identification failed: {f:?}"
             )));
         }
     }
-    let Some(estimate) = st.estimate() else {
+    let status = drive
+        .motor_id(&MotorIdRequest::Report)?
+        .ok_or_else(|| Failure::Refused("the drive lost the motor identification".into()))?;
+    let Some(estimate) = status.estimate else {
         return Err(Failure::Refused(format!(
             "motor identification did not finish ({:?})",
-            st.phase()
+            status.phase()
         )));
     };
     let plant = runner.plant();
@@ -293,7 +387,7 @@ pub fn identify(
         f64::from(estimate.joint_inertia),
         f64::from(links),
         n,
-        f64::from(nominal.rotor_inertia),
+        f64::from(cfg.nominal.rotor_inertia),
     );
     let sigma2_model = j_design(&runner, joint)
         .friction
@@ -311,7 +405,7 @@ pub fn identify(
         ),
         bandwidth_hz,
     );
-    Ok(MotorIdentified {
+    let identified = MotorIdentified {
         joint,
         estimate,
         truth,
@@ -324,7 +418,8 @@ pub fn identify(
         resistance_excursion: excursion,
         samples,
         duration,
-    })
+    };
+    Ok((identified, drive))
 }
 
 /// The rotor inertia from the identified joint inertia `j` and the drive's link inertia

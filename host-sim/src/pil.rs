@@ -15,7 +15,9 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use servo_link::frame::{Decoder, Kind, MAX_FRAME, decode, encode};
-use servo_link::message::{CommandFrame, MeasurementFrame, Setup, SetupReply};
+use servo_link::message::{
+    CommandFrame, MeasurementFrame, MotorIdReply, MotorIdRequest, MotorIdStatus, Setup, SetupReply,
+};
 
 use firmware_core::joint::Joint;
 
@@ -154,6 +156,18 @@ impl QemuDrive {
                 e.kind.requirement()
             )),
         }
+    }
+
+    /// Send a motor-identification request and wait up to 5 s for the answer: the drive's
+    /// status, or `Err` with the field it refused ([`crate::motor_id::Commissioned`]).
+    pub fn motor_id(&mut self, r: &MotorIdRequest) -> Result<Option<MotorIdStatus>, String> {
+        self.send(Kind::MotorId, r)?;
+        let payload = self
+            .receive(Kind::MotorIdReply, Duration::from_secs(5))?
+            .ok_or_else(|| format!("no answer to the motor identification: {}", self.log()))?;
+        let reply: MotorIdReply =
+            decode(&payload).map_err(|e| format!("motor identification reply: {e:?}"))?;
+        reply.result.map_err(|e| crate::motor_id::refused(&e))
     }
 
     /// What QEMU printed (the firmware's semihosting lines).

@@ -11,7 +11,6 @@
 #![allow(clippy::needless_range_loop)] // per-joint arrays side by side read best by index
 
 pub mod accuracy;
-pub mod commissioning;
 pub mod divergence;
 pub mod experiment;
 pub mod metrics;
@@ -163,6 +162,19 @@ impl Drive for ArmServo {
             self.trip(Fault::Watchdog);
         }
         Ok(())
+    }
+}
+
+/// The drive's end of the link in this process (the code the PIL firmware runs): the stack and
+/// the motor identification a host may start on it.
+impl Drive for servo_link::drive::DriveEnd {
+    fn tick(&mut self, m: &MeasurementFrame) -> Result<CommandFrame, String> {
+        Ok(self.answer(m, Stats::default(), 0, 0))
+    }
+
+    /// As the in-process stack's ([`LINK_WATCHDOG_TIME`]).
+    fn silence(&mut self, seconds: f64) -> Result<(), String> {
+        Drive::silence(self.servo_mut(), seconds)
     }
 }
 
