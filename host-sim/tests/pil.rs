@@ -6,6 +6,8 @@
 use std::path::PathBuf;
 
 use firmware_core::fault::Fault;
+use firmware_core::joint::Joint;
+use host_sim::motor_id;
 use host_sim::pil::{self, QemuDrive};
 use host_sim::runner::Runner;
 use host_sim::scenario::Scenario;
@@ -256,4 +258,58 @@ fn a_diverging_run_stops_in_the_tick_it_diverged() {
     assert_eq!(key(&p), key(&d), "{p:?} against {d:?}");
     assert_eq!(r.ticks, d.tick);
     assert_eq!(rows, host_rows);
+}
+
+/// The motor identification run by the firmware: the host starts it over the link, the
+/// drive's end in QEMU (`servo_link::drive::DriveEnd`) runs firmware-core's state machine one
+/// tick per measurement, and the estimate comes back in its reply. On the default scenario's
+/// elbow (ADC noise on) it meets the issue's figures against the plant's truth (R, L, Kt within
+/// 2 %, J within 5 %) and equals the in-process run's exactly, every sample of the run and every
+/// estimate: both sides run the same code (`DriveEnd`) on the same measurements in IEEE f32
+/// with libm's functions (no FMA contraction in Rust), as `pil_run_matches_the_host_build`
+/// finds for the stack; a difference would be a platform dependence to find, not noise.
+#[test]
+#[ignore = "needs QEMU and the PIL firmware: scripts/pil-run"]
+fn motor_identification_runs_on_the_firmware() {
+    let sc = Scenario::default_scenario();
+    let (j, hz) = (Joint::Elbow, sc.control.current_bandwidth_hz);
+    let host = motor_id::identify(&sc, j, None, hz, |_| {}).unwrap();
+    let started = std::time::Instant::now();
+    let (pil, log) =
+        motor_id::identify_pil(&sc, j, None, hz, "qemu-system-arm", &firmware(), |_| {}).unwrap();
+    let wall = started.elapsed().as_secs_f64();
+    let ticks = host.samples.len() as f64 * 10.0;
+    let (e, t) = (&pil.estimate, &pil.truth);
+    let rel = |a: f32, b: f64| f64::from(a) / b - 1.0;
+    let cases = [
+        ("R", rel(e.electrical.resistance, t.resistance), 0.02),
+        ("L", rel(e.electrical.inductance, t.inductance), 0.02),
+        ("Kt", rel(e.torque_constant, t.torque_constant), 0.02),
+        ("J", rel(e.joint_inertia, t.joint_inertia), 0.05),
+    ];
+    println!(
+        "PIL motor identification ({j}): {ticks} ticks in {wall:.1} s ({:.0} us/tick)",
+        1e6 * wall / ticks
+    );
+    println!(
+        "  R {} ohm, L {} H, Ke {} V s/rad, Kt {} N m/A, J {} kg m^2, b {} N m s/rad, Fc {} N m, \
+         ADC offset {} A",
+        e.electrical.resistance,
+        e.electrical.inductance,
+        e.back_emf_constant,
+        e.torque_constant,
+        e.joint_inertia,
+        e.damping,
+        e.coulomb,
+        e.electrical.current_offset
+    );
+    for (name, err, tol) in cases {
+        println!("  {name} {:+.3} %", 100.0 * err);
+        assert!(err.abs() < tol, "{name}: {:+.3} %", 100.0 * err);
+    }
+    assert_eq!(pil.estimate, host.estimate);
+    assert_eq!(pil.samples, host.samples);
+    assert_eq!(pil.truth, host.truth);
+    assert!(log.contains("PIL stop: ticks"), "{log}");
+    assert!(log.contains("late 0 malformed 0"), "{log}");
 }

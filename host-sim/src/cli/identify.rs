@@ -30,6 +30,17 @@ pub struct IdentifyArgs {
     /// scenario's control.current_bandwidth_hz).
     #[arg(long)]
     pub(super) current_bandwidth_hz: Option<f64>,
+    /// With --motor, processor in the loop: the identification runs on the firmware inside
+    /// QEMU (boards/qemu-m4f, binary `pil`) over the emulated UART, as `run --pil` runs the
+    /// stack.
+    #[arg(long, requires = "motor")]
+    pub(super) pil: bool,
+    /// The PIL firmware ELF [default: the board crate's release build].
+    #[arg(long, requires = "pil")]
+    pub(super) firmware: Option<PathBuf>,
+    /// The QEMU executable.
+    #[arg(long, default_value = "qemu-system-arm", requires = "pil")]
+    pub(super) qemu: String,
 }
 
 /// Run `servo-sim identify`: the friction identified, identified.toml, identify.json and
@@ -46,7 +57,12 @@ pub fn identify(a: &IdentifyArgs) -> Result<(), Failure> {
         )));
     };
     if a.motor {
-        return super::motor_id::identify_motor(&sc, joint, a.current_bandwidth_hz, &a.out);
+        let firmware = a
+            .firmware
+            .clone()
+            .unwrap_or_else(crate::pil::default_firmware);
+        let pil = a.pil.then_some((a.qemu.as_str(), firmware.as_path()));
+        return super::motor_id::identify_motor(&sc, joint, a.current_bandwidth_hz, &a.out, pil);
     }
     if let Some(b) = a.current_bandwidth_hz {
         return Err(Failure::Refused(format!(

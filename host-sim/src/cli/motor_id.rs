@@ -14,12 +14,14 @@ use crate::motor_id;
 use crate::report::{self, Staging};
 use crate::scenario::Scenario;
 
-/// Run `identify --motor` on `joint` of `sc` and write its files into `out`.
+/// Run `identify --motor` on `joint` of `sc` and write its files into `out`; with `pil`
+/// (QEMU, firmware ELF) on the firmware in QEMU.
 pub(super) fn identify_motor(
     sc: &Scenario,
     joint: Joint,
     bandwidth_hz: Option<f64>,
     out: &Path,
+    pil: Option<(&str, &Path)>,
 ) -> Result<(), Failure> {
     let hz = bandwidth_hz.unwrap_or(sc.control.current_bandwidth_hz);
     if !(hz.is_finite() && hz > 0.0 && hz * std::f64::consts::TAU <= 0.5 / sc.simulation.tick) {
@@ -31,11 +33,33 @@ pub(super) fn identify_motor(
     }
     let mut staging = Staging::new(out)?;
     println!(
-        "servo-sim identify --motor: {} joint {}",
+        "servo-sim identify --motor: {} joint {}{}",
         sc.name,
-        joint.index()
+        joint.index(),
+        if pil.is_some() {
+            " (PIL: the firmware in QEMU)"
+        } else {
+            ""
+        }
     );
-    let m = motor_id::identify(sc, joint, None, hz, |f| eprint!("\r  {:3.0} %", 100.0 * f))?;
+    let progress = |f: f64| eprint!("\r  {:3.0} %", 100.0 * f);
+    let started = std::time::Instant::now();
+    let m = match pil {
+        None => motor_id::identify(sc, joint, None, hz, progress)?,
+        Some((qemu, firmware)) => {
+            let (m, log) = motor_id::identify_pil(sc, joint, None, hz, qemu, firmware, progress)?;
+            let ticks = m.duration / sc.simulation.tick;
+            eprintln!();
+            println!(
+                "  PIL: {:.0} ticks in {:.1} s ({:.0} us/tick); the firmware: {}",
+                ticks,
+                started.elapsed().as_secs_f64(),
+                1e6 * started.elapsed().as_secs_f64() / ticks,
+                log.lines().last().unwrap_or("")
+            );
+            m
+        }
+    };
     eprintln!();
     let e = &m.estimate;
     let rl = f64::from(e.electrical.resistance) / f64::from(e.electrical.inductance);
@@ -97,6 +121,7 @@ pub(super) fn identify_motor(
     let err = |v: f64, t: f64| v / t - 1.0;
     let json = serde_json::json!({
         "joint": joint.index(),
+        "pil": pil.is_some(),
         "pose": m.pose,
         "duration": m.duration,
         "resistance_excursion": m.resistance_excursion,
