@@ -36,11 +36,11 @@
 //! | trajectory (`f32` and `f64`) | [`Circle`] `new`, `task`, `joint`; [`MinimumJerk`] `new`, `sample`; [`Step::sample`]; [`Reference`] `new`, `joint`; [`ReferenceConfig::map`]; [`TickReference`] `new`, `joint` (any tick count); [`TurnPhase`] `new`, `at`, `radians`, `increment` |
 //! | telemetry | [`Recorder`] `new`, `record`, `dropped` |
 //! | anticogging | [`CoggingTable`] `new`, `current_at` (any count), `amps`; [`CoggingCalibration`] `new`, `record` (any count and current), `samples`, `table` |
-//! | motor identification | [`MotorId`] `new`, `step` (any measurement), `start`, `config`, `total_ticks`, `speed_reference` (any tick); [`MotorIdState`] `phase`, `electrical`, `estimate`, `origin`; [`MotorEstimate::current_loop`]; [`MotorIdConfig::spec_default`]; [`CascadeConfig::current_loop_design`] |
+//! | motor identification | [`MotorId`] `new`, `step` (any measurement), `start`, `config`, `total_ticks`, `speed_reference` (any tick); [`MotorIdState`] `phase`, `electrical`, `estimate`, `origin`; [`MotorEstimate::current_loop`]; [`MotorIdConfig::spec_default`], [`MotorIdConfig::for_design`] (any design, joint, nominal motor, pose); [`Phase`] `code`, `from_code`; [`Commissioning`] `start`, `tick`, `joint`, `phase`, `estimate`, `ticks`, `config`; [`CascadeConfig::current_loop_design`] |
 //! | winding temperature | [`WindingTemperature`] `new`, `accumulate`, `tick`, `temperature`, `resistance`, `limit_scale`, `over_maximum`, `over_warning`; [`ThermalConfig::validate`]; [`Cascade::winding_temperature`] |
 //! | PWM | [`SamplingWindow`] `at_duty_limit`, `contains` |
 //! | small helpers | every function of [`firmware_core::math`]; [`MotorParams`] (all); [`Mode`], [`Joint`] helpers; [`ConfigError`] `new`, `within`; [`ErrorKind::requirement`] |
-//! | servo-link | [`Decoder`] `new`, `push` (clean, corrupted and noise bytes), `poll`, `flush`, `buffered`, `reset`, `stats`; [`encode`] and [`decode`] of every message (`Setup`, `SetupReply`, `MeasurementFrame`, `ControlFrame`, `CommandFrame`, `Stop`), `decode` of garbage; [`Kind`] `from_u8`, `max_len`; [`serve`], [`apply_control`], [`control_of`]; [`LinkWatchdog`] `new`, `heard`, `disarm`, `elapse`, `tripped`, `trips`; [`CommandFrame`] `from_outputs`, `mode`, `bridge`, `state`, `fault`, `refusal_codes`; [`MeasurementFrame::command`]; `ServoInputs::from(&MeasurementFrame)`; `SetupError::from(DesignError)` |
+//! | servo-link | [`Decoder`] `new`, `push` (clean, corrupted and noise bytes), `poll`, `flush`, `buffered`, `reset`, `stats`; [`encode`] and [`decode`] of every message (`Setup`, `SetupReply`, `MeasurementFrame`, `ControlFrame`, `CommandFrame`, `Stop`), `decode` of garbage; [`Kind`] `from_u8`, `max_len`; [`serve`], [`apply_control`], [`control_of`]; [`DriveEnd`] `new`, `answer` (and so `serve`), `motor_id` (any request, through `encode`/`decode`, its reply decoded), `motor_id_status`, `motor_id_phase`, `commissioning`, `servo`, `servo_mut`; `MotorIdStatus::phase`; [`LinkWatchdog`] `new`, `heard`, `disarm`, `elapse`, `tripped`, `trips`; [`CommandFrame`] `from_outputs`, `mode`, `bridge`, `state`, `fault`, `refusal_codes`; [`MeasurementFrame::command`]; `ServoInputs::from(&MeasurementFrame)`; `SetupError::from(DesignError)` |
 //!
 //! Deliberately not covered:
 //!
@@ -86,8 +86,9 @@ use firmware_core::friction::{StaticFriction, Stribeck};
 use firmware_core::joint::Joint;
 use firmware_core::math;
 use firmware_core::motor::MotorParams;
+use firmware_core::motor_id::commissioning::Commissioning;
 use firmware_core::motor_id::{
-    MotorEstimate, MotorId, MotorIdConfig, MotorIdInputs, MotorIdState, ResistanceReference,
+    MotorEstimate, MotorId, MotorIdConfig, MotorIdInputs, MotorIdState, Phase, ResistanceReference,
 };
 use firmware_core::pid::{AntiWindup, Gains, PidCoefficients, PidConfig, PidState};
 use firmware_core::pwm::SamplingWindow;
@@ -99,12 +100,27 @@ use firmware_core::trajectory::{
     Circle, CircleParams, MinimumJerk, Reference, ReferenceConfig, Step, TickReference, TurnPhase,
 };
 use nalgebra::Vector2;
-use servo_link::frame::{Decoder, Kind, MAX_FRAME, decode, encode};
+use servo_link::drive::DriveEnd;
+use servo_link::frame::{Decoder, HEADER, Kind, MAX_FRAME, Stats, TRAILER, decode, encode};
 use servo_link::message::{
-    CommandFrame, ControlFrame, MeasurementFrame, Setup, SetupError, SetupReply, apply_control,
-    control_of, serve,
+    CommandFrame, ControlFrame, MeasurementFrame, MotorIdReply, MotorIdRequest, Setup, SetupError,
+    SetupReply, apply_control, control_of, serve,
 };
 use servo_link::watchdog::LinkWatchdog;
+
+/// An opaque motor: near the SPEC motor, now and then any value.
+fn opaque_motor(o: &mut Opaque) -> MotorParams {
+    let m = MotorParams::SPEC_DEFAULT;
+    MotorParams {
+        resistance: o.near(m.resistance, m.resistance),
+        inductance: o.near(m.inductance, m.inductance),
+        torque_constant: o.near(m.torque_constant, m.torque_constant),
+        back_emf_constant: o.near(m.back_emf_constant, m.back_emf_constant),
+        rotor_inertia: o.near(m.rotor_inertia, m.rotor_inertia),
+        viscous_friction: o.f32(1e-3),
+        gear_ratio: o.near(m.gear_ratio, m.gear_ratio),
+    }
+}
 
 /// Hand `x` to the optimiser as used: nothing computed for it can be removed.
 #[inline(always)]
@@ -533,6 +549,8 @@ pub struct Counts {
     pub served: u32,
     /// Command frames decoded back on the host side.
     pub answers: u32,
+    /// Ticks of [`Harness::drive_end_step`]'s drive with a motor identification running.
+    pub identifying: u32,
 }
 
 /// Every object the harness drives, built from opaque configurations.
@@ -560,6 +578,9 @@ pub struct Harness {
     winding: Option<WindingTemperature>,
     cogging: Option<CoggingCalibration<64>>,
     motor_id: Option<(MotorId, MotorIdState)>,
+    /// The drive's end of a session with a motor identification on it
+    /// ([`Harness::drive_end_step`]).
+    drive_end: Option<DriveEnd>,
     chopper: Chopper,
     reference: Option<TickReference>,
     /// A board's tick timing and link watchdog, around the stack.
@@ -610,6 +631,7 @@ impl Harness {
             winding: None,
             cogging: None,
             motor_id: None,
+            drive_end: None,
             chopper,
             reference: None,
             timing: None,
@@ -626,6 +648,7 @@ impl Harness {
         self.servo_step();
         self.board_step();
         self.link_step();
+        self.drive_end_step();
         self.cascade_step();
         self.leaves_step();
         self.reference_step();
@@ -831,6 +854,93 @@ impl Harness {
     /// servo-link: a measurement frame through the drive's decoder (clean, corrupted or
     /// noise), served, the answer through the host's decoder and read back; now and then a
     /// setup (which rebuilds the stack as over the link) and a stop.
+    /// The drive's end of a session ([`DriveEnd`]) built from an opaque setup, its measurements
+    /// served, motor-identification requests (any joint code, any nominal motor, through
+    /// `encode`/`decode`) answered and their replies decoded; a [`Commissioning`] started on an
+    /// opaque design at an opaque pose and ticked on its stack; [`MotorIdConfig::for_design`]
+    /// and the phase codes.
+    fn drive_end_step(&mut self) {
+        let Self {
+            o,
+            drive_end,
+            counts,
+            ..
+        } = self;
+        if drive_end.is_none() || o.one_in(1024) {
+            let setup = Setup {
+                design: design(o),
+                uptime: o.u64(),
+            };
+            *drive_end = DriveEnd::new(&black_box(setup)).ok();
+        }
+        let Some(d) = drive_end.as_mut() else {
+            return;
+        };
+        let mut buf = [0u8; MAX_FRAME];
+        if o.one_in(64) {
+            let r = if o.bool() {
+                MotorIdRequest::Start {
+                    joint: o.u8() % 3,
+                    nominal: o.bool().then(|| opaque_motor(o)),
+                }
+            } else {
+                MotorIdRequest::Report
+            };
+            // the frames' payloads, between header and CRC
+            let body = |n: usize| HEADER..n.saturating_sub(TRAILER);
+            let n = encode(Kind::MotorId, &black_box(r), &mut buf).unwrap_or(0);
+            if let Ok(r) = decode::<MotorIdRequest>(buf.get(body(n)).unwrap_or(&[])) {
+                let reply = d.motor_id(&r);
+                let n = encode(Kind::MotorIdReply, &reply, &mut buf).unwrap_or(0);
+                if let Ok(back) = decode::<MotorIdReply>(buf.get(body(n)).unwrap_or(&[])) {
+                    keep(
+                        back.result
+                            .map(|s| s.map(|s| (s.phase(), s.ticks, s.estimate))),
+                    );
+                }
+            }
+            keep(decode::<MotorIdReply>(&buf[..o.u32() as usize % 64]));
+        }
+        let m = MeasurementFrame {
+            seq: o.u32(),
+            encoder: [o.u32() as u16, o.u32() as u16],
+            current: [o.f32(20.0), o.f32(20.0)],
+            bus_voltage: 48.0 + o.quiet(0.5),
+            control: if o.one_in(64) { Some(o.u8() % 9) } else { None },
+        };
+        let c = d.answer(&black_box(m), Stats::default(), o.u32(), o.u32());
+        if c.motor_id.is_some() {
+            counts.identifying = counts.identifying.wrapping_add(1);
+        }
+        keep(encode(Kind::Command, &c, &mut buf));
+        keep((d.motor_id_status(), d.motor_id_phase(), d.servo().ticks()));
+        if let Some(c) = d.commissioning() {
+            keep((
+                c.joint(),
+                c.phase(),
+                c.estimate(),
+                c.ticks(),
+                c.config().step_current,
+            ));
+        }
+        if o.one_in(256) {
+            let dz = design(o);
+            let (j, nominal) = (o.joint(), o.bool().then(|| opaque_motor(o)));
+            let pose = [o.f32(4.0), o.f32(4.0)];
+            keep(MotorIdConfig::for_design(&dz, j, nominal, pose));
+            if let Ok(mut c) = Commissioning::start(&dz, j, nominal, pose) {
+                let x = ServoInputs {
+                    encoder: [o.u32(), o.u32()],
+                    current: [o.f32(20.0), o.f32(20.0)],
+                    bus_voltage: o.f32(60.0),
+                };
+                keep(c.tick(d.servo_mut(), &x));
+            }
+        }
+        let code = o.u8();
+        keep(Phase::from_code(code).map(Phase::code));
+    }
+
     fn link_step(&mut self) {
         let Self {
             o,
@@ -1674,5 +1784,6 @@ mod tests {
             "operating a good part of the time"
         );
         assert!(c.faulted > 0 && c.served > 0 && c.answers > 0 && c.built > 1);
+        assert!(c.identifying > 0, "a motor identification ran");
     }
 }
