@@ -278,7 +278,7 @@ fn motor_identification_runs_on_the_firmware() {
     let (pil, log) =
         motor_id::identify_pil(&sc, j, None, hz, "qemu-system-arm", &firmware(), |_| {}).unwrap();
     let wall = started.elapsed().as_secs_f64();
-    let ticks = host.samples.len() as f64 * 10.0;
+    let ticks = (host.duration / sc.simulation.tick).round();
     let (e, t) = (&pil.estimate, &pil.truth);
     let rel = |a: f32, b: f64| f64::from(a) / b - 1.0;
     let cases = [

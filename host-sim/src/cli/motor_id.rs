@@ -48,7 +48,7 @@ pub(super) fn identify_motor(
         None => motor_id::identify(sc, joint, None, hz, progress)?,
         Some((qemu, firmware)) => {
             let (m, log) = motor_id::identify_pil(sc, joint, None, hz, qemu, firmware, progress)?;
-            let ticks = m.duration / sc.simulation.tick;
+            let ticks = (m.duration / sc.simulation.tick).round();
             eprintln!();
             println!(
                 "  PIL: {:.0} ticks in {:.1} s ({:.0} us/tick); the firmware: {}",
