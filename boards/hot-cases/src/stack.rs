@@ -16,6 +16,7 @@ use firmware_core::design::{ArmDesign, Compensation};
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::joint::Joint;
 use firmware_core::motor::MotorParams;
+use firmware_core::motor_id::commissioning::Commissioning;
 use firmware_core::servo::{ArmServo, ServoInputs, Structure};
 use firmware_core::trajectory::{CircleParams, ReferenceConfig, TickReference};
 use nalgebra::Vector2;
@@ -177,6 +178,65 @@ impl StackBench {
     }
 }
 
+/// The cascade stack of [`StackBench::new`] with a motor identification running on it (apart
+/// from [`StackBench`], so that the other stacks' layout and counts do not depend on it).
+pub struct MotorIdStackBench {
+    stack: StackBench,
+    commissioning: Commissioning,
+}
+
+impl MotorIdStackBench {
+    /// The stack after its warm-up, an identification of `joint` started where the warm-up
+    /// left the arm (in motion on the circle; the plant's angles as the pose): its ticks are
+    /// the Settle state's position hold first (the joint braked to a hold, the other held
+    /// too).
+    pub fn new(joint: Joint) -> Result<Self, u32> {
+        let stack = StackBench::new(Structure::Cascade)?;
+        let d = design(Structure::Cascade)?;
+        let pose = [stack.q.x, stack.q.y];
+        let commissioning = Commissioning::start(&d, joint, None, pose).map_err(|_| 26u32)?;
+        Ok(Self {
+            stack,
+            commissioning,
+        })
+    }
+
+    /// [`StackBench::prepare`].
+    #[inline(always)]
+    pub fn prepare(&mut self) {
+        self.stack.prepare();
+    }
+
+    /// One tick of the stack with the identification's setpoints ([`Commissioning::tick`]:
+    /// the stack's `tick_with`, the links' gravity at the measured pose and the state
+    /// machine's step), accounted as [`StackBench::tick`] does.
+    #[inline(always)]
+    pub fn tick(&mut self) {
+        let b = &mut self.stack;
+        let out = self.commissioning.tick(&mut b.servo, &b.inputs);
+        b.voltage = out.commands.map(|c| c.duty * b.inputs.bus_voltage);
+        if out
+            .states
+            .iter()
+            .any(|s| *s != firmware_core::drive_state::DriveState::OperationEnabled)
+            || out.commands.iter().any(|c| c.fault.is_some())
+        {
+            b.not_operating += 1;
+        }
+        b.sink += out.commands[0].duty + out.commands[1].duty;
+    }
+
+    /// Ticks since the warm-up in which an axis was not operating.
+    pub const fn not_operating(&self) -> u32 {
+        self.stack.not_operating
+    }
+
+    /// The identification's phase.
+    pub const fn phase(&self) -> firmware_core::motor_id::Phase {
+        self.commissioning.phase()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     extern crate std;
@@ -194,5 +254,20 @@ mod tests {
             assert_eq!(b.not_operating, 0, "{s:?}");
             assert!(b.qd.norm() > 0.05, "{s:?}: {:?}", b.qd);
         }
+    }
+
+    /// The identification started in motion holds the arm fault-free: after 0.1 s (half its
+    /// Settle state) the joints are braked to under 0.05 rad/s, and the axes stay enabled.
+    #[test]
+    fn the_identification_stack_holds_without_a_fault() {
+        let mut b = MotorIdStackBench::new(Joint::Shoulder).unwrap();
+        assert!(b.stack.qd.norm() > 0.05);
+        for _ in 0..2000 {
+            b.prepare();
+            b.tick();
+        }
+        assert_eq!(b.not_operating(), 0);
+        assert_eq!(b.phase(), firmware_core::motor_id::Phase::Settle);
+        assert!(b.stack.qd.norm() < 0.05, "{:?}", b.stack.qd);
     }
 }

@@ -371,19 +371,26 @@ fn run(elf_path: &str, v6m: bool) -> Result<Value, String> {
     }
     // the two-axis stack, tick by tick through the schedule
     let mut stacks = Vec::new();
-    for (k, structure) in STRUCTURES.iter().enumerate() {
+    // the two structures, then the cascade stack with a motor identification on it (the
+    // shoulder's, in its Settle state: boards/hot-cases StackBench::identifying)
+    let benches = STRUCTURES
+        .iter()
+        .map(|s| (*s, "bench_stack"))
+        .chain([("cascade_motor_id", "bench_motor_id_stack")]);
+    for (k, (structure, bench)) in benches.enumerate() {
         let arg = k as u64;
+        let entry = |what: &str| sym(&format!("{bench}_{what}"));
         let base = emu.call(sym("bench_empty")?, arg)?;
         let mut ticks = Vec::new();
         for t in 0..STACK_PERIODS * SCHEDULE_PERIOD {
-            emu.run_only(sym("bench_stack_prepare")?, arg)?;
-            let c = emu.call(sym("bench_stack_tick")?, arg)?;
+            emu.run_only(entry("prepare")?, arg)?;
+            let c = emu.call(entry("tick")?, arg)?;
             let mut v = count_json(c, base, v6m);
             v["tick"] = json!(t);
             v["phase"] = json!(t % SCHEDULE_PERIOD);
             ticks.push(v);
         }
-        match emu.run_only(sym("bench_stack_not_operating")?, arg)? {
+        match emu.run_only(entry("not_operating")?, arg)? {
             0 => {}
             n => {
                 return Err(format!(

@@ -21,9 +21,10 @@ mod panic_never;
 use core::mem::MaybeUninit;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug::{self, EXIT_FAILURE, EXIT_SUCCESS};
+use firmware_core::joint::Joint;
 use firmware_core::servo::Structure;
 use hot_cases::Bench;
-use hot_cases::stack::StackBench;
+use hot_cases::stack::{MotorIdStackBench, StackBench};
 
 static mut BENCH: MaybeUninit<Bench> = MaybeUninit::uninit();
 static mut READY: bool = false;
@@ -125,7 +126,24 @@ fn stack(case: u32) -> Option<&'static mut StackBench> {
     }
 }
 
-/// Build both stacks and run their warm-up. Returns 0 on success, else the failed step.
+/// The cascade stack with a motor identification running on it (the shoulder's), apart from
+/// `STACKS` so that their entries' code does not depend on it.
+static mut MOTOR_ID_STACK: MaybeUninit<MotorIdStackBench> = MaybeUninit::uninit();
+static mut MOTOR_ID_STACK_READY: bool = false;
+
+fn motor_id_stack() -> Option<&'static mut MotorIdStackBench> {
+    // SAFETY: as `stack`.
+    unsafe {
+        if MOTOR_ID_STACK_READY {
+            Some((*core::ptr::addr_of_mut!(MOTOR_ID_STACK)).assume_init_mut())
+        } else {
+            None
+        }
+    }
+}
+
+/// Build both stacks and the identification's and run their warm-up. Returns 0 on success,
+/// else the failed step.
 #[unsafe(no_mangle)]
 #[inline(never)]
 pub extern "C" fn bench_stack_setup() -> u32 {
@@ -135,17 +153,45 @@ pub extern "C" fn bench_stack_setup() -> u32 {
             StackBench::new(Structure::ComputedTorque)?,
         ])
     };
-    match build() {
-        Ok(s) => {
+    match (build(), MotorIdStackBench::new(Joint::Shoulder)) {
+        (Ok(s), Ok(m)) => {
             // SAFETY: see `stack`.
             unsafe {
                 (*core::ptr::addr_of_mut!(STACKS)).write(s);
                 STACKS_READY = true;
+                (*core::ptr::addr_of_mut!(MOTOR_ID_STACK)).write(m);
+                MOTOR_ID_STACK_READY = true;
             }
             0
         }
-        Err(n) => n,
+        (Err(n), _) | (_, Err(n)) => n,
     }
+}
+
+/// The identification stack's next inputs (its plant advanced one tick). Not counted.
+#[unsafe(no_mangle)]
+#[inline(never)]
+pub extern "C" fn bench_motor_id_stack_prepare(_case: u32) {
+    if let Some(s) = motor_id_stack() {
+        s.prepare();
+    }
+}
+
+/// One tick of the stack with the motor identification on it
+/// ([`firmware_core::motor_id::commissioning::Commissioning::tick`]).
+#[unsafe(no_mangle)]
+#[inline(never)]
+pub extern "C" fn bench_motor_id_stack_tick(_case: u32) {
+    if let Some(s) = motor_id_stack() {
+        s.tick();
+    }
+}
+
+/// Ticks of the identification stack in which an axis was not operating.
+#[unsafe(no_mangle)]
+#[inline(never)]
+pub extern "C" fn bench_motor_id_stack_not_operating(_case: u32) -> u32 {
+    motor_id_stack().map_or(u32::MAX, |s| s.not_operating())
 }
 
 /// The inputs of stack `case`'s next tick (0 cascade, 1 computed torque): its plant advanced
@@ -196,6 +242,11 @@ fn main() -> ! {
         }
         ok &= bench_stack_not_operating(s) == 0;
     }
+    for _ in 0..40 {
+        bench_motor_id_stack_prepare(0);
+        bench_motor_id_stack_tick(0);
+    }
+    ok &= bench_motor_id_stack_not_operating(0) == 0;
     for case in 0..4 {
         bench_reset_axis();
         bench_cascade_tick(case);
