@@ -218,4 +218,34 @@ mod tests {
         assert!(v["points"].as_array().unwrap().len() > 10);
         assert!(out.join("identified.toml").exists() && is_png(&out.join("stribeck.png")));
     }
+
+    /// `--pil` runs only the motor identification, and a PIL firmware that is not there is
+    /// refused by name before anything is written.
+    #[test]
+    fn identify_pil_needs_motor_and_the_firmware() {
+        use clap::Parser;
+        let argv = ["servo-sim", "identify", "--joint", "1", "--pil"];
+        assert!(super::super::Cli::try_parse_from(argv).is_err());
+        let d = tmpdir("identify-pil");
+        let missing = d.join("no-such-pil");
+        let (Command::Identify(a), out) = parse_out(
+            &d,
+            &[
+                "identify",
+                "--joint",
+                "1",
+                "--motor",
+                "--pil",
+                "--firmware",
+                missing.to_str().unwrap(),
+            ],
+        ) else {
+            panic!("not identify");
+        };
+        let Err(Failure::Refused(e)) = identify(&a) else {
+            panic!("not refused");
+        };
+        assert!(e.contains("PIL firmware") && e.contains("not found"), "{e}");
+        assert!(!out.join("motor.toml").exists());
+    }
 }
