@@ -30,6 +30,17 @@ pub struct IdentifyArgs {
     /// scenario's control.current_bandwidth_hz).
     #[arg(long)]
     pub(super) current_bandwidth_hz: Option<f64>,
+    /// With --motor, processor in the loop: the identification runs on the firmware inside
+    /// QEMU (boards/qemu-m4f, binary `pil`) over the emulated UART, as `run --pil` runs the
+    /// stack.
+    #[arg(long, requires = "motor")]
+    pub(super) pil: bool,
+    /// The PIL firmware ELF [default: the board crate's release build].
+    #[arg(long, requires = "pil")]
+    pub(super) firmware: Option<PathBuf>,
+    /// The QEMU executable.
+    #[arg(long, default_value = "qemu-system-arm", requires = "pil")]
+    pub(super) qemu: String,
 }
 
 /// Run `servo-sim identify`: the friction identified, identified.toml, identify.json and
@@ -46,7 +57,12 @@ pub fn identify(a: &IdentifyArgs) -> Result<(), Failure> {
         )));
     };
     if a.motor {
-        return super::motor_id::identify_motor(&sc, joint, a.current_bandwidth_hz, &a.out);
+        let firmware = a
+            .firmware
+            .clone()
+            .unwrap_or_else(crate::pil::default_firmware);
+        let pil = a.pil.then_some((a.qemu.as_str(), firmware.as_path()));
+        return super::motor_id::identify_motor(&sc, joint, a.current_bandwidth_hz, &a.out, pil);
     }
     if let Some(b) = a.current_bandwidth_hz {
         return Err(Failure::Refused(format!(
@@ -201,5 +217,35 @@ mod tests {
         assert!((s2 / 0.3 - 1.0).abs() < 0.05, "sigma2 {s2}");
         assert!(v["points"].as_array().unwrap().len() > 10);
         assert!(out.join("identified.toml").exists() && is_png(&out.join("stribeck.png")));
+    }
+
+    /// `--pil` runs only the motor identification, and a PIL firmware that is not there is
+    /// refused by name before anything is written.
+    #[test]
+    fn identify_pil_needs_motor_and_the_firmware() {
+        use clap::Parser;
+        let argv = ["servo-sim", "identify", "--joint", "1", "--pil"];
+        assert!(super::super::Cli::try_parse_from(argv).is_err());
+        let d = tmpdir("identify-pil");
+        let missing = d.join("no-such-pil");
+        let (Command::Identify(a), out) = parse_out(
+            &d,
+            &[
+                "identify",
+                "--joint",
+                "1",
+                "--motor",
+                "--pil",
+                "--firmware",
+                missing.to_str().unwrap(),
+            ],
+        ) else {
+            panic!("not identify");
+        };
+        let Err(Failure::Refused(e)) = identify(&a) else {
+            panic!("not refused");
+        };
+        assert!(e.contains("PIL firmware") && e.contains("not found"), "{e}");
+        assert!(!out.join("motor.toml").exists());
     }
 }
