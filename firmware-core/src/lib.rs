@@ -15,6 +15,7 @@ pub mod drive_state;
 pub mod error;
 pub mod estimate;
 pub mod fault;
+pub mod filter;
 pub mod friction;
 pub mod joint;
 pub mod math;
