@@ -48,6 +48,7 @@ use crate::error::{ConfigError, check};
 use crate::estimate::resolved_angle;
 use crate::estimate::{Encoder, EncoderConfig, PllConfig, TrackingPll, ulp};
 use crate::fault::{FaultConfig, ResidualConfig};
+use crate::filter::{FilterConfig, MAX_FILTERS};
 use crate::friction::StaticFriction;
 use crate::friction::adaptation::{LevelAdaptation, LevelAdaptationConfig};
 use crate::friction::compensation::CompensationConfig;
@@ -257,6 +258,9 @@ pub struct JointDesign {
     /// temperature); `None` for no thermal protection.
     #[cfg_attr(feature = "serde", serde(default))]
     pub thermal: Option<ThermalConfig>,
+    /// Filters on the velocity loop's output ([`CascadeConfig::filters`]); none by default.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub filters: [Option<FilterConfig>; MAX_FILTERS],
 }
 
 impl JointDesign {
@@ -282,6 +286,7 @@ impl JointDesign {
         encoder_counts: 16384,
         friction: None,
         thermal: None,
+        filters: [None; MAX_FILTERS],
     };
 
     /// No-load joint speed at the nominal bus, `V_bus / (Ke N)`, rad/s.
@@ -707,6 +712,7 @@ impl ArmDesign {
         cfg.position_divider = np;
         cfg.phases = phases;
         cfg.thermal = d.thermal;
+        cfg.filters = d.filters;
         cfg.friction = match (self.structure, self.compensation, d.friction) {
             (Structure::Cascade, Compensation::Lugre { observer_gain, .. }, Some(p)) => {
                 CompensationConfig::lugre(p, observer_gain)

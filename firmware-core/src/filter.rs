@@ -251,5 +251,106 @@ impl Biquad {
     }
 }
 
+/// Most filters in a [`FilterChain`].
+pub const MAX_FILTERS: usize = 2;
+
+/// Up to [`MAX_FILTERS`] biquads in series, each optional: `y = H_1(H_0(x))`, an empty slot
+/// passing its input.
+///
+/// ```
+/// use firmware_core::filter::{FilterChain, FilterChainState, FilterConfig};
+/// let cfg = [None, Some(FilterConfig::LowPass { frequency: 500.0, q: 0.707 })];
+/// let chain = FilterChain::new(&cfg, 200e-6).unwrap();
+/// assert!(!chain.is_empty());
+/// let mut s = FilterChainState::default();
+/// chain.settle(&mut s, 1.5);
+/// assert!((chain.update(&mut s, 1.5) - 1.5).abs() < 1e-5);
+/// let bad = [Some(FilterConfig::LowPass { frequency: 500.0, q: -1.0 }), None];
+/// let e = FilterChain::new(&bad, 200e-6).unwrap_err();
+/// assert_eq!((e.scope, e.field), (Some("filters[0]"), "q"));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct FilterChain {
+    stages: [Option<Biquad>; MAX_FILTERS],
+}
+
+/// A [`FilterChain`]'s state, at rest by default.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct FilterChainState {
+    stages: [BiquadState; MAX_FILTERS],
+}
+
+impl FilterChainState {
+    /// Every stage at rest.
+    pub const fn reset(&mut self) {
+        *self = Self {
+            stages: [BiquadState::new(); MAX_FILTERS],
+        };
+    }
+}
+
+impl FilterChain {
+    /// The chain that passes its input.
+    pub const EMPTY: Self = Self {
+        stages: [None; MAX_FILTERS],
+    };
+
+    /// Validate each configured stage at sample time `sample_time` (s); an error is scoped
+    /// `filters[k]`.
+    pub fn new(
+        cfg: &[Option<FilterConfig>; MAX_FILTERS],
+        sample_time: f32,
+    ) -> Result<Self, ConfigError> {
+        const SCOPES: [&str; MAX_FILTERS] = ["filters[0]", "filters[1]"];
+        let mut stages = [None; MAX_FILTERS];
+        for (k, c) in cfg.iter().enumerate() {
+            if let Some(c) = c {
+                stages[k] = Some(Biquad::new(c, sample_time).map_err(|e| e.within(SCOPES[k]))?);
+            }
+        }
+        Ok(Self { stages })
+    }
+
+    /// No stage configured.
+    pub fn is_empty(&self) -> bool {
+        self.stages.iter().all(Option::is_none)
+    }
+
+    /// One sample through every stage ([`Biquad::update`]). O(1), no panic.
+    #[inline]
+    pub fn update(&self, s: &mut FilterChainState, x: f32) -> f32 {
+        let mut y = x;
+        for (f, st) in self.stages.iter().zip(s.stages.iter_mut()) {
+            if let Some(f) = f {
+                y = f.update(st, y);
+            }
+        }
+        y
+    }
+
+    /// Each stage settled on the constant its predecessor passes for a held `x`
+    /// ([`Biquad::settle`]).
+    pub fn settle(&self, s: &mut FilterChainState, x: f32) {
+        let mut y = x;
+        for (f, st) in self.stages.iter().zip(s.stages.iter_mut()) {
+            if let Some(f) = f {
+                f.settle(st, y);
+                y *= f.dc_gain();
+            }
+        }
+    }
+
+    /// `|H|` of the chain at `frequency` (Hz), the product of the stages' ([`Biquad::magnitude`]).
+    pub fn magnitude(&self, frequency: f32, sample_time: f32) -> f32 {
+        self.stages
+            .iter()
+            .flatten()
+            .map(|f| f.magnitude(frequency, sample_time))
+            .product()
+    }
+}
+
 #[cfg(test)]
 mod tests;

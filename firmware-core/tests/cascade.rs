@@ -4,6 +4,7 @@ use firmware_core::ErrorKind;
 use firmware_core::bridge::Bridge;
 use firmware_core::cascade::{Cascade, CascadeConfig, Measurement, Mode, Phase, Setpoint};
 use firmware_core::fault::{Fault, Reaction};
+use firmware_core::filter::FilterConfig;
 use firmware_core::friction::StaticFriction;
 use firmware_core::friction::compensation::{CompensationConfig, ErrorSource, VelocitySource};
 use firmware_core::friction::lugre::{LugreParams, Scheme};
@@ -457,30 +458,51 @@ fn any_compensation() -> impl Strategy<Value = CompensationConfig> {
     })
 }
 
+/// No filter, a notch or a low-pass, frequencies as fractions of the velocity loop's Nyquist
+/// (`prop_filter` in [`any_config`] drops the invalid ones).
+fn any_filter() -> impl Strategy<Value = Option<FilterConfig>> {
+    prop_oneof![
+        Just(None),
+        (10.0f32..2000.0, 5.0f32..1000.0, 3.5f32..60.0).prop_map(|(frequency, width, depth)| {
+            Some(FilterConfig::Notch {
+                frequency,
+                width,
+                depth,
+            })
+        }),
+        (10.0f32..2000.0, 0.3f32..5.0)
+            .prop_map(|(frequency, q)| Some(FilterConfig::LowPass { frequency, q })),
+    ]
+}
+
 fn any_config() -> impl Strategy<Value = CascadeConfig> {
     (
         (1e-5f32..1e-3, 1u32..10, 1u32..50, 0.05f32..1.0),
         (100.0f32..5000.0, 1.0f32..100.0, 0.1f32..100.0, 0.01f32..1.0),
         any_compensation(),
+        [any_filter(), any_filter()],
     )
-        .prop_map(|((h, nv, np, duty_max), (wc, wv_div, jl, dmx), friction)| {
-            let base = CascadeConfig::spec_default();
-            let motor = base.motor;
-            let mut t = firmware_core::cascade::Tuning::spec_default(&motor);
-            t.current_bandwidth = wc.max(1.5 * motor.resistance / motor.inductance);
-            t.velocity_bandwidth = t.current_bandwidth / wv_div.max(2.0);
-            t.joint_inertia = motor.reflected_inertia() + jl;
-            t.current_limit = 20.0 * dmx;
-            CascadeConfig {
-                tick_period: h,
-                velocity_divider: nv,
-                position_divider: np,
-                duty_max,
-                velocity_estimator_bandwidth: 0.4 / h,
-                friction,
-                ..CascadeConfig::tuned(&motor, &t, h, base.faults)
-            }
-        })
+        .prop_map(
+            |((h, nv, np, duty_max), (wc, wv_div, jl, dmx), friction, filters)| {
+                let base = CascadeConfig::spec_default();
+                let motor = base.motor;
+                let mut t = firmware_core::cascade::Tuning::spec_default(&motor);
+                t.current_bandwidth = wc.max(1.5 * motor.resistance / motor.inductance);
+                t.velocity_bandwidth = t.current_bandwidth / wv_div.max(2.0);
+                t.joint_inertia = motor.reflected_inertia() + jl;
+                t.current_limit = 20.0 * dmx;
+                CascadeConfig {
+                    tick_period: h,
+                    velocity_divider: nv,
+                    position_divider: np,
+                    duty_max,
+                    velocity_estimator_bandwidth: 0.4 / h,
+                    friction,
+                    filters,
+                    ..CascadeConfig::tuned(&motor, &t, h, base.faults)
+                }
+            },
+        )
         .prop_filter("valid configurations only", |cfg| Cascade::new(cfg).is_ok())
 }
 

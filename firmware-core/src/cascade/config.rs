@@ -2,6 +2,7 @@
 //! ([`CascadeConfig::tuned`]).
 
 use crate::fault::FaultConfig;
+use crate::filter::{FilterConfig, MAX_FILTERS};
 use crate::motor::MotorParams;
 use crate::pid::{AntiWindup, Gains, PidConfig};
 use crate::schedule::LoopPhases;
@@ -49,6 +50,12 @@ pub struct CascadeConfig {
     /// protection.
     #[cfg_attr(feature = "serde", serde(default))]
     pub thermal: Option<ThermalConfig>,
+    /// Filters on the velocity loop's output, the current reference before its limit
+    /// ([`crate::filter`], run in series at the velocity-loop rate, designed for its sample
+    /// time `velocity_divider · tick_period`): e.g. a notch on a gearbox resonance. `None`
+    /// slots pass; all `None` by default.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub filters: [Option<FilterConfig>; MAX_FILTERS],
 }
 
 /// Loop bandwidths and limits from which [`CascadeConfig::tuned`] derives the gains.
@@ -139,6 +146,7 @@ impl CascadeConfig {
             faults,
             friction: CompensationConfig::None,
             thermal: None,
+            filters: [None; MAX_FILTERS],
         }
     }
 

@@ -2,10 +2,14 @@
 //!
 //! ```text
 //! position PID  (every Np ticks):  w_ref = PID_p(q_ref - q) + w_ff                  rad/s
-//! velocity PI   (every Nv ticks):  i_ref = PI_v(w_ref - w) + tau_ff / (N Kt)        A
+//! velocity PI   (every Nv ticks):  i_ref = F(PI_v(w_ref - w) + tau_ff / (N Kt))     A
 //! current PI    (every tick):      u     = PI_i(i_ref - i) + R i_ref + Ke N w       V
 //! duty = sat(u, ±duty_max V_bus) / V_bus
 //! ```
+//!
+//! `F` is the chain of [`CascadeConfig::filters`] (notch, low-pass: [`crate::filter`]), the
+//! identity without one; the current reference is limited after it. A mode switch settles it
+//! on the current reference it starts from, every reset puts it at rest.
 //!
 //! The loop limits are the loops' output limits: `position_loop.output_limits` is the velocity
 //! limit, `velocity_loop.output_limits` the current limit and `current_loop.output_limits` the
@@ -39,6 +43,7 @@ use crate::bridge::{Bridge, Chopper};
 use crate::error::{ConfigError, check};
 use crate::estimate::{PllConfig, TrackingPll};
 use crate::fault::{Fault, FaultInputs, FaultMonitor, Reaction, ResidualFilter};
+use crate::filter::{FilterChain, FilterChainState};
 use crate::friction::compensation::{CompensationInputs, Compensator};
 use crate::friction::observer::ObserverState;
 use crate::math::clamp;
@@ -185,6 +190,8 @@ struct Coefficients {
     duty_max: f32,
     position_limits: (f32, f32),
     friction: Compensator,
+    /// Filters on the velocity loop's output.
+    filters: FilterChain,
     /// `L / h`, ohm.
     l_over_h: f32,
     /// `1 / h`, 1/s.
@@ -219,6 +226,8 @@ pub struct Cascade {
     pll: TrackingPll,
     faults: FaultMonitor,
     observer: ObserverState,
+    /// The velocity-loop output filters' state.
+    filter: FilterChainState,
     /// Friction compensation held between velocity-loop updates, N m.
     friction: f32,
     mode: Mode,
@@ -289,6 +298,7 @@ impl Cascade {
         let faults = FaultMonitor::new(&cfg.faults).map_err(|e| e.within("faults"))?;
         let friction =
             Compensator::new(&cfg.friction, h * nv as f32).map_err(|e| e.within("friction"))?;
+        let filters = FilterChain::new(&cfg.filters, h * nv as f32)?;
         let m = &cfg.motor;
         let winding = cfg
             .thermal
@@ -309,6 +319,7 @@ impl Cascade {
                 duty_max,
                 position_limits: cfg.faults.position_limits,
                 friction,
+                filters,
                 l_over_h: m.inductance / h,
                 inv_h: 1.0 / h,
                 quick_stop_step: f.quick_stop_deceleration * h,
@@ -320,6 +331,7 @@ impl Cascade {
             pll,
             faults,
             observer: ObserverState::default(),
+            filter: FilterChainState::default(),
             friction: 0.0,
             mode: Mode::Disabled,
             active: Mode::Disabled,
@@ -484,6 +496,7 @@ impl Cascade {
         self.velocity_ref = 0.0;
         self.voltage = 0.0;
         self.observer = ObserverState::default();
+        self.filter.reset();
         self.friction = 0.0;
     }
 
@@ -626,6 +639,9 @@ impl Cascade {
         let w_ff = clamp(sp.velocity, w_lo, w_hi);
         if mode != self.active {
             self.transfer(mode, m, q_ref, w_ff, torque_ff, w);
+            self.coef
+                .filters
+                .settle(&mut self.filter, self.loop_current);
         }
         // borrowed, not copied: the coefficients are a few hundred bytes
         let c = &self.coef;
@@ -653,13 +669,15 @@ impl Cascade {
                     },
                 );
                 torque_ff = clamp((sp.torque + self.friction) * c.amps_per_nm, i_lo, i_hi);
-                self.loop_current = c.velocity.update_limited(
+                let i_pi = c.velocity.update_limited(
                     &mut self.velocity,
                     self.velocity_ref,
                     w,
                     torque_ff,
                     (i_lo, i_hi),
                 );
+                // limited again below, with the feedforward (a notch's transient may overshoot)
+                self.loop_current = c.filters.update(&mut self.filter, i_pi);
             }
             Mode::Current => self.loop_current = clamp(sp.current, i_lo, i_hi),
             _ => {}

@@ -51,6 +51,13 @@ impl Setup {
         let tau = std::f64::consts::TAU;
         let c = &sc.control;
         let hz = |f: f64| (tau * f) as f32;
+        let velocity_period = sc.simulation.tick * f64::from(sc.simulation.velocity_divider);
+        let filters =
+            Joint::ALL.map(|j| crate::scenario::joint_filters(&sc.filters, j, velocity_period));
+        let filters = match filters {
+            [Ok(a), Ok(b)] => [a, b],
+            [Err(e), _] | [_, Err(e)] => return Err(e),
+        };
         let joint = |j: Joint| JointDesign {
             motor: *j.of(&motors),
             bus_voltage: sc.motor.bus_voltage as f32,
@@ -70,6 +77,7 @@ impl Setup {
             encoder_counts: sc.sensors.encoder_counts.get(j),
             friction: None,
             thermal: None,
+            filters: *j.of(&filters),
         };
         let arm32 = Arm::from_coefficients(
             arm.coefficients().map(|x| x as f32),

@@ -9,6 +9,7 @@
 
 mod anticogging;
 mod faults;
+mod filters;
 mod friction;
 mod motor;
 mod per_joint;
@@ -21,6 +22,7 @@ use serde::{Deserialize, Serialize};
 
 pub use anticogging::Anticogging;
 pub use faults::{CommandName, FaultInjection, HostCommand};
+pub use filters::{Filter, joint_filters};
 pub use friction::{Adaptation, CompensationKind, Friction, FrictionSet, IdentifiedFriction};
 pub use motor::{IdentifiedMotor, IdentifiedMotors, Motor};
 pub use per_joint::{PerJoint, joint_index};
@@ -67,6 +69,10 @@ pub struct Scenario {
     /// Hand-set (or tuned) gains replacing the bandwidth-derived ones of one loop.
     #[serde(default)]
     pub gains: Vec<GainOverride>,
+    /// Filters on the drives' velocity-loop outputs (`[[filters]]`: notch, low-pass); none
+    /// by default.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub filters: Vec<Filter>,
     /// The drives' anticogging tables (`servo-sim calibrate-cogging`); none by default.
     #[serde(default, skip_serializing_if = "Anticogging::is_empty")]
     pub anticogging: Anticogging,

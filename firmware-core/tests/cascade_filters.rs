@@ -1,0 +1,141 @@
+//! The filters on the velocity loop's output, in the cascade: where they act, that their
+//! configuration is validated in scope, and that a mode switch through them is bumpless.
+
+use firmware_core::cascade::{Cascade, CascadeConfig, Measurement, Mode, Setpoint};
+use firmware_core::filter::FilterConfig;
+use std::f32::consts::TAU;
+
+/// The velocity loop's sample time in the SPEC cascade (4 ticks of 50 µs), s.
+const HV: f32 = 200e-6;
+
+/// Velocity mode at `w_ref = 0` with a measured speed `a sin(2π f t)`: the AC amplitude of the
+/// current reference over the last 0.2 s of 1 s.
+fn current_ref_amplitude(cfg: &CascadeConfig, f: f32, a: f32) -> f32 {
+    let mut c = Cascade::new(cfg).unwrap();
+    c.set_mode(Mode::Velocity).unwrap();
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    let ticks = 20_000;
+    for k in 0..ticks {
+        let t = k as f32 * cfg.tick_period;
+        let m = Measurement {
+            position: 0.0,
+            velocity: Some(a * (TAU * f * t).sin()),
+            current: 0.0,
+            bus_voltage: 48.0,
+        };
+        let cmd = c.tick(&m, &Setpoint::default());
+        assert_eq!(cmd.fault, None);
+        if k >= ticks - 4000 {
+            lo = lo.min(cmd.current_ref);
+            hi = hi.max(cmd.current_ref);
+        }
+    }
+    0.5 * (hi - lo)
+}
+
+/// A 20 dB notch at 250 Hz on the velocity loop's output: the current reference's response to
+/// a speed error at 250 Hz drops to 0.1 of the unfiltered one (the loop is linear there, the
+/// filter is in series), one at 20 Hz is passed within 1 %.
+#[test]
+fn a_notch_on_the_velocity_output_attenuates_its_frequency_only() {
+    let plain = CascadeConfig::spec_default();
+    let notched = CascadeConfig {
+        filters: [
+            Some(FilterConfig::Notch {
+                frequency: 250.0,
+                width: 100.0,
+                depth: 20.0,
+            }),
+            None,
+        ],
+        ..plain
+    };
+    // 0.05 rad/s at 250 Hz: kp 0.05 = 0.33 A in the unfiltered reference, far below the limit
+    let a0 = current_ref_amplitude(&plain, 250.0, 0.05);
+    let a1 = current_ref_amplitude(&notched, 250.0, 0.05);
+    assert!(a0 > 0.1, "unfiltered amplitude {a0} A");
+    assert!(
+        (a1 / a0 - 0.1).abs() < 0.005,
+        "250 Hz: {a1} A against {a0} A, ratio {}",
+        a1 / a0
+    );
+    // a 20 Hz error: the notch's |H(20 Hz)| = 0.9989 (its design), the PI's integral large
+    let b0 = current_ref_amplitude(&plain, 20.0, 0.05);
+    let b1 = current_ref_amplitude(&notched, 20.0, 0.05);
+    let expected = firmware_core::filter::Biquad::new(&notched.filters[0].unwrap(), HV)
+        .unwrap()
+        .magnitude(20.0, HV);
+    assert!(
+        (b1 / b0 - expected).abs() < 0.01,
+        "20 Hz: ratio {} against |H| = {expected}",
+        b1 / b0
+    );
+}
+
+#[test]
+fn filters_are_validated_in_their_scope_at_the_velocity_loop_rate() {
+    // 2 kHz is below the tick's 10 kHz Nyquist but above the velocity loop's 2.5 kHz
+    let cfg = CascadeConfig {
+        filters: [
+            None,
+            Some(FilterConfig::LowPass {
+                frequency: 2600.0,
+                q: 0.7,
+            }),
+        ],
+        ..CascadeConfig::spec_default()
+    };
+    let e = Cascade::new(&cfg).unwrap_err();
+    assert_eq!((e.scope, e.field), (Some("filters[1]"), "frequency"));
+    assert_eq!(e.to_string(), "filters[1].frequency is out of range");
+}
+
+/// From current mode at 3 A into velocity mode: the loop is preloaded on 3 A and the filter
+/// settled on it, so the first current references stay at 3 A (no notch transient).
+#[test]
+fn a_mode_switch_through_the_filters_is_bumpless() {
+    let cfg = CascadeConfig {
+        filters: [
+            Some(FilterConfig::Notch {
+                frequency: 150.0,
+                width: 80.0,
+                depth: 30.0,
+            }),
+            Some(FilterConfig::LowPass {
+                frequency: 800.0,
+                q: 0.707,
+            }),
+        ],
+        ..CascadeConfig::spec_default()
+    };
+    let mut c = Cascade::new(&cfg).unwrap();
+    c.set_mode(Mode::Current).unwrap();
+    let m = Measurement {
+        position: 0.0,
+        velocity: Some(1.0),
+        current: 3.0,
+        bus_voltage: 48.0,
+    };
+    for _ in 0..40 {
+        c.tick(
+            &m,
+            &Setpoint {
+                current: 3.0,
+                ..Setpoint::default()
+            },
+        );
+    }
+    c.set_mode(Mode::Velocity).unwrap();
+    let sp = Setpoint {
+        velocity: 1.0,
+        ..Setpoint::default()
+    };
+    for k in 0..40 {
+        let cmd = c.tick(&m, &sp);
+        assert!(
+            (cmd.current_ref - 3.0).abs() < 1e-4,
+            "tick {k}: {} A",
+            cmd.current_ref
+        );
+    }
+}
