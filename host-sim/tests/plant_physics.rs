@@ -48,6 +48,7 @@ fn plant(m: &MotorParams, q: [f64; 2], w: [f64; 2]) -> ArmPlant {
         cogging: None,
         thermal: None,
         hard_stop: None,
+        compliance: None,
     };
     let mut p = ArmPlant::new(&arm, &[joint, joint], H, 1).unwrap();
     p.set_state(q, w);

@@ -75,7 +75,9 @@ use super::friction::{LugreModel, LugreTerms, NEGLIGIBLE_EXPONENT, far_rate, str
 use super::joint::JointModel;
 use super::lanes::{Lanes, Pair, Seen, State};
 
-pub use super::joint::{Cogging, CoggingHarmonic, HardStop, JointPlant, MAX_HARMONICS, Thermal};
+pub use super::joint::{
+    Cogging, CoggingHarmonic, Compliance, HardStop, JointPlant, MAX_HARMONICS, Thermal,
+};
 
 #[cfg(test)]
 mod tests;
@@ -105,10 +107,14 @@ struct Tick {
 /// Joint-side view of the plant state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct JointState {
-    /// Angle, rad.
+    /// Angle, rad (the link's where the joint is compliant).
     pub q: f64,
-    /// Speed, rad/s.
+    /// Speed, rad/s (the link's where the joint is compliant).
     pub w: f64,
+    /// Motor-side angle, motor angle / N, rad (`q` on a rigid joint).
+    pub qm: f64,
+    /// Motor-side speed, rad/s (`w` on a rigid joint).
+    pub wm: f64,
     /// Armature current, A.
     pub i: f64,
     /// Bristle deflection, rad.
@@ -139,6 +145,8 @@ pub struct ArmPlant {
     ahead: Option<State>,
     /// The last tick's armature inputs and bus voltage, as [`ArmPlant::step`] got them.
     last_input: ([Option<f64>; 2], f64),
+    /// Least substeps a tick takes for the compliant joints' stability (1 without).
+    compliance_floor: u32,
 }
 
 impl ArmPlant {
@@ -157,7 +165,11 @@ impl ArmPlant {
         h: f64,
         substeps: u32,
     ) -> Result<Self, String> {
-        let reflected = joints.map(|j| f64::from(j.motor.reflected_inertia()));
+        // a compliant joint's rotor is on the motor side of its spring, not in the link's D
+        let reflected = joints.map(|j| match j.compliance {
+            None => f64::from(j.motor.reflected_inertia()),
+            Some(_) => 0.0,
+        });
         let arm = arm
             .with_reflected_inertia(reflected)
             .map_err(|e| e.to_string())?;
@@ -165,11 +177,15 @@ impl ArmPlant {
         let x = State {
             q: Pair::ZERO,
             w: Pair::ZERO,
+            ql: Pair::ZERO,
+            wl: Pair::ZERO,
             i: Pair::ZERO,
             z: Pair::ZERO,
             t: Pair::from(j.map(|j| j.thermal.map_or(25.0, |t| t.ambient))),
         };
+        let compliance_floor = Self::compliance_floor(&arm, joints, h);
         Ok(Self {
+            compliance_floor,
             arm,
             lanes: Lanes::new(joints, &j),
             joints: j,
@@ -182,6 +198,40 @@ impl ArmPlant {
             ahead: None,
             last_input: ([None; 2], 0.0),
         })
+    }
+
+    /// The substeps that keep RK4 well inside its stability limit on the compliant joints:
+    /// `n >= h (ω + 2 ζω) / 0.5` with `ω² = k (1/(N² Jm) + 1/J_link)` (SPEC section 8's
+    /// resonance, `J_link` the link's smallest diagonal inertia `min D_jj`: the elbow's `p4`,
+    /// the shoulder's `p1 - 2|p2|`, a lower bound) and `2 ζω = d (1/(N² Jm) + 1/J_link)`, so
+    /// that `|λ| dt <= 0.5` (RK4 is stable to 2.8 on the imaginary axis).
+    fn compliance_floor(arm: &Arm<f64>, joints: &[JointPlant; 2], h: f64) -> u32 {
+        let p = arm.coefficients();
+        let link = [p[0] - 2.0 * p[1].abs(), p[3]];
+        let mut n = 1u32;
+        for (k, jp) in joints.iter().enumerate() {
+            if let Some(c) = jp.compliance {
+                let inv = 1.0 / f64::from(jp.motor.reflected_inertia()) + 1.0 / link[k].max(1e-9);
+                let rate = (c.stiffness * inv).sqrt() + c.damping * inv;
+                n = n.max((2.0 * rate * h).ceil().min(f64::from(MAX_SUBSTEPS)) as u32);
+            }
+        }
+        n
+    }
+
+    /// Set the link side of the compliant joints (rad, rad/s) after [`ArmPlant::set_state`]:
+    /// a wound-up or moving spring; a rigid joint's entries are ignored.
+    pub fn set_link_state(&mut self, ql: [f64; 2], wl: [f64; 2]) {
+        self.x.ql = Pair::from(ql) * self.lanes.compliant;
+        self.x.wl = Pair::from(wl) * self.lanes.compliant;
+        self.base = Base::of(self.link(&self.x).0);
+        self.ahead = None;
+    }
+
+    /// Joint `j`'s link angle, rad: what a link-side encoder reads (the joint angle of a rigid
+    /// joint).
+    pub fn link_angle(&self, j: Joint) -> f64 {
+        self.joint(j).q
     }
 
     /// The plant choosing its substeps per tick by accuracy: at least `substeps`, more while a
@@ -223,6 +273,13 @@ impl ArmPlant {
     pub fn set_state(&mut self, q: [f64; 2], w: [f64; 2]) {
         self.x.q = Pair::from(q);
         self.x.w = Pair::from(w);
+        // the springs start wound up by the gravity torque they hold, k (qm - ql) = g(ql)
+        // (evaluated at qm: an error of order (g/k)^2 dg/dq / k, below 1e-8 rad)
+        let g = self.arm.gravity(&vector(self.x.q));
+        let g = Pair::from([g.x, g.y]);
+        let k = self.lanes.stiffness + (Pair::ONE - self.lanes.compliant);
+        self.x.ql = (self.x.q - g / k) * self.lanes.compliant;
+        self.x.wl = self.x.w * self.lanes.compliant;
         self.x.i = Pair::ZERO;
         self.x.z = Pair::ZERO;
         self.base = Base::of(self.x.q);
@@ -259,11 +316,14 @@ impl ArmPlant {
         let x = &self.x;
         let f = self.friction(x.z, x.w).force();
         let torque = self.lanes.kt_n * x.i;
+        let (lq, lw) = self.link(x);
         [0, 1].map(|j| {
             let lane = |p: Pair| p.as_array()[j];
             JointState {
-                q: lane(x.q),
-                w: lane(x.w),
+                q: lane(lq),
+                w: lane(lw),
+                qm: lane(x.q),
+                wm: lane(x.w),
                 i: lane(x.i),
                 z: lane(x.z),
                 temperature: lane(x.t),
@@ -410,6 +470,9 @@ impl ArmPlant {
             (l.r, Pair::ZERO)
         };
         let di = self.armature_rate(x, u, r);
+        if !FAST && l.compliance {
+            return self.compliant_derivative(x, tau, di, dtemp, b.zd, base);
+        }
         let trig = if FAST {
             let d = x.q - base.q;
             seen.moved = seen.moved.max(d.abs());
@@ -421,8 +484,57 @@ impl ArmPlant {
         State {
             q: x.w,
             w: Pair::from([qdd.x, qdd.y]),
+            ql: Pair::ZERO,
+            wl: Pair::ZERO,
             i: di,
             z: b.zd,
+            t: dtemp,
+        }
+    }
+
+    /// The link side's angles and speeds: `ql, wl` on a compliant joint, `q, w` on a rigid one.
+    #[inline(always)]
+    fn link(&self, x: &State) -> (Pair, Pair) {
+        let c = self.lanes.compliant;
+        let r = Pair::ONE - c;
+        (x.q * r + x.ql * c, x.w * r + x.wl * c)
+    }
+
+    /// `dx/dt` with compliant joints (SPEC section 8), given the motor side's net torque
+    /// `tau` (motor torque less viscous, friction, cogging and stop torques), `di/dt`, `dT/dt`
+    /// and `dz/dt`. With the spring torque `s = k (qm - ql) + d (wm - wl)` (0 on a rigid
+    /// joint), a compliant joint's motor side is `N² Jm wm' = tau - s` and its link is driven
+    /// by `s`; a rigid joint's `tau` drives the arm, whose `D` carries its rotor:
+    ///
+    /// ```text
+    /// D(ql) ql'' + C(ql, wl) wl + g(ql) = [s or tau per joint]
+    /// ```
+    #[inline(never)]
+    fn compliant_derivative(
+        &self,
+        x: &State,
+        tau: Pair,
+        di: Pair,
+        dtemp: Pair,
+        zd: Pair,
+        base: &Base,
+    ) -> State {
+        let l = &self.lanes;
+        let c = l.compliant;
+        let (lq, lw) = self.link(x);
+        let spring = l.stiffness * (x.q - x.ql) + l.damping * (x.w - x.wl);
+        let link_tau = tau * (Pair::ONE - c) + spring;
+        let qdd =
+            dynamics::forward_dynamics_at(&self.arm, &base.at(lq), &vector(lw), &vector(link_tau));
+        let qdd = Pair::from([qdd.x, qdd.y]);
+        let motor = (tau - spring) * l.inv_rotor;
+        State {
+            q: x.w,
+            w: motor * c + qdd * (Pair::ONE - c),
+            ql: x.wl * c,
+            wl: qdd * c,
+            i: di,
+            z: zd,
             t: dtemp,
         }
     }
@@ -459,7 +571,11 @@ impl ArmPlant {
         let x1 = x.axpy(sixth, &sum.plus(&k4));
         let k5 = self.derivative::<FAST>(&x1, u, base, seen);
         let h = Pair::splat(self.h);
-        let e = (k4.q - k5.q).abs().max((k4.w - k5.w).abs() * h) * Pair::splat(sixth);
+        let mut e = (k4.q - k5.q).abs().max((k4.w - k5.w).abs() * h) * Pair::splat(sixth);
+        if !FAST && self.lanes.compliance {
+            let link = (k4.ql - k5.ql).abs().max((k4.wl - k5.wl).abs() * h);
+            e = e.max(link * Pair::splat(sixth));
+        }
         (x1, k5, e)
     }
 
@@ -687,14 +803,19 @@ impl ArmPlant {
         let a = a1.max(a2);
         // the last tick's end derivative is the one this tick's base gives, bit for bit, if
         // the base is advanced by the series (not recomputed, not by `advanced`)
-        let near = (self.x.q - self.base.q)
+        // the arm's trigonometry is the link's
+        let link_q = self.link(&self.x).0;
+        let near = (link_q - self.base.q)
             .abs()
             .simd_le(Pair::splat(Base::NEAR))
             .to_bitmask()
             == 0b11;
-        self.base = self.base.moved_to(self.x.q);
+        self.base = self.base.moved_to(link_q);
         let ahead = self.ahead.take().filter(|_| near && !self.base.fresh());
-        let floor = self.substeps.max((2.0 * a * self.h).ceil().min(1e4) as u32);
+        let floor = self
+            .substeps
+            .max(self.compliance_floor)
+            .max((2.0 * a * self.h).ceil().min(1e4) as u32);
         // a joint already in the Stribeck region would send the call-free tick back: skip it
         let mut seen = Seen {
             near: stribeck_square(self.x.w, self.lanes.inv_vs),

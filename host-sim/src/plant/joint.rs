@@ -154,6 +154,19 @@ impl HardStop {
     };
 }
 
+/// Gearbox compliance at a joint (SPEC section 8, the two-mass model): a spring and damper
+/// between the motor side (rotor and gearbox input, angle `qm` = motor angle / N) and the
+/// link, at the joint: `tau_spring = k (qm - q) + d (qm' - q')`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Compliance {
+    /// Torsional stiffness `k` at the joint, N m/rad (harmonic drives: 1e4 to 1e5).
+    pub stiffness: f64,
+    /// Damping `d` at the joint, N m s/rad.
+    #[serde(default)]
+    pub damping: f64,
+}
+
 /// Per-joint plant parameters besides the arm.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointPlant {
@@ -165,8 +178,10 @@ pub struct JointPlant {
     pub cogging: Option<Cogging>,
     /// Thermal model, if any (otherwise R stays at its nominal value).
     pub thermal: Option<Thermal>,
-    /// Hard stop, if any.
+    /// Hard stop, if any (on the motor side where the joint is compliant).
     pub hard_stop: Option<HardStop>,
+    /// Gearbox compliance, if any; `None`: rigid.
+    pub compliance: Option<Compliance>,
 }
 
 /// Scalar parameters of one joint, in f64.

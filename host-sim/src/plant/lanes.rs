@@ -54,6 +54,16 @@ pub(super) struct Lanes {
     pub(super) stop: bool,
     /// Some joint has a thermal model.
     pub(super) thermal: bool,
+    /// Compliance stiffness `k` per joint, N m/rad (0 for a rigid joint).
+    pub(super) stiffness: Pair,
+    /// Compliance damping `d` per joint, N m s/rad (0 for a rigid joint).
+    pub(super) damping: Pair,
+    /// 1 for a compliant joint, 0 for a rigid one.
+    pub(super) compliant: Pair,
+    /// `1 / (N^2 Jm)`, 1/(kg m^2): the motor side's inertia at the joint, inverted.
+    pub(super) inv_rotor: Pair,
+    /// Some joint is compliant: the link side has its own state ([`State::ql`], [`State::wl`]).
+    pub(super) compliance: bool,
 }
 
 impl Lanes {
@@ -85,6 +95,11 @@ impl Lanes {
             cogging: j.iter().any(|j| j.cogging.is_some()),
             stop: j.iter().any(|j| j.stop.is_some()),
             thermal: j.iter().any(|j| j.thermal.is_some()),
+            stiffness: pair(&|k| p[k].compliance.map_or(0.0, |c| c.stiffness)),
+            damping: pair(&|k| p[k].compliance.map_or(0.0, |c| c.damping)),
+            compliant: pair(&|k| if p[k].compliance.is_some() { 1.0 } else { 0.0 }),
+            inv_rotor: pair(&|k| 1.0 / f64::from(m(k).reflected_inertia())),
+            compliance: p.iter().any(|p| p.compliance.is_some()),
             simple: false,
         }
         .classified()
@@ -92,7 +107,8 @@ impl Lanes {
 
     /// With [`Lanes::simple`] set from the other flags.
     pub(super) fn classified(mut self) -> Self {
-        self.simple = self.alpha2 && !(self.roll_off || self.cogging || self.stop || self.thermal);
+        self.simple = self.alpha2
+            && !(self.roll_off || self.cogging || self.stop || self.thermal || self.compliance);
         self
     }
 }
@@ -100,10 +116,14 @@ impl Lanes {
 /// The plant state, both joints side by side.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct State {
-    /// Joint angles, rad.
+    /// Joint angles, rad: the motor side's (motor angle / N) where a joint is compliant.
     pub(super) q: Pair,
-    /// Joint speeds, rad/s.
+    /// Joint speeds, rad/s (the motor side's where compliant).
     pub(super) w: Pair,
+    /// Link angles of the compliant joints, rad (0 and unused for a rigid joint).
+    pub(super) ql: Pair,
+    /// Link speeds of the compliant joints, rad/s (0 and unused for a rigid joint).
+    pub(super) wl: Pair,
     /// Armature currents, A.
     pub(super) i: Pair,
     /// Bristle deflections, rad.
@@ -119,6 +139,8 @@ impl State {
         State {
             q: f(self.q, k.q),
             w: f(self.w, k.w),
+            ql: f(self.ql, k.ql),
+            wl: f(self.wl, k.wl),
             i: f(self.i, k.i),
             z: f(self.z, k.z),
             t: f(self.t, k.t),

@@ -156,6 +156,7 @@ impl Setup {
                 cogging: sc.motor.cogging.map(|c| c.get(j)),
                 thermal: sc.motor.thermal.map(|t| t.get(j)),
                 hard_stop: None,
+                compliance: sc.compliance.get(j),
             }),
             truth_friction: truth,
             reference,

@@ -73,6 +73,10 @@ pub struct Scenario {
     /// by default.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub filters: Vec<Filter>,
+    /// Gearbox compliance per joint (`[compliance]`, the plant's two-mass model); rigid
+    /// joints by default.
+    #[serde(default)]
+    pub compliance: GearCompliance,
     /// The drives' anticogging tables (`servo-sim calibrate-cogging`); none by default.
     #[serde(default, skip_serializing_if = "Anticogging::is_empty")]
     pub anticogging: Anticogging,
@@ -112,6 +116,33 @@ pub struct GainOverride {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub setpoint_weight: Option<f64>,
 }
+
+/// `[compliance]`: the plant's gearbox compliance per joint (SPEC section 8), e.g.
+/// `shoulder = { stiffness = 3e4, damping = 30 }` (N m/rad and N m s/rad at the joint); a
+/// joint not named is rigid. The drive's encoder stays on the motor side.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct GearCompliance {
+    /// The shoulder's gearbox.
+    pub shoulder: Option<crate::plant::arm_plant::Compliance>,
+    /// The elbow's gearbox.
+    pub elbow: Option<crate::plant::arm_plant::Compliance>,
+}
+
+impl GearCompliance {
+    /// Joint `j`'s compliance.
+    pub const fn get(&self, j: Joint) -> Option<crate::plant::arm_plant::Compliance> {
+        match j {
+            Joint::Shoulder => self.shoulder,
+            Joint::Elbow => self.elbow,
+        }
+    }
+}
+
+/// Largest gearbox stiffness, N m/rad (10x a stiff harmonic drive; the plant substeps for it).
+pub const MAX_GEAR_STIFFNESS: f64 = 1e7;
+/// Largest gearbox damping, N m s/rad.
+pub const MAX_GEAR_DAMPING: f64 = 1e5;
 
 fn default_name() -> String {
     "unnamed".into()
@@ -497,6 +528,25 @@ impl Scenario {
             positive(t.capacitance, "motor.thermal.capacitance")?;
             finite(t.ambient, "motor.thermal.ambient")?;
             finite(t.alpha, "motor.thermal.alpha")?;
+        }
+        for j in Joint::ALL {
+            if let Some(c) = self.compliance.get(j) {
+                let field = |f: &str| format!("compliance.{j}.{f}");
+                check(
+                    c.stiffness.is_finite()
+                        && c.stiffness > 0.0
+                        && c.stiffness <= MAX_GEAR_STIFFNESS,
+                    &field("stiffness"),
+                    num(c.stiffness),
+                    &format!("must be in (0, {MAX_GEAR_STIFFNESS:e}] N m/rad"),
+                )?;
+                check(
+                    c.damping.is_finite() && c.damping >= 0.0 && c.damping <= MAX_GEAR_DAMPING,
+                    &field("damping"),
+                    num(c.damping),
+                    &format!("must be in [0, {MAX_GEAR_DAMPING:e}] N m s/rad"),
+                )?;
+            }
         }
         for (k, c) in self.commands.iter().enumerate() {
             check(

@@ -16,6 +16,7 @@ fn plant(friction: Option<LugreParams>, h: f64, substeps: u32) -> ArmPlant {
         cogging: None,
         thermal: None,
         hard_stop: None,
+        compliance: None,
     };
     let mut p = ArmPlant::new(&Arm::paper(), &[j, j], h, substeps).unwrap();
     p.set_state([0.5, 0.3], [0.4, -0.3]);
@@ -190,10 +191,12 @@ mod thermal_and_cogging {
             cogging: None,
             thermal: Some(th),
             hard_stop: Some(stop),
+            compliance: None,
         };
         let j2 = JointPlant {
             thermal: None,
             hard_stop: None,
+            compliance: None,
             ..j1
         };
         let mut p = ArmPlant::new(&Arm::paper(), &[j1, j2], 1e-3, 4).unwrap();
@@ -248,6 +251,7 @@ mod thermal_and_cogging {
             cogging: Some(cog),
             thermal: None,
             hard_stop: None,
+            compliance: None,
         };
         let p = ArmPlant::new(&Arm::paper(), &[j, j], 1e-3, 4).unwrap();
         let none = ArmPlant::new(
@@ -260,6 +264,8 @@ mod thermal_and_cogging {
         let x = State {
             q: Pair::from([0.01, 0.0]),
             w: Pair::ZERO,
+            ql: Pair::ZERO,
+            wl: Pair::ZERO,
             i: Pair::ZERO,
             z: Pair::ZERO,
             t: Pair::splat(25.0),
@@ -285,4 +291,78 @@ mod thermal_and_cogging {
         let qdd = fd(tau) - fd(Vector2::zeros());
         assert!((a[0] - b[0] - qdd.x).abs() < 1e-12 && (a[1] - b[1] - qdd.y).abs() < 1e-12);
     }
+}
+
+/// SPEC section 8 on the elbow: a compliant elbow (k = 3e4 N m/rad, no damping) beside a rigid
+/// shoulder, no gravity, no motor torque (Kt = Ke = 1e-12), released with its spring wound up by 1e-4
+/// rad: the deflection rings at `ω² = k (1/(N² Jm) + 1/J_e)`, `J_e = D22 - D12²/D11'` the
+/// link inertia the elbow's spring sees with the shoulder free (`D11'` with the shoulder's
+/// rotor), from firmware-core's `D(q)`; the period within 0.2 %, the amplitude kept within
+/// 1 % (RK4 at 50 µs on a 60 Hz mode).
+#[test]
+fn a_compliant_joint_rings_at_the_two_mass_frequency() {
+    let arm = Arm::from_physical(&firmware_core::arm::PhysicalParams {
+        mass: [10.0, 5.0],
+        length: [1.0, 1.0],
+        com: [0.5, 0.5],
+        inertia: [0.8, 0.4],
+        gravity: 0.0,
+    })
+    .unwrap();
+    let motor = MotorParams {
+        torque_constant: 1e-12,
+        back_emf_constant: 1e-12,
+        ..MotorParams::SPEC_DEFAULT
+    };
+    let rigid = JointPlant {
+        motor,
+        friction: None,
+        cogging: None,
+        thermal: None,
+        hard_stop: None,
+        compliance: None,
+    };
+    let k = 3e4;
+    let elbow = JointPlant {
+        compliance: Some(Compliance {
+            stiffness: k,
+            damping: 0.0,
+        }),
+        ..rigid
+    };
+    let h = 50e-6;
+    let mut p = ArmPlant::new(&arm, &[rigid, elbow], h, 1).unwrap();
+    let q = [0.3, 0.5];
+    p.set_state(q, [0.0; 2]);
+    p.set_link_state([0.0, q[1] - 1e-4], [0.0; 2]);
+    let d = arm.inertia(&Vector2::new(q[0], q[1]));
+    let jm = f64::from(motor.reflected_inertia());
+    let d11 = d[(0, 0)] + jm;
+    let je = d[(1, 1)] - d[(0, 1)] * d[(0, 1)] / d11;
+    let omega = (k * (1.0 / jm + 1.0 / je)).sqrt();
+    // upward zero crossings of the deflection qm - ql over 0.5 s
+    let deflection = |p: &ArmPlant| {
+        let s = p.joint(Joint::Elbow);
+        s.qm - s.q
+    };
+    let (mut prev, mut crossings, mut peak) = (deflection(&p), Vec::new(), 0.0f64);
+    for n in 1..=10_000 {
+        p.step([Some(0.0), Some(0.0)], 48.0);
+        let x = deflection(&p);
+        peak = peak.max(x.abs());
+        if prev < 0.0 && x >= 0.0 {
+            // linear interpolation of the crossing time
+            crossings.push((n as f64 - x / (x - prev)) * h);
+        }
+        prev = x;
+    }
+    let periods = crossings.len() - 1;
+    let period = (crossings[periods] - crossings[0]) / periods as f64;
+    let expected = std::f64::consts::TAU / omega;
+    assert!(
+        (period / expected - 1.0).abs() < 2e-3,
+        "period {period:.6} s against {expected:.6} s ({periods} periods)"
+    );
+    assert!((peak / 1e-4 - 1.0).abs() < 1e-2, "amplitude {peak:e}");
+    assert_eq!(p.link_angle(Joint::Elbow), p.joint(Joint::Elbow).q);
 }
