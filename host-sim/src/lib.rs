@@ -6,6 +6,7 @@
 //! | [`cli`] | the `servo-sim` command line: one module per subcommand, callable in process |
 //! | [`plant`] | simulated plants: the DC motor armature and rotor per joint |
 //! | [`friction_lab`] | the classic LuGre experiments of the 1995 paper on a unit mass |
+//! | [`frequency_response`] | a joint's velocity-loop frequency response from a chirp, through the drive |
 //! | [`friction_params`] | named friction sets and TOML parameter files for the CLI |
 //! | [`joint`] | one joint's closed loop: cascade, one-tick computation delay, sensors, plant |
 //! | [`metrics`] | step-response figures (overshoot, rise, settling) |
@@ -18,6 +19,7 @@
 
 pub mod anticogging;
 pub mod cli;
+pub mod frequency_response;
 pub mod friction_lab;
 pub mod friction_params;
 pub mod identify;

@@ -190,7 +190,8 @@ fn font() {
         plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());
 }
 
-type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
+/// One line of a panel: its name, colour and points.
+pub type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
 
 /// The largest magnitude a plotted value is drawn at: beyond it a point is drawn at this value
 /// (plotters maps a value's offset from the axis start into the image in f64 and i32).
