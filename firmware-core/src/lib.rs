@@ -11,6 +11,7 @@ pub mod bridge;
 pub mod cascade;
 pub mod cogging;
 pub mod design;
+pub mod dob;
 pub mod drive_state;
 pub mod error;
 pub mod estimate;
