@@ -43,6 +43,7 @@
 
 use crate::arm::Arm;
 use crate::cascade::{Cascade, CascadeConfig, Tuning};
+use crate::dob::DobConfig;
 use crate::error::{ConfigError, check};
 #[cfg(doc)]
 use crate::estimate::resolved_angle;
@@ -261,6 +262,11 @@ pub struct JointDesign {
     /// Filters on the velocity loop's output ([`CascadeConfig::filters`]); none by default.
     #[cfg_attr(feature = "serde", serde(default))]
     pub filters: [Option<FilterConfig>; MAX_FILTERS],
+    /// Bandwidth of a disturbance observer on the velocity loop, rad/s ([`crate::dob`]: its
+    /// nominal inertia the velocity loop's, its output limited to the torque at the current
+    /// limit, `N Kt I_max`); `None` for none.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub disturbance_observer: Option<f32>,
 }
 
 impl JointDesign {
@@ -287,6 +293,7 @@ impl JointDesign {
         friction: None,
         thermal: None,
         filters: [None; MAX_FILTERS],
+        disturbance_observer: None,
     };
 
     /// No-load joint speed at the nominal bus, `V_bus / (Ke N)`, rad/s.
@@ -713,6 +720,11 @@ impl ArmDesign {
         cfg.phases = phases;
         cfg.thermal = d.thermal;
         cfg.filters = d.filters;
+        cfg.disturbance_observer = d.disturbance_observer.map(|bandwidth| DobConfig {
+            inertia,
+            bandwidth,
+            limit: d.motor.joint_torque_constant() * d.current_limit,
+        });
         cfg.friction = match (self.structure, self.compensation, d.friction) {
             (Structure::Cascade, Compensation::Lugre { observer_gain, .. }, Some(p)) => {
                 CompensationConfig::lugre(p, observer_gain)

@@ -481,9 +481,10 @@ fn any_config() -> impl Strategy<Value = CascadeConfig> {
         (100.0f32..5000.0, 1.0f32..100.0, 0.1f32..100.0, 0.01f32..1.0),
         any_compensation(),
         [any_filter(), any_filter()],
+        proptest::option::of(0.01f32..0.5),
     )
         .prop_map(
-            |((h, nv, np, duty_max), (wc, wv_div, jl, dmx), friction, filters)| {
+            |((h, nv, np, duty_max), (wc, wv_div, jl, dmx), friction, filters, dob)| {
                 let base = CascadeConfig::spec_default();
                 let motor = base.motor;
                 let mut t = firmware_core::cascade::Tuning::spec_default(&motor);
@@ -499,6 +500,12 @@ fn any_config() -> impl Strategy<Value = CascadeConfig> {
                     velocity_estimator_bandwidth: 0.4 / h,
                     friction,
                     filters,
+                    // a disturbance observer at a fraction of its largest bandwidth 0.5/(nv h)
+                    disturbance_observer: dob.map(|g| firmware_core::dob::DobConfig {
+                        inertia: t.joint_inertia,
+                        bandwidth: g / (nv as f32 * h),
+                        limit: 20.0,
+                    }),
                     ..CascadeConfig::tuned(&motor, &t, h, base.faults)
                 }
             },

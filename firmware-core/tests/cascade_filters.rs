@@ -139,3 +139,61 @@ fn a_mode_switch_through_the_filters_is_bumpless() {
         );
     }
 }
+
+/// The disturbance observer in the cascade, velocity mode on the SPEC joint's inertia
+/// (`N² Jm`, the loop's design inertia) driven through an ideal current loop (the reference
+/// applied as torque `N Kt i_ref`), a 3 N m load stepping on at 0.1 s: the PI alone lets the
+/// speed dip by `dw`; with a 200 Hz observer (the loop crosses at 100 Hz) the dip is less than half of it and the
+/// estimate settles on the load within 1 %.
+#[test]
+fn the_disturbance_observer_takes_a_load_step_out_of_the_velocity_loop() {
+    use firmware_core::dob::DobConfig;
+    let base = CascadeConfig::spec_default();
+    let j = base.motor.reflected_inertia();
+    let kt = base.motor.joint_torque_constant();
+    let dip = |dob: Option<DobConfig>| {
+        let mut cfg = base;
+        cfg.disturbance_observer = dob;
+        let mut c = Cascade::new(&cfg).unwrap();
+        c.set_mode(Mode::Velocity).unwrap();
+        let (mut w, mut worst) = (1.0f32, 0.0f32);
+        let mut last = firmware_core::cascade::Command::default();
+        let sp = Setpoint {
+            velocity: 1.0,
+            ..Setpoint::default()
+        };
+        for k in 0..8000 {
+            let t = k as f32 * cfg.tick_period;
+            let m = Measurement {
+                position: 0.0,
+                velocity: Some(w),
+                current: 0.0,
+                bus_voltage: 48.0,
+            };
+            let cmd = c.tick(&m, &sp);
+            assert_eq!(cmd.fault, None);
+            let load = if t >= 0.1 { 3.0 } else { 0.0 };
+            w += cfg.tick_period * (kt * cmd.current_ref - load) / j;
+            worst = worst.max(1.0 - w);
+            last = cmd;
+        }
+        (worst, last)
+    };
+    let (plain, _) = dip(None);
+    let (observed, cmd) = dip(Some(DobConfig {
+        inertia: j,
+        bandwidth: TAU * 200.0,
+        limit: 100.0,
+    }));
+    println!("speed dip {plain:.5} rad/s without, {observed:.5} with the observer");
+    assert!(
+        plain > 0.0 && observed < 0.5 * plain,
+        "{plain} -> {observed}"
+    );
+    // at the end the load is carried by the feedforward: i_ref N Kt = 3 N m
+    assert!(
+        (cmd.current_ref * kt - 3.0).abs() < 0.03,
+        "{} N m",
+        cmd.current_ref * kt
+    );
+}

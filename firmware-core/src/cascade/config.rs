@@ -1,6 +1,7 @@
 //! The cascade's configuration and the loop-shaping design of its gains
 //! ([`CascadeConfig::tuned`]).
 
+use crate::dob::DobConfig;
 use crate::fault::FaultConfig;
 use crate::filter::{FilterConfig, MAX_FILTERS};
 use crate::motor::MotorParams;
@@ -56,6 +57,11 @@ pub struct CascadeConfig {
     /// slots pass; all `None` by default.
     #[cfg_attr(feature = "serde", serde(default))]
     pub filters: [Option<FilterConfig>; MAX_FILTERS],
+    /// A disturbance observer on the velocity loop ([`crate::dob`], at its rate), its
+    /// estimate added to the torque feedforward beside (or instead of) the friction
+    /// compensation; `None` by default.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub disturbance_observer: Option<DobConfig>,
 }
 
 /// Loop bandwidths and limits from which [`CascadeConfig::tuned`] derives the gains.
@@ -147,6 +153,7 @@ impl CascadeConfig {
             friction: CompensationConfig::None,
             thermal: None,
             filters: [None; MAX_FILTERS],
+            disturbance_observer: None,
         }
     }
 

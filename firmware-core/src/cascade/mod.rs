@@ -7,6 +7,11 @@
 //! duty = sat(u, ±duty_max V_bus) / V_bus
 //! ```
 //!
+//! With a [`CascadeConfig::disturbance_observer`], `tau_ff` also carries its estimate
+//! `τ̂_d` ([`crate::dob`]), fed by the torque beyond the model feedforward `tau_ff` held over
+//! the last velocity period (`N Kt i_loop - τ_model - F̂`: the PI's part and `τ̂_d` itself) and
+//! the speed error against the velocity feedforward, `w - w_ff`.
+//!
 //! `F` is the chain of [`CascadeConfig::filters`] (notch, low-pass: [`crate::filter`]), the
 //! identity without one; the current reference is limited after it. A mode switch settles it
 //! on the current reference it starts from, every reset puts it at rest.
@@ -40,6 +45,7 @@ pub use config::{CascadeConfig, Tuning};
 pub use stop::Phase;
 
 use crate::bridge::{Bridge, Chopper};
+use crate::dob::{DisturbanceObserver, DobState};
 use crate::error::{ConfigError, check};
 use crate::estimate::{PllConfig, TrackingPll};
 use crate::fault::{Fault, FaultInputs, FaultMonitor, Reaction, ResidualFilter};
@@ -192,6 +198,10 @@ struct Coefficients {
     friction: Compensator,
     /// Filters on the velocity loop's output.
     filters: FilterChain,
+    /// The disturbance observer, where configured.
+    dob: Option<DisturbanceObserver>,
+    /// `N Kt`, N m/A.
+    nm_per_amp: f32,
     /// `L / h`, ohm.
     l_over_h: f32,
     /// `1 / h`, 1/s.
@@ -228,6 +238,9 @@ pub struct Cascade {
     observer: ObserverState,
     /// The velocity-loop output filters' state.
     filter: FilterChainState,
+    /// The disturbance observer's state and its estimate held between updates, N m.
+    dob: DobState,
+    disturbance: f32,
     /// Friction compensation held between velocity-loop updates, N m.
     friction: f32,
     mode: Mode,
@@ -299,6 +312,11 @@ impl Cascade {
         let friction =
             Compensator::new(&cfg.friction, h * nv as f32).map_err(|e| e.within("friction"))?;
         let filters = FilterChain::new(&cfg.filters, h * nv as f32)?;
+        let dob = cfg
+            .disturbance_observer
+            .map(|d| DisturbanceObserver::new(&d, h * nv as f32))
+            .transpose()
+            .map_err(|e| e.within("disturbance_observer"))?;
         let m = &cfg.motor;
         let winding = cfg
             .thermal
@@ -320,6 +338,8 @@ impl Cascade {
                 position_limits: cfg.faults.position_limits,
                 friction,
                 filters,
+                dob,
+                nm_per_amp: m.joint_torque_constant(),
                 l_over_h: m.inductance / h,
                 inv_h: 1.0 / h,
                 quick_stop_step: f.quick_stop_deceleration * h,
@@ -332,6 +352,8 @@ impl Cascade {
             faults,
             observer: ObserverState::default(),
             filter: FilterChainState::default(),
+            dob: DobState::default(),
+            disturbance: 0.0,
             friction: 0.0,
             mode: Mode::Disabled,
             active: Mode::Disabled,
@@ -497,6 +519,8 @@ impl Cascade {
         self.voltage = 0.0;
         self.observer = ObserverState::default();
         self.filter.reset();
+        self.dob.reset();
+        self.disturbance = 0.0;
         self.friction = 0.0;
     }
 
@@ -632,7 +656,7 @@ impl Cascade {
         let (w_lo, w_hi) = self.coef.position.output_limits();
         let (i_lo, i_hi) = self.current_limits();
         let mut torque_ff = clamp(
-            (sp.torque + self.friction) * self.coef.amps_per_nm,
+            (sp.torque + self.friction + self.disturbance) * self.coef.amps_per_nm,
             i_lo,
             i_hi,
         );
@@ -658,6 +682,8 @@ impl Cascade {
         }
         match mode {
             Mode::Position | Mode::Velocity if velocity_due => {
+                // the torque beyond the model's held over the last period: the PI's and τ̂_d
+                let tau_fb = self.loop_current * c.nm_per_amp - sp.torque - self.friction;
                 self.friction = c.friction.update(
                     &mut self.observer,
                     &CompensationInputs {
@@ -668,7 +694,14 @@ impl Cascade {
                         velocity_error: w - self.velocity_ref,
                     },
                 );
-                torque_ff = clamp((sp.torque + self.friction) * c.amps_per_nm, i_lo, i_hi);
+                if let Some(dob) = &c.dob {
+                    self.disturbance = dob.update(&mut self.dob, tau_fb, w - w_ff);
+                }
+                torque_ff = clamp(
+                    (sp.torque + self.friction + self.disturbance) * c.amps_per_nm,
+                    i_lo,
+                    i_hi,
+                );
                 let i_pi = c.velocity.update_limited(
                     &mut self.velocity,
                     self.velocity_ref,

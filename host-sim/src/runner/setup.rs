@@ -78,6 +78,7 @@ impl Setup {
             friction: None,
             thermal: None,
             filters: *j.of(&filters),
+            disturbance_observer: c.disturbance_observer_hz.map(hz),
         };
         let arm32 = Arm::from_coefficients(
             arm.coefficients().map(|x| x as f32),

@@ -277,6 +277,11 @@ pub struct Control {
     /// joints or `[shoulder, elbow]`); none by default.
     #[serde(default)]
     pub thermal: Option<PerJoint<ThermalProtection>>,
+    /// Bandwidth of a disturbance observer on each velocity loop (firmware-core's `dob`),
+    /// Hz, in `(0, 0.5 / (2 pi tick velocity_divider)]`; none by default. With the cascade
+    /// structure only (the computed-torque structure runs no velocity loop).
+    #[serde(default)]
+    pub disturbance_observer_hz: Option<f64>,
 }
 
 impl Default for Control {
@@ -291,6 +296,7 @@ impl Default for Control {
             computed_torque_bandwidth_hz: 5.0,
             pll_bandwidth: 1000.0,
             thermal: None,
+            disturbance_observer_hz: None,
         }
     }
 }
@@ -528,6 +534,15 @@ impl Scenario {
             positive(t.capacitance, "motor.thermal.capacitance")?;
             finite(t.ambient, "motor.thermal.ambient")?;
             finite(t.alpha, "motor.thermal.alpha")?;
+        }
+        if let Some(f) = self.control.disturbance_observer_hz {
+            let top = 0.5 / (std::f64::consts::TAU * s.tick * f64::from(s.velocity_divider));
+            check(
+                f.is_finite() && f > 0.0 && f <= top,
+                "control.disturbance_observer_hz",
+                num(f),
+                &format!("must be in (0, {top:.1}] Hz (0.5 / (2 pi velocity-loop period))"),
+            )?;
         }
         for j in Joint::ALL {
             if let Some(c) = self.compliance.get(j) {
