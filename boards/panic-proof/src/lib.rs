@@ -28,6 +28,7 @@
 //! | [`ArmDesign`], [`JointDesign`], [`LoopGains`] | `spec_default`, `config`, `servo`, `servo_at`, `arm_with_rotors`, `joint_inertia`; `top_speed`, `current_trip`, `hardware_trip`, `faults`; `get`, `get_mut`; [`static_model`] |
 //! | [`Cascade`] | `new`, `tick`, `sense`, `act`, `current_loop`, `set_mode`, `clear_fault`, `fault_reset`, `trip`, `quick_stop`, `stop_and_brake`, `brake`, `resume`, `mode`, `fault`, `phase`, `last_position`, `following_error_limit`, `bus_ok`, `residuals`; [`CascadeConfig::tuned`], [`CascadeConfig::spec_default`], [`Tuning::spec_default`] |
 //! | PID | [`PidCoefficients`] `new`, `update`, `update_limited`, `preload`, `sample_time`, `output_limits`; [`PidState`] `new`, `integral`, `derivative`, `reset`; [`Gains::parallel`], [`PidConfig::new`] |
+//! | filters, disturbance observer | [`FilterChain`] `new`, `update`, `settle` ([`Biquad`](firmware_core::filter::Biquad) through it); [`DisturbanceObserver`] `new`, `update` |
 //! | estimation | [`TrackingPll`] `new`, `update`, `snap`, `reset`, `position`, `velocity`, `max_bandwidth`; [`Encoder`] `new`, `update`; [`EncoderConfig::rad_per_count`]; [`ulp`], [`resolved_angle`] |
 //! | friction | [`Lugre`] `new`, `step`, `steady_state_force`, `params`, `sample_time`; [`LugreObserver`] `new`, `update`, `model`; [`LevelAdaptation`] `new`, `update`, `initial`; [`Compensator`] `new`, `update`; [`CompensationConfig`] `static_model`, `lugre`; [`StaticFriction`] `force`, `validate`; [`Stribeck`] `g`, `g_at_ratio`, `steady_state`, `validate`; [`LugreParams`] `stiff_joint`, `validate`, `passivity_margin`, `is_passive`, `max_deflection` |
 //! | faults | [`FaultMonitor`] `new`, `check`, `condition`, `latch`, `clear`, `bus_ok`, `fault`, `config`; [`ResidualFilter`] `new`, `update`, `above`, `value`, `reset`; [`armature_residual`]; [`FaultConfig::validate`], [`ResidualConfig::validate`]; [`Fault`] `code`, `from_code`, `name`, `reaction`, `reaction_elsewhere`; [`Reaction::name`]; [`TickTiming`] `new`, `start`, `end`, `period` |
@@ -66,6 +67,7 @@ use firmware_core::cogging::{CoggingCalibration, CoggingTable, STACK_BINS};
 use firmware_core::design::{
     ArmDesign, Compensation, IdealGains, JointDesign, Loop, LoopGains, static_model,
 };
+use firmware_core::dob::{DisturbanceObserver, DobConfig, DobState};
 use firmware_core::drive_state::{Control, DriveState, Refused};
 use firmware_core::error::{ConfigError, ErrorKind};
 use firmware_core::estimate::{
@@ -76,6 +78,7 @@ use firmware_core::fault::{
     Fault, FaultConfig, FaultInputs, FaultMonitor, Reaction, ResidualConfig, ResidualFilter,
     TickTiming,
 };
+use firmware_core::filter::{FilterChain, FilterChainState, FilterConfig};
 use firmware_core::friction::adaptation::{LevelAdaptation, LevelAdaptationConfig};
 use firmware_core::friction::compensation::{
     CompensationConfig, CompensationInputs, Compensator, ErrorSource, VelocitySource,
@@ -446,6 +449,31 @@ fn fault_config(o: &mut Opaque) -> FaultConfig {
     black_box(f)
 }
 
+/// An opaque filter: a notch or a low-pass near a velocity loop's frequencies.
+fn filter_config(o: &mut Opaque) -> FilterConfig {
+    if o.one_in(2) {
+        FilterConfig::Notch {
+            frequency: o.near(300.0, 290.0),
+            width: o.near(100.0, 99.0),
+            depth: o.near(20.0, 18.0),
+        }
+    } else {
+        FilterConfig::LowPass {
+            frequency: o.near(500.0, 490.0),
+            q: o.near(1.0, 0.9),
+        }
+    }
+}
+
+/// An opaque disturbance-observer configuration.
+fn dob_config(o: &mut Opaque) -> DobConfig {
+    DobConfig {
+        inertia: o.near(1.0, 0.9),
+        bandwidth: o.near(200.0, 190.0),
+        limit: o.near(20.0, 19.0),
+    }
+}
+
 /// An opaque cascade configuration: the SPEC axis or a designed joint's, with every
 /// compensation.
 fn cascade_config(o: &mut Opaque) -> CascadeConfig {
@@ -490,6 +518,8 @@ fn cascade_config(o: &mut Opaque) -> CascadeConfig {
     ];
     cfg.friction = o.pick(all);
     cfg.thermal = o.maybe(thermal_config);
+    cfg.filters = [o.maybe(filter_config), o.maybe(filter_config)];
+    cfg.disturbance_observer = o.maybe(dob_config);
     // phases up to their dividers (those at a divider are refused at construction)
     let up_to = |o: &mut Opaque, n: u32| o.u32().checked_rem(n.saturating_add(1)).unwrap_or(0);
     cfg.phases = LoopPhases {
@@ -550,6 +580,8 @@ pub struct Harness {
     seq: u32,
     pid: Option<(PidCoefficients, PidState)>,
     pll: Option<TrackingPll>,
+    biquad: Option<(FilterChain, FilterChainState)>,
+    dob: Option<(DisturbanceObserver, DobState)>,
     encoder: Option<Encoder>,
     lugre: Option<(Lugre, LugreState)>,
     observer: Option<(LugreObserver, ObserverState)>,
@@ -600,6 +632,8 @@ impl Harness {
             seq: 0,
             pid: None,
             pll: None,
+            biquad: None,
+            dob: None,
             encoder: None,
             lugre: None,
             observer: None,
@@ -1107,6 +1141,36 @@ impl Harness {
                 c.sample_time(),
                 c.output_limits(),
             ));
+        }
+
+        if rebuild(o, self.biquad.is_none()) {
+            let cfg = black_box([o.maybe(filter_config), o.maybe(filter_config)]);
+            self.biquad = FilterChain::new(&cfg, o.near(200e-6, 1e-4))
+                .map_err(keep)
+                .ok()
+                .map(|f| (f, FilterChainState::default()));
+        }
+        if let Some((f, s)) = &mut self.biquad {
+            keep(f.update(s, o.f32(1e3)));
+            if o.one_in(64) {
+                f.settle(s, o.f32(1e3));
+            }
+            if o.one_in(64) {
+                s.reset();
+            }
+        }
+        if rebuild(o, self.dob.is_none()) {
+            let cfg = black_box(dob_config(o));
+            self.dob = DisturbanceObserver::new(&cfg, o.near(200e-6, 1e-4))
+                .map_err(keep)
+                .ok()
+                .map(|d| (d, DobState::default()));
+        }
+        if let Some((d, s)) = &mut self.dob {
+            keep(d.update(s, o.f32(1e3), o.f32(1e3)));
+            if o.one_in(64) {
+                s.reset();
+            }
         }
 
         if rebuild(o, self.pll.is_none()) {
