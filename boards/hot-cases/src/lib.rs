@@ -21,7 +21,9 @@ use firmware_core::arm::Arm;
 use firmware_core::arm::computed_torque::{ComputedTorque, JointReference};
 use firmware_core::cascade::{Cascade, CascadeConfig, Command, Measurement, Mode, Setpoint};
 use firmware_core::cogging::CoggingTable;
+use firmware_core::dob::DobConfig;
 use firmware_core::fault::{FaultInputs, FaultMonitor};
+use firmware_core::filter::FilterConfig;
 use firmware_core::friction::compensation::CompensationConfig;
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::friction::observer::{LugreObserver, ObserverConfig, ObserverState};
@@ -58,6 +60,10 @@ pub struct Bench {
     reference: TickReference,
     /// The axis as constructed (each cascade call starts from a copy of it).
     template: Cascade,
+    /// The same axis with a notch and a low-pass on its velocity loop's output and a
+    /// disturbance observer ([`Bench::filtered_tick`]), and its constructed state.
+    filtered: Cascade,
+    filtered_template: Cascade,
     cogging: CoggingTable<COGGING_BINS>,
     motor_id: MotorId,
     /// The identification one tick before: a settle tick, a step tick, a window's close (its
@@ -126,6 +132,27 @@ impl Bench {
         cfg.friction = CompensationConfig::lugre(params, 10.0);
         let mut axis = Cascade::new(&cfg).map_err(|_| 1u32)?;
         axis.set_mode(Mode::Position).map_err(|_| 2u32)?;
+        let filtered_cfg = CascadeConfig {
+            filters: [
+                Some(FilterConfig::Notch {
+                    frequency: 300.0,
+                    width: 100.0,
+                    depth: 20.0,
+                }),
+                Some(FilterConfig::LowPass {
+                    frequency: 1000.0,
+                    q: core::f32::consts::FRAC_1_SQRT_2,
+                }),
+            ],
+            disturbance_observer: Some(DobConfig {
+                inertia: cfg.motor.reflected_inertia(),
+                bandwidth: 1000.0,
+                limit: 100.0,
+            }),
+            ..cfg
+        };
+        let mut filtered = Cascade::new(&filtered_cfg).map_err(|_| 11u32)?;
+        filtered.set_mode(Mode::Position).map_err(|_| 12u32)?;
         let observer = LugreObserver::new(
             &ObserverConfig {
                 params,
@@ -154,6 +181,8 @@ impl Bench {
         Ok(Self {
             template: axis,
             axis,
+            filtered_template: filtered,
+            filtered,
             observer,
             observer_state: ObserverState::default(),
             ct,
@@ -180,6 +209,21 @@ impl Bench {
     pub fn cascade_tick(&mut self, case: u32) {
         let (m, sp) = measurement(case);
         let c: Command = self.axis.tick(&m, &sp);
+        self.sink += c.duty;
+    }
+
+    /// Restore the filtered axis to its constructed state (measured separately, to subtract).
+    #[inline(always)]
+    pub fn reset_filtered(&mut self) {
+        self.filtered = self.filtered_template;
+    }
+
+    /// One `Cascade::tick` of the axis with the two velocity-output filters and the
+    /// disturbance observer: after [`Bench::reset_filtered`] all three loops run.
+    #[inline(always)]
+    pub fn filtered_tick(&mut self, case: u32) {
+        let (m, sp) = measurement(case);
+        let c: Command = self.filtered.tick(&m, &sp);
         self.sink += c.duty;
     }
 

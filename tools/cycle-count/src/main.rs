@@ -307,6 +307,13 @@ fn run(elf_path: &str, v6m: bool) -> Result<Value, String> {
         let current = emu.call(sym("bench_cascade_tick")?, arg)?;
         push("cascade_tick_full", case, full, base);
         push("cascade_tick_current_only", case, current, base);
+        emu.call(sym("bench_reset_filtered")?, 0)?;
+        push(
+            "cascade_tick_full_filters_dob",
+            case,
+            emu.call(sym("bench_filtered_tick")?, arg)?,
+            base,
+        );
         push(
             "current_loop_step",
             case,

@@ -66,6 +66,15 @@ pub extern "C" fn bench_reset_axis() {
     }
 }
 
+/// Restore the filtered axis to its constructed state.
+#[unsafe(no_mangle)]
+#[inline(never)]
+pub extern "C" fn bench_reset_filtered() {
+    if let Some(b) = bench() {
+        b.reset_filtered();
+    }
+}
+
 macro_rules! entries {
     ($($(#[$doc:meta])* $name:ident => $method:ident;)*) => {
         $(
@@ -89,6 +98,8 @@ entries! {
     bench_cascade_tick => cascade_tick;
     /// The current loop alone.
     bench_current_loop => current_loop;
+    /// One tick of the axis with velocity-output filters and a disturbance observer.
+    bench_filtered_tick => filtered_tick;
     /// One LuGre observer update.
     bench_lugre_observer => lugre_observer;
     /// One computed-torque evaluation.
@@ -201,6 +212,8 @@ fn main() -> ! {
         bench_cascade_tick(case);
         bench_cascade_tick(case);
         bench_current_loop(case);
+        bench_reset_filtered();
+        bench_filtered_tick(case);
         bench_lugre_observer(case);
         bench_computed_torque(case);
         bench_fault_monitor(case);
