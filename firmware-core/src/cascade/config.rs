@@ -1,7 +1,9 @@
 //! The cascade's configuration and the loop-shaping design of its gains
 //! ([`CascadeConfig::tuned`]).
 
+use crate::dob::DobConfig;
 use crate::fault::FaultConfig;
+use crate::filter::{FilterConfig, MAX_FILTERS};
 use crate::motor::MotorParams;
 use crate::pid::{AntiWindup, Gains, PidConfig};
 use crate::schedule::LoopPhases;
@@ -49,6 +51,17 @@ pub struct CascadeConfig {
     /// protection.
     #[cfg_attr(feature = "serde", serde(default))]
     pub thermal: Option<ThermalConfig>,
+    /// Filters on the velocity loop's output, the current reference before its limit
+    /// ([`crate::filter`], run in series at the velocity-loop rate, designed for its sample
+    /// time `velocity_divider · tick_period`): e.g. a notch on a gearbox resonance. `None`
+    /// slots pass; all `None` by default.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub filters: [Option<FilterConfig>; MAX_FILTERS],
+    /// A disturbance observer on the velocity loop ([`crate::dob`], at its rate), its
+    /// estimate added to the torque feedforward beside (or instead of) the friction
+    /// compensation; `None` by default.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub disturbance_observer: Option<DobConfig>,
 }
 
 /// Loop bandwidths and limits from which [`CascadeConfig::tuned`] derives the gains.
@@ -139,6 +152,8 @@ impl CascadeConfig {
             faults,
             friction: CompensationConfig::None,
             thermal: None,
+            filters: [None; MAX_FILTERS],
+            disturbance_observer: None,
         }
     }
 

@@ -2,10 +2,19 @@
 //!
 //! ```text
 //! position PID  (every Np ticks):  w_ref = PID_p(q_ref - q) + w_ff                  rad/s
-//! velocity PI   (every Nv ticks):  i_ref = PI_v(w_ref - w) + tau_ff / (N Kt)        A
+//! velocity PI   (every Nv ticks):  i_ref = F(PI_v(w_ref - w) + tau_ff / (N Kt))     A
 //! current PI    (every tick):      u     = PI_i(i_ref - i) + R i_ref + Ke N w       V
 //! duty = sat(u, ±duty_max V_bus) / V_bus
 //! ```
+//!
+//! With a [`CascadeConfig::disturbance_observer`], `tau_ff` also carries its estimate
+//! `τ̂_d` ([`crate::dob`]), fed by the torque beyond the model feedforward `tau_ff` held over
+//! the last velocity period (`N Kt i_loop - τ_model - F̂`: the PI's part and `τ̂_d` itself) and
+//! the speed error against the velocity feedforward, `w - w_ff`.
+//!
+//! `F` is the chain of [`CascadeConfig::filters`] (notch, low-pass: [`crate::filter`]), the
+//! identity without one; the current reference is limited after it. A mode switch settles it
+//! on the current reference it starts from, every reset puts it at rest.
 //!
 //! The loop limits are the loops' output limits: `position_loop.output_limits` is the velocity
 //! limit, `velocity_loop.output_limits` the current limit and `current_loop.output_limits` the
@@ -36,9 +45,11 @@ pub use config::{CascadeConfig, Tuning};
 pub use stop::Phase;
 
 use crate::bridge::{Bridge, Chopper};
+use crate::dob::{DisturbanceObserver, DobState};
 use crate::error::{ConfigError, check};
 use crate::estimate::{PllConfig, TrackingPll};
 use crate::fault::{Fault, FaultInputs, FaultMonitor, Reaction, ResidualFilter};
+use crate::filter::{FilterChain, FilterChainState};
 use crate::friction::compensation::{CompensationInputs, Compensator};
 use crate::friction::observer::ObserverState;
 use crate::math::clamp;
@@ -185,6 +196,12 @@ struct Coefficients {
     duty_max: f32,
     position_limits: (f32, f32),
     friction: Compensator,
+    /// Filters on the velocity loop's output.
+    filters: FilterChain,
+    /// The disturbance observer, where configured.
+    dob: Option<DisturbanceObserver>,
+    /// `N Kt`, N m/A.
+    nm_per_amp: f32,
     /// `L / h`, ohm.
     l_over_h: f32,
     /// `1 / h`, 1/s.
@@ -219,6 +236,11 @@ pub struct Cascade {
     pll: TrackingPll,
     faults: FaultMonitor,
     observer: ObserverState,
+    /// The velocity-loop output filters' state.
+    filter: FilterChainState,
+    /// The disturbance observer's state and its estimate held between updates, N m.
+    dob: DobState,
+    disturbance: f32,
     /// Friction compensation held between velocity-loop updates, N m.
     friction: f32,
     mode: Mode,
@@ -289,6 +311,12 @@ impl Cascade {
         let faults = FaultMonitor::new(&cfg.faults).map_err(|e| e.within("faults"))?;
         let friction =
             Compensator::new(&cfg.friction, h * nv as f32).map_err(|e| e.within("friction"))?;
+        let filters = FilterChain::new(&cfg.filters, h * nv as f32)?;
+        let dob = cfg
+            .disturbance_observer
+            .map(|d| DisturbanceObserver::new(&d, h * nv as f32))
+            .transpose()
+            .map_err(|e| e.within("disturbance_observer"))?;
         let m = &cfg.motor;
         let winding = cfg
             .thermal
@@ -309,6 +337,9 @@ impl Cascade {
                 duty_max,
                 position_limits: cfg.faults.position_limits,
                 friction,
+                filters,
+                dob,
+                nm_per_amp: m.joint_torque_constant(),
                 l_over_h: m.inductance / h,
                 inv_h: 1.0 / h,
                 quick_stop_step: f.quick_stop_deceleration * h,
@@ -320,6 +351,9 @@ impl Cascade {
             pll,
             faults,
             observer: ObserverState::default(),
+            filter: FilterChainState::default(),
+            dob: DobState::default(),
+            disturbance: 0.0,
             friction: 0.0,
             mode: Mode::Disabled,
             active: Mode::Disabled,
@@ -484,6 +518,9 @@ impl Cascade {
         self.velocity_ref = 0.0;
         self.voltage = 0.0;
         self.observer = ObserverState::default();
+        self.filter.reset();
+        self.dob.reset();
+        self.disturbance = 0.0;
         self.friction = 0.0;
     }
 
@@ -619,13 +656,16 @@ impl Cascade {
         let (w_lo, w_hi) = self.coef.position.output_limits();
         let (i_lo, i_hi) = self.current_limits();
         let mut torque_ff = clamp(
-            (sp.torque + self.friction) * self.coef.amps_per_nm,
+            (sp.torque + self.friction + self.disturbance) * self.coef.amps_per_nm,
             i_lo,
             i_hi,
         );
         let w_ff = clamp(sp.velocity, w_lo, w_hi);
         if mode != self.active {
             self.transfer(mode, m, q_ref, w_ff, torque_ff, w);
+            self.coef
+                .filters
+                .settle(&mut self.filter, self.loop_current);
         }
         // borrowed, not copied: the coefficients are a few hundred bytes
         let c = &self.coef;
@@ -642,6 +682,8 @@ impl Cascade {
         }
         match mode {
             Mode::Position | Mode::Velocity if velocity_due => {
+                // the torque beyond the model's held over the last period: the PI's and τ̂_d
+                let tau_fb = self.loop_current * c.nm_per_amp - sp.torque - self.friction;
                 self.friction = c.friction.update(
                     &mut self.observer,
                     &CompensationInputs {
@@ -652,14 +694,23 @@ impl Cascade {
                         velocity_error: w - self.velocity_ref,
                     },
                 );
-                torque_ff = clamp((sp.torque + self.friction) * c.amps_per_nm, i_lo, i_hi);
-                self.loop_current = c.velocity.update_limited(
+                if let Some(dob) = &c.dob {
+                    self.disturbance = dob.update(&mut self.dob, tau_fb, w - w_ff);
+                }
+                torque_ff = clamp(
+                    (sp.torque + self.friction + self.disturbance) * c.amps_per_nm,
+                    i_lo,
+                    i_hi,
+                );
+                let i_pi = c.velocity.update_limited(
                     &mut self.velocity,
                     self.velocity_ref,
                     w,
                     torque_ff,
                     (i_lo, i_hi),
                 );
+                // limited again below, with the feedforward (a notch's transient may overshoot)
+                self.loop_current = c.filters.update(&mut self.filter, i_pi);
             }
             Mode::Current => self.loop_current = clamp(sp.current, i_lo, i_hi),
             _ => {}

@@ -53,6 +53,13 @@ impl Setup {
         let tau = std::f64::consts::TAU;
         let c = &sc.control;
         let hz = |f: f64| (tau * f) as f32;
+        let velocity_period = sc.simulation.tick * f64::from(sc.simulation.velocity_divider);
+        let filters =
+            Joint::ALL.map(|j| crate::scenario::joint_filters(&sc.filters, j, velocity_period));
+        let filters = match filters {
+            [Ok(a), Ok(b)] => [a, b],
+            [Err(e), _] | [_, Err(e)] => return Err(e),
+        };
         let joint = |j: Joint| JointDesign {
             motor: *j.of(&motors),
             bus_voltage: sc.motor.bus_voltage as f32,
@@ -72,6 +79,8 @@ impl Setup {
             encoder_counts: sc.sensors.encoder_counts.get(j),
             friction: None,
             thermal: None,
+            filters: *j.of(&filters),
+            disturbance_observer: c.disturbance_observer_hz.map(hz),
         };
         let arm32 = Arm::from_coefficients(
             arm.coefficients().map(|x| x as f32),
@@ -150,6 +159,7 @@ impl Setup {
                 cogging: sc.motor.cogging.map(|c| c.get(j)),
                 thermal: sc.motor.thermal.map(|t| t.get(j)),
                 hard_stop: None,
+                compliance: sc.compliance.get(j),
             }),
             truth_friction: truth,
             reference,

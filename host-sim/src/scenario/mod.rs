@@ -9,6 +9,7 @@
 
 mod anticogging;
 mod faults;
+mod filters;
 mod friction;
 mod motor;
 mod per_joint;
@@ -21,6 +22,7 @@ use serde::{Deserialize, Serialize};
 
 pub use anticogging::Anticogging;
 pub use faults::{CommandName, FaultInjection, HostCommand};
+pub use filters::{Filter, joint_filters};
 pub use friction::{Adaptation, CompensationKind, Friction, FrictionSet, IdentifiedFriction};
 pub use motor::{IdentifiedMotor, IdentifiedMotors, Motor};
 pub use per_joint::{PerJoint, joint_index};
@@ -67,6 +69,14 @@ pub struct Scenario {
     /// Hand-set (or tuned) gains replacing the bandwidth-derived ones of one loop.
     #[serde(default)]
     pub gains: Vec<GainOverride>,
+    /// Filters on the drives' velocity-loop outputs (`[[filters]]`: notch, low-pass); none
+    /// by default.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub filters: Vec<Filter>,
+    /// Gearbox compliance per joint (`[compliance]`, the plant's two-mass model); rigid
+    /// joints by default.
+    #[serde(default)]
+    pub compliance: GearCompliance,
     /// The drives' anticogging tables (`servo-sim calibrate-cogging`); none by default.
     #[serde(default, skip_serializing_if = "Anticogging::is_empty")]
     pub anticogging: Anticogging,
@@ -106,6 +116,33 @@ pub struct GainOverride {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub setpoint_weight: Option<f64>,
 }
+
+/// `[compliance]`: the plant's gearbox compliance per joint (SPEC section 8), e.g.
+/// `shoulder = { stiffness = 3e4, damping = 30 }` (N m/rad and N m s/rad at the joint); a
+/// joint not named is rigid. The drive's encoder stays on the motor side.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct GearCompliance {
+    /// The shoulder's gearbox.
+    pub shoulder: Option<crate::plant::arm_plant::Compliance>,
+    /// The elbow's gearbox.
+    pub elbow: Option<crate::plant::arm_plant::Compliance>,
+}
+
+impl GearCompliance {
+    /// Joint `j`'s compliance.
+    pub const fn get(&self, j: Joint) -> Option<crate::plant::arm_plant::Compliance> {
+        match j {
+            Joint::Shoulder => self.shoulder,
+            Joint::Elbow => self.elbow,
+        }
+    }
+}
+
+/// Largest gearbox stiffness, N m/rad (10x a stiff harmonic drive; the plant substeps for it).
+pub const MAX_GEAR_STIFFNESS: f64 = 1e7;
+/// Largest gearbox damping, N m s/rad.
+pub const MAX_GEAR_DAMPING: f64 = 1e5;
 
 fn default_name() -> String {
     "unnamed".into()
@@ -240,6 +277,11 @@ pub struct Control {
     /// joints or `[shoulder, elbow]`); none by default.
     #[serde(default)]
     pub thermal: Option<PerJoint<ThermalProtection>>,
+    /// Bandwidth of a disturbance observer on each velocity loop (firmware-core's `dob`),
+    /// Hz, in `(0, 0.5 / (2 pi tick velocity_divider)]`; none by default. With the cascade
+    /// structure only (the computed-torque structure runs no velocity loop).
+    #[serde(default)]
+    pub disturbance_observer_hz: Option<f64>,
 }
 
 impl Default for Control {
@@ -254,6 +296,7 @@ impl Default for Control {
             computed_torque_bandwidth_hz: 5.0,
             pll_bandwidth: 1000.0,
             thermal: None,
+            disturbance_observer_hz: None,
         }
     }
 }
@@ -491,6 +534,34 @@ impl Scenario {
             positive(t.capacitance, "motor.thermal.capacitance")?;
             finite(t.ambient, "motor.thermal.ambient")?;
             finite(t.alpha, "motor.thermal.alpha")?;
+        }
+        if let Some(f) = self.control.disturbance_observer_hz {
+            let top = 0.5 / (std::f64::consts::TAU * s.tick * f64::from(s.velocity_divider));
+            check(
+                f.is_finite() && f > 0.0 && f <= top,
+                "control.disturbance_observer_hz",
+                num(f),
+                &format!("must be in (0, {top:.1}] Hz (0.5 / (2 pi velocity-loop period))"),
+            )?;
+        }
+        for j in Joint::ALL {
+            if let Some(c) = self.compliance.get(j) {
+                let field = |f: &str| format!("compliance.{j}.{f}");
+                check(
+                    c.stiffness.is_finite()
+                        && c.stiffness > 0.0
+                        && c.stiffness <= MAX_GEAR_STIFFNESS,
+                    &field("stiffness"),
+                    num(c.stiffness),
+                    &format!("must be in (0, {MAX_GEAR_STIFFNESS:e}] N m/rad"),
+                )?;
+                check(
+                    c.damping.is_finite() && c.damping >= 0.0 && c.damping <= MAX_GEAR_DAMPING,
+                    &field("damping"),
+                    num(c.damping),
+                    &format!("must be in [0, {MAX_GEAR_DAMPING:e}] N m s/rad"),
+                )?;
+            }
         }
         for (k, c) in self.commands.iter().enumerate() {
             check(
