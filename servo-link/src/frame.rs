@@ -15,7 +15,7 @@
 //! 149 of 9 million corrupted frames were measured). Among the standard 32-bit polynomials,
 //! Castagnoli's keeps Hamming distance 6 (every error of up to 5 bits detected) for codewords up
 //! to 5243 data bits (Koopman, "32-Bit Cyclic Redundancy Codes for Internet Applications",
-//! DSN 2002), which covers the longest frame here (`4 + 384` bytes = 3104 bits); the IEEE 802.3
+//! DSN 2002), which covers the longest frame here (`4 + 512` bytes = 4128 bits); the IEEE 802.3
 //! polynomial (CRC-32/ISO-HDLC) drops to distance 5 above 268 data bits, i.e. already for the
 //! longest measurement frame. The `integrity` test checks this from the CRCs' syndromes:
 //! distance 6 at the longest measurement and command frames (where ISO-HDLC has undetected
@@ -43,7 +43,7 @@ pub const HEADER: usize = 5;
 /// Bytes after the payload: the CRC-32C.
 pub const TRAILER: usize = 4;
 /// Largest payload of any kind, bytes.
-pub const MAX_PAYLOAD: usize = 384;
+pub const MAX_PAYLOAD: usize = 512;
 /// Largest frame, bytes.
 pub const MAX_FRAME: usize = HEADER + MAX_PAYLOAD + TRAILER;
 

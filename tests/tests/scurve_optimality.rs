@@ -9,8 +9,8 @@
 //! `p_N` the target. It knows nothing of the planner's structure (no segments, no peak velocity).
 //! Its optimum differs from the continuous one by the grid: a switch of the jerk between grid
 //! points is approximated by an intermediate jerk over one step, and `|v| <= V` is held only
-//! on the grid; with `N = 240` both are well under the 1 % the issue asks for (the five cases
-//! measured within 0.5 %).
+//! on the grid; with `N = 240` both are well under the 1 % the issue asks for (the seven cases
+//! measured within 0.04 %, the program above the planner in each).
 
 use firmware_core::trajectory::scurve::{Limits, MotionState, Profile};
 use microlp::{ComparisonOp, OptimizationDirection, Problem};
