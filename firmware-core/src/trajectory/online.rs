@@ -12,7 +12,7 @@
 //! let l = Limits::new(1.0f32, 4.0, 40.0).unwrap();
 //! let mut g = Online::new([l, l], [0.0, 0.0], true).unwrap();
 //! g.retarget([1.0, 0.25]).unwrap();
-//! let mut t = 0.0;
+//! let mut t = 0.0f32;
 //! while !g.done() && t < 10.0 {
 //!     g.advance(1e-3);
 //!     t += 1e-3;

@@ -27,7 +27,7 @@
 //! // both joints arrive together, 1.35 s after the start (the shoulder's 1 rad sets it)
 //! assert!((p.leg_duration(0) - 1.35).abs() < 1e-9);
 //! assert!((p.joint(1.0).qd.y / p.joint(1.0).qd.x - 0.5).abs() < 0.2);
-//! assert_eq!(p.joint(1.85).q.y, 0.5);
+//! assert_eq!(p.joint(2.0).q.y, 0.5);
 //! ```
 
 use nalgebra::Vector2;

@@ -30,8 +30,9 @@
 //! use firmware_core::trajectory::scurve::{Limits, MotionState, Profile};
 //! let l = Limits::new(1.0f64, 2.0, 10.0).unwrap();
 //! let p = Profile::plan(&MotionState::rest(0.0), 3.0, &l).unwrap();
-//! // rest to rest over 3 rad: accelerate to V in V/A + A/J = 0.7 s (0.7 rad), cruise 1.6 s
-//! assert!((p.duration() - (2.0 * 0.7 + 1.6)).abs() < 1e-9);
+//! // rest to rest over 3 rad: accelerate to V in V/A + A/J = 0.7 s, brake as long; the two
+//! // cover V 0.7 = 0.7 rad, the cruise the other 2.3 rad in 2.3 s
+//! assert!((p.duration() - (2.0 * 0.7 + 2.3)).abs() < 1e-9);
 //! assert!((p.sample(1.5).velocity - 1.0).abs() < 1e-9);
 //! assert_eq!(p.sample(5.0).position, 3.0);
 //! ```
