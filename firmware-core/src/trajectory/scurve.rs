@@ -278,7 +278,7 @@ impl<T: ArmScalar> Profile<T> {
         // touch, and D is not monotone over them. The search takes the peaks outside that
         // band, on whichever side reaches Δ; only a Δ between the band's two ends (where no
         // peak outside it reaches) is searched inside it: a valid profile, not the quickest
-        // (measured up to 14 % longer than the optimum; the README says where).
+        // (measured up to 24 % longer than the optimum; the README's Motion section says where).
         let stop = start.stop_velocity(limits).max(-v).min(v);
         let (band_lo, band_hi) = (stop.min(T::zero()), stop.max(T::zero()));
         let (lo, hi) = if delta <= through(start, band_lo, limits).1 {
