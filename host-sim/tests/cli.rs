@@ -227,6 +227,14 @@ fn bad_scenario_names_field_and_value_exits_2_and_writes_nothing() {
             good.replace("current_range = 40.0", "current_range = 25.0"),
             "sensors.current_range = 25: must exceed the instant over-current trip",
         ),
+        // the default structure is computed torque: no velocity loop for an observer to act on
+        (
+            good.replace(
+                "pll_bandwidth = 1000.0",
+                "pll_bandwidth = 1000.0\ndisturbance_observer_hz = 10.0",
+            ),
+            "control.disturbance_observer_hz = 10: only with structure = \"cascade\"",
+        ),
     ] {
         let f = d.join("bad.toml");
         std::fs::write(&f, bad).unwrap();

@@ -279,7 +279,7 @@ pub struct Control {
     pub thermal: Option<PerJoint<ThermalProtection>>,
     /// Bandwidth of a disturbance observer on each velocity loop (firmware-core's `dob`),
     /// Hz, in `(0, 0.5 / (2 pi tick velocity_divider)]`; none by default. With the cascade
-    /// structure only (the computed-torque structure runs no velocity loop).
+    /// structure only (the computed-torque structure runs no velocity loop: refused there).
     #[serde(default)]
     pub disturbance_observer_hz: Option<f64>,
 }
@@ -542,6 +542,25 @@ impl Scenario {
                 "control.disturbance_observer_hz",
                 num(f),
                 &format!("must be in (0, {top:.1}] Hz (0.5 / (2 pi velocity-loop period))"),
+            )?;
+        }
+        // the filters sit on the velocity loop's output and the observer on the velocity loop:
+        // computed torque runs the drives' current loops only, where neither would act
+        if self.control.structure == Structure::ComputedTorque {
+            if let Some(f) = self.control.disturbance_observer_hz {
+                check(
+                    false,
+                    "control.disturbance_observer_hz",
+                    num(f),
+                    "only with structure = \"cascade\" (computed torque runs no velocity loop)",
+                )?;
+            }
+            check(
+                self.filters.is_empty(),
+                "filters",
+                format!("{} filter(s)", self.filters.len()),
+                "only with structure = \"cascade\" (they filter the velocity loop's output, \
+                 which computed torque does not run)",
             )?;
         }
         for j in Joint::ALL {
