@@ -249,14 +249,14 @@ proptest! {
         l in limits(),
         targets in prop::collection::vec((-3.0f64..3.0, -3.0f64..3.0, 0.0f64..1.0), 1..5),
     ) {
-        let mut g = Online::new([l, l], [0.0, 0.0], false).unwrap();
+        let mut g = Online::new([l, l], [0.0, 0.0], false, H).unwrap();
         let tol = 1.0 + 1e-6;
         let mut last = g.state();
         for (t0, t1, when) in &targets {
             g.retarget([*t0, *t1]).unwrap();
             let steps = ((when * g.duration()) / H).ceil() as usize + 1;
             for _ in 0..steps.min(200_000) {
-                g.advance(H);
+                g.advance();
                 let now = g.state();
                 for (s, b) in now.iter().zip(&last) {
                     prop_assert!(s.velocity.abs() <= l.velocity * tol + 1e-12);
@@ -270,7 +270,7 @@ proptest! {
         let (t0, t1, _) = targets[targets.len() - 1];
         let mut n = 0;
         while !g.done() && n < 1_000_000 {
-            g.advance(H);
+            g.advance();
             n += 1;
         }
         prop_assert!(g.done());
@@ -328,13 +328,60 @@ proptest! {
             prop_assert!(s.velocity.abs() <= l32.velocity * tol);
             prop_assert!(s.acceleration.abs() <= l32.acceleration * tol);
         }
-        prop_assert_eq!(prof.sample(prof.duration()).position, target);
+        // just before the end (8 ulp of the duration; the jerk-limited motion left in that
+        // time is below 1e-15 rad): at the target within the f32 planning residual
+        let near = prof.sample(prof.duration() * (1.0 - 1e-6));
+        let miss = (near.position - target).abs();
+        prop_assert!(miss <= 2e-5 * (1.0 + target.abs()), "{miss} rad short of {target}");
+    }
+
+    /// Re-targets at random times in f32 at a drive's 50 µs tick: within the limits (f32
+    /// rounding), continuous, and at the last target when done.
+    #[test]
+    fn in_f32_retargets_keep_the_limits(
+        l in limits(),
+        targets in prop::collection::vec((-3.0f32..3.0, -3.0f32..3.0, 0.0f32..1.0), 1..4),
+    ) {
+        let l32 = Limits::new(l.velocity as f32, l.acceleration as f32, l.jerk as f32).unwrap();
+        let h = 50e-6f32;
+        let mut g = Online::new([l32, l32], [0.0, 0.0], true, h).unwrap();
+        let tol = 1.0 + 1e-4;
+        let mut last = g.state();
+        for (t0, t1, when) in &targets {
+            g.retarget([*t0, *t1]).unwrap();
+            let steps = ((when * g.duration()) / h).ceil() as usize + 1;
+            for _ in 0..steps.min(400_000) {
+                g.advance();
+                let now = g.state();
+                // a tick's time is k h rounded to f32: h within 2 ulp of the time into the move
+                let dt = h + 2.0 * g.elapsed() * f32::EPSILON;
+                for (s, b) in now.iter().zip(&last) {
+                    prop_assert!(s.velocity.abs() <= l32.velocity * tol);
+                    prop_assert!(s.acceleration.abs() <= l32.acceleration * tol);
+                    prop_assert!((s.acceleration - b.acceleration).abs() <= l32.jerk * dt * tol + 1e-4 * l32.acceleration);
+                    prop_assert!((s.position - b.position).abs() <= l32.velocity * dt * tol + 1e-5);
+                }
+                last = now;
+            }
+        }
+        let (t0, t1, _) = targets[targets.len() - 1];
+        let mut n = 0;
+        while !g.done() && n < 4_000_000 {
+            g.advance();
+            n += 1;
+        }
+        prop_assert!(g.done());
+        prop_assert_eq!((g.reference().q.x, g.reference().q.y), (t0, t1));
+        // the tick count's time: k h to f32 rounding, not a sum drifting with k
+        prop_assert!((g.elapsed() - g.duration()).abs() <= h);
     }
 }
 
-/// How often a synchronised profile misses its duration (arrives early, the start's
+/// How often a synchronised profile misses its duration (arrives early: the start's
 /// acceleration carrying its velocity past zero towards a target the family cannot stretch
-/// to): 20 000 random starts, limits and targets, counted. Measured 8 of 20 000 (seed 1).
+/// to, or a braking start given a duration between its fastest profile and the quickest
+/// through a peak): 20 000 random starts, limits and targets, counted. Measured 12 of 20 000
+/// (seed 1), bound 1 in 1000.
 #[test]
 fn synchronisation_misses_are_rare() {
     use proptest::strategy::ValueTree;

@@ -9,8 +9,9 @@
 //! `p_N` the target. It knows nothing of the planner's structure (no segments, no peak velocity).
 //! Its optimum differs from the continuous one by the grid: a switch of the jerk between grid
 //! points is approximated by an intermediate jerk over one step, and `|v| <= V` is held only
-//! on the grid; with `N = 240` both are well under the 1 % the issue asks for (the seven cases
-//! measured within 0.04 %, the program above the planner in each).
+//! on the grid; with `N = 240` both are well under the 1 % the issue asks for (the ten cases
+//! measured within 0.04 %, the program above the planner in each). A random sample of
+//! states checks the same within 0.5 %.
 
 use firmware_core::trajectory::scurve::{Limits, MotionState, Profile};
 use microlp::{ComparisonOp, OptimizationDirection, Problem};
@@ -89,6 +90,11 @@ fn general_states_take_the_time_optimal_duration() {
         ((0.0, 0.3, 1.9), 0.4),   // a limit-high acceleration towards a near target
         ((0.0, 0.3, 1.9), 0.19),  // the same, the target just past where braking at once ends
         ((0.0, 0.3, 1.9), 0.23),
+        // braking starts to a target between the quickest stop's end and the end of the stop
+        // through v_stop: the acceleration rises towards zero and falls again
+        ((0.0, 0.8, -1.5), 0.2),
+        ((0.0, -0.6, 1.0), -0.15),
+        ((0.0, 0.95, -1.9), 0.28),
     ];
     for ((p, v, a), target) in cases {
         let st = MotionState {
@@ -107,5 +113,30 @@ fn general_states_take_the_time_optimal_duration() {
             plan > lp * 0.999,
             "the planner is faster than the limits allow: {plan} vs {lp}"
         );
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig {
+        cases: 100,
+        ..proptest::prelude::ProptestConfig::default()
+    })]
+
+    /// Random admissible states and targets under the limits above: no motion 0.5 % shorter
+    /// than the planner's exists, and one 0.3 % longer does (the grid's own error is under
+    /// 0.04 %, the seven cases above). The planner's former gap (a braking start towards a
+    /// target between its two stop points, up to 24 % slow) was 21 of 1500 such draws.
+    #[test]
+    fn random_states_take_the_time_optimal_duration(
+        v in -1.0f64..1.0,
+        a in -2.0f64..2.0,
+        target in -1.5f64..1.5,
+    ) {
+        let l = Limits::new(1.0, 2.0, 10.0).unwrap();
+        let st = MotionState { position: 0.0, velocity: v, acceleration: a };
+        proptest::prop_assume!(st.admissible(&l));
+        let plan = Profile::plan(&st, target, &l).unwrap().duration();
+        proptest::prop_assert!(!feasible(&st, target, &l, 0.995 * plan), "{plan} s is slow");
+        proptest::prop_assert!(feasible(&st, target, &l, 1.003 * plan), "{plan} s breaks a limit");
     }
 }

@@ -34,7 +34,7 @@
 //! | faults | [`FaultMonitor`] `new`, `check`, `condition`, `latch`, `clear`, `bus_ok`, `fault`, `config`; [`ResidualFilter`] `new`, `update`, `above`, `value`, `reset`; [`armature_residual`]; [`FaultConfig::validate`], [`ResidualConfig::validate`]; [`Fault`] `code`, `from_code`, `name`, `reaction`, `reaction_elsewhere`; [`Reaction::name`]; [`TickTiming`] `new`, `start`, `end`, `period` |
 //! | drive states, bridge | [`DriveState`] `after`, `drives`, `code`, `from_code`, `name`; [`Control`] `code`, `from_code`; [`Chopper`] `new`, `start`, `next`, `model_current`; [`Bridge`] `code`, `from_code`, `name` |
 //! | arm (`f32` and `f64`) | [`Arm`] `paper`, `from_coefficients`, `from_physical`, `with_reflected_inertia`, `coefficients`, `gravity_coefficients`, `lengths`, `inertia`, `inertia_at`, `inertia_rate`, `coriolis`, `coriolis_at`, `coriolis_torque_at`, `gravity`, `gravity_at`, `potential_energy`, `kinetic_energy`, `inverse_dynamics`, `inverse_dynamics_at`, `forward_kinematics`, `jacobian`, `jacobian_rate`, `inverse_kinematics` (both elbows), `joint_velocity`, `singular_sin`; [`Trig`] `of`, `from_joints`; [`ComputedTorque`] `new`, `torque`, `feedforward`, `arm` |
-//! | trajectory (`f32` and `f64`) | [`Circle`] `new`, `task`, `joint`; [`MinimumJerk`] `new`, `sample`; [`Step::sample`]; [`Reference`] `new`, `joint`; [`ReferenceConfig::map`]; [`TickReference`] `new`, `joint` (any tick count; a points list among the stack's references); [`TurnPhase`] `new`, `at`, `radians`, `increment`; [`Limits`] `validated`, `time_scaled`; [`MotionState`] `rest`, `advance`, `admissible`, `stop_velocity`; [`Profile`] `plan`, `plan_for_duration`, `hold`, `sample`, `jerk`, `duration`, `target`, `start`; [`plan_joints`]; [`Online`] `new`, `retarget`, `advance`, `state`, `reference`, `duration`, `done`, `profiles`; [`Points`] `new` (joint and task space, any count), `joint`, `leg`, `at_rest`, `legs`, `leg_start`, `leg_duration`, `active` |
+//! | trajectory (`f32` and `f64`) | [`Circle`] `new`, `task`, `joint`; [`MinimumJerk`] `new`, `sample`; [`Step::sample`]; [`Reference`] `new`, `joint`; [`ReferenceConfig::map`]; [`TickReference`] `new`, `joint` (any tick count; a points list among the stack's references); [`TurnPhase`] `new`, `at`, `radians`, `increment`; [`Limits`] `validated`; [`MotionState`] `rest`, `advance`, `admissible`, `stop_velocity`; [`Profile`] `plan`, `plan_for_duration`, `hold`, `sample`, `jerk`, `duration`, `target`, `start`; [`plan_joints`]; [`Online`] `new`, `retarget`, `advance`, `elapsed`, `state`, `reference`, `duration`, `done`, `profiles`; [`Points`] `new` (joint and task space, any count), `joint`, `leg`, `at_rest`, `legs`, `leg_start`, `leg_duration`, `active` |
 //! | telemetry | [`Recorder`] `new`, `record`, `dropped` |
 //! | anticogging | [`CoggingTable`] `new`, `current_at` (any count), `amps`; [`CoggingCalibration`] `new`, `record` (any count and current), `samples`, `table` |
 //! | motor identification | [`MotorId`] `new`, `step` (any measurement), `start`, `config`, `total_ticks`, `speed_reference` (any tick); [`MotorIdState`] `phase`, `electrical`, `estimate`, `origin`; [`MotorEstimate::current_loop`]; [`MotorIdConfig::spec_default`], [`MotorIdConfig::for_design`] (any design, joint, nominal motor, pose); [`Phase`] `code`, `from_code`; [`Commissioning`] `start`, `tick`, `joint`, `phase`, `estimate`, `ticks`, `config`; [`CascadeConfig::current_loop_design`] |
@@ -1729,7 +1729,6 @@ fn arm_step<T: ArmScalar>(o: &mut Opaque, s: fn(f32) -> T) {
         jerk: x(o, 500.0),
     };
     keep(l.validated());
-    keep(l.time_scaled(x(o, 1.0)));
     let st = MotionState {
         position: x(o, 5.0),
         velocity: x(o, 5.0),
@@ -1747,9 +1746,10 @@ fn arm_step<T: ArmScalar>(o: &mut Opaque, s: fn(f32) -> T) {
     }
     keep(Profile::hold(x(o, 1.0)).sample(x(o, 1.0)));
     keep(plan_joints(&[st, st], [x(o, 1.0), x(o, 1.0)], &[l, l], o.one_in(2)).map(|p| p[0]));
-    if let Ok(mut g) = Online::new([l, l], [x(o, 1.0), x(o, 1.0)], o.one_in(2)) {
+    if let Ok(mut g) = Online::new([l, l], [x(o, 1.0), x(o, 1.0)], o.one_in(2), x(o, 1e-2)) {
         keep(g.retarget([x(o, 3.0), x(o, 3.0)]));
-        keep(g.advance(x(o, 1e-2)));
+        keep(g.advance());
+        keep(g.elapsed());
         keep((
             g.state(),
             g.reference(),

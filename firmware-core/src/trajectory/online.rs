@@ -10,23 +10,24 @@
 //! use firmware_core::trajectory::online::Online;
 //! use firmware_core::trajectory::scurve::Limits;
 //! let l = Limits::new(1.0f32, 4.0, 40.0).unwrap();
-//! let mut g = Online::new([l, l], [0.0, 0.0], true).unwrap();
+//! let mut g = Online::new([l, l], [0.0, 0.0], true, 1e-3).unwrap();
 //! g.retarget([1.0, 0.25]).unwrap();
-//! let mut t = 0.0f32;
-//! while !g.done() && t < 10.0 {
-//!     g.advance(1e-3);
-//!     t += 1e-3;
+//! let mut ticks = 0;
+//! while !g.done() && ticks < 10_000 {
+//!     g.advance();
+//!     ticks += 1;
 //! }
 //! // rest to rest over 1 rad at V 1, A 4, J 40: 2 (V/A + A/J) + (1 - V (V/A + A/J)) / V
-//! assert!((t - 1.35).abs() < 2e-3);
+//! // = 1.35 s, the tick at or after it
+//! assert_eq!(ticks, 1350);
 //! assert_eq!(g.reference().q.y, 0.25);
 //! ```
 
 use nalgebra::Vector2;
 
 use super::scurve::{Limits, MotionState, PlanError, Profile};
-use crate::arm::ArmScalar;
 use crate::arm::computed_torque::JointReference;
+use crate::arm::{ArmScalar, lit, positive};
 use crate::error::{ConfigError, ErrorKind};
 
 /// Both joints' profiles from their states to rest at `targets`: each time-optimal, or, with
@@ -64,24 +65,32 @@ pub(crate) fn joint_reference<T: ArmScalar>(s: &[MotionState<T>; 2]) -> JointRef
     }
 }
 
-/// The generator: both joints' limits, the profiles they follow and the time into them.
+/// The generator: both joints' limits, the profiles they follow and the ticks into them.
+///
+/// Time is counted in ticks of the period `h` and taken as `t = k h` (as
+/// [`TickReference`](super::TickReference) does), not summed: a sum of `h` in f32 drifts by
+/// its rounding every tick (at 50 µs, 0.14 % to 6.8 % of the elapsed time after minutes).
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Online<T> {
     limits: [Limits<T>; 2],
     synchronised: bool,
     profiles: [Profile<T>; 2],
-    /// Time into the profiles, s, in `[0, duration]` (it stops growing at the end).
-    elapsed: T,
+    /// Tick period h, s.
+    period: T,
+    /// Ticks into the profiles; it stops growing at the end.
+    ticks: u64,
 }
 
 impl<T: ArmScalar> Online<T> {
-    /// At rest at `position` (rad). Errors: the limits' ([`Limits::new`], within `shoulder`
-    /// or `elbow`), `NonFinite("position")`.
+    /// At rest at `position` (rad), advanced by `period` s a tick. Errors: the limits'
+    /// ([`Limits::new`], within `shoulder` or `elbow`), `NonFinite("position")`, `period`
+    /// not finite and `> 0`.
     pub fn new(
         limits: [Limits<T>; 2],
         position: [T; 2],
         synchronised: bool,
+        period: T,
     ) -> Result<Self, ConfigError> {
         let limits = [
             limits[0].validated().map_err(|e| e.within("shoulder"))?,
@@ -94,13 +103,21 @@ impl<T: ArmScalar> Online<T> {
             limits,
             synchronised,
             profiles: position.map(Profile::hold),
-            elapsed: T::zero(),
+            period: positive(period, "period")?,
+            ticks: 0,
         })
+    }
+
+    /// Time into the present move, s: `k h`.
+    pub fn elapsed(&self) -> T {
+        // u64 -> f64 is exact to 2^53 ticks (14 000 years at 50 µs)
+        lit::<T>(self.ticks as f64) * self.period
     }
 
     /// Both joints' state now.
     pub fn state(&self) -> [MotionState<T>; 2] {
-        self.profiles.map(|p| p.sample(self.elapsed))
+        let t = self.elapsed();
+        self.profiles.map(|p| p.sample(t))
     }
 
     /// The reference now (position, velocity, acceleration).
@@ -113,16 +130,14 @@ impl<T: ArmScalar> Online<T> {
     pub fn retarget(&mut self, target: [T; 2]) -> Result<(), PlanError> {
         let now = self.state();
         self.profiles = plan_joints(&now, target, &self.limits, self.synchronised)?;
-        self.elapsed = T::zero();
+        self.ticks = 0;
         Ok(())
     }
 
-    /// Advance by `dt` s (a negative or non-finite `dt` does not move it) and return the
-    /// reference there.
-    pub fn advance(&mut self, dt: T) -> JointReference<T> {
-        let end = self.duration();
-        if dt > T::zero() && dt.is_finite() {
-            self.elapsed = (self.elapsed + dt).min(end);
+    /// Advance by one tick and return the reference there.
+    pub fn advance(&mut self) -> JointReference<T> {
+        if !self.done() {
+            self.ticks = self.ticks.saturating_add(1);
         }
         self.reference()
     }
@@ -132,9 +147,9 @@ impl<T: ArmScalar> Online<T> {
         self.profiles[0].duration().max(self.profiles[1].duration())
     }
 
-    /// Both joints at rest at their targets.
+    /// Both joints at rest at their targets (the first tick at or after the duration).
     pub fn done(&self) -> bool {
-        self.elapsed >= self.duration()
+        self.elapsed() >= self.duration()
     }
 
     /// The profiles being followed.

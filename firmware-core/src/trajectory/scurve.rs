@@ -76,16 +76,6 @@ impl<T: ArmScalar> Limits<T> {
     pub fn validated(&self) -> Result<Self, ConfigError> {
         Self::new(self.velocity, self.acceleration, self.jerk)
     }
-
-    /// The limits of the same motion run `1/λ` times slower: `λ V`, `λ² A`, `λ³ J` (time
-    /// scaling `t -> t/λ`; for `λ` in `(0, 1]` within these).
-    pub fn time_scaled(&self, lambda: T) -> Self {
-        Self {
-            velocity: self.velocity * lambda,
-            acceleration: self.acceleration * lambda * lambda,
-            jerk: self.jerk * lambda * lambda * lambda,
-        }
-    }
 }
 
 /// Position, velocity, acceleration of one axis (rad, rad/s, rad/s²; or m, m/s, m/s²).
@@ -206,12 +196,43 @@ fn through<T: ArmScalar>(st: &MotionState<T>, vp: T, l: &Limits<T>) -> ([Segment
     let a = velocity_change(st.velocity, st.acceleration, vp, l);
     let b = velocity_change(vp, T::zero(), T::zero(), l);
     let segs = [a[0], a[1], a[2], b[0], b[1], b[2]];
-    let (mut x, mut time) = (*st, T::zero());
-    for g in &segs {
+    let (d, time) = displacement(st, &segs);
+    (segs, d, time)
+}
+
+/// The displacement of `segs` from `st` and their time, integrated from position 0 (a
+/// displacement, free of the start position's rounding at large `|p|`).
+fn displacement<T: ArmScalar>(st: &MotionState<T>, segs: &[Segment<T>]) -> (T, T) {
+    let (mut x, mut time) = (
+        MotionState {
+            position: T::zero(),
+            ..*st
+        },
+        T::zero(),
+    );
+    for g in segs {
         x = x.advance(g.jerk, g.duration);
         time += g.duration;
     }
-    (segs, x.position - st.position, time)
+    (x.position, time)
+}
+
+/// A braking start's bump: jerk `σ J` for `τ` s from `st` (its acceleration towards 0, not
+/// past it), then the quickest stop from there; its displacement and time.
+fn bump<T: ArmScalar>(
+    st: &MotionState<T>,
+    sigma: T,
+    tau: T,
+    l: &Limits<T>,
+) -> ([Segment<T>; 4], T) {
+    let up = Segment {
+        jerk: sigma * l.jerk,
+        duration: tau,
+    };
+    let x = st.advance(up.jerk, tau);
+    let [b0, b1, b2] = velocity_change(x.velocity, x.acceleration, T::zero(), l);
+    let segs = [up, b0, b1, b2];
+    (segs, displacement(st, &segs).0)
 }
 
 /// A planned motion: seven pieces of constant jerk from a start state to rest at a target.
@@ -223,8 +244,9 @@ pub struct Profile<T> {
     segments: [Segment<T>; 7],
     /// The cruise's velocity `v_p`: the state is set to `(v_p, 0)` at the cruise's start, so
     /// that the rounding of the first change (its acceleration ends near `1e-7 A` in f32, not
-    /// 0) is not integrated over a long cruise.
-    peak: T,
+    /// 0) is not integrated over a long cruise. None for a braking start's profile
+    /// ([`Profile::braking`]), whose acceleration is not zero there.
+    peak: Option<T>,
     duration: T,
 }
 
@@ -239,7 +261,7 @@ impl<T: ArmScalar> Profile<T> {
             start: MotionState::rest(position),
             target: position,
             segments: [zero; 7],
-            peak: T::zero(),
+            peak: Some(T::zero()),
             duration: T::zero(),
         }
     }
@@ -276,9 +298,9 @@ impl<T: ArmScalar> Profile<T> {
         // and v_stop is a velocity the motion passes with its acceleration touching zero and
         // turning back (a dip, not a peak): such profiles are longer than one without the
         // touch, and D is not monotone over them. The search takes the peaks outside that
-        // band, on whichever side reaches Δ; only a Δ between the band's two ends (where no
-        // peak outside it reaches) is searched inside it: a valid profile, not the quickest
-        // (measured up to 24 % longer than the optimum; the README's Motion section says where).
+        // band, on whichever side reaches Δ. A Δ between the band's two ends, D(0) (the
+        // quickest stop) and D(v_stop), is a braking start's: its acceleration rises towards
+        // zero without reaching it and falls again ([`Profile::braking`]).
         let stop = start.stop_velocity(limits).max(-v).min(v);
         let (band_lo, band_hi) = (stop.min(T::zero()), stop.max(T::zero()));
         let (lo, hi) = if delta <= through(start, band_lo, limits).1 {
@@ -286,8 +308,15 @@ impl<T: ArmScalar> Profile<T> {
         } else if delta >= through(start, band_hi, limits).1 {
             (band_hi, v)
         } else {
-            (band_lo, band_hi)
+            return Ok(Self::braking(start, target, limits));
         };
+        let vp = Self::peak_between(start, delta, limits, lo, hi);
+        let (segs, _, _) = through(start, vp, limits);
+        Ok(Self::with_cruise(start, target, segs, vp, T::zero()))
+    }
+
+    /// The root of `D(v_p) = Δ` in `[lo, hi]` (D growing there), by bisection.
+    fn peak_between(start: &MotionState<T>, delta: T, limits: &Limits<T>, lo: T, hi: T) -> T {
         let (mut lo, mut hi) = (lo, hi);
         for _ in 0..BISECTIONS {
             let mid = lit::<T>(0.5) * (lo + hi);
@@ -300,9 +329,54 @@ impl<T: ArmScalar> Profile<T> {
                 hi = mid;
             }
         }
-        let vp = lit::<T>(0.5) * (lo + hi);
-        let (segs, _, _) = through(start, vp, limits);
-        Ok(Self::with_cruise(start, target, segs, vp, T::zero()))
+        lit::<T>(0.5) * (lo + hi)
+    }
+
+    /// A braking start (`a0` against `v_stop`) to a target between the quickest stop's end
+    /// `D(0)` and the end of the stop through `v_stop`, `D(v_stop)`: jerk `σ J`, `σ = sign
+    /// v_stop`, for `τ` in `[0, |a0| / J]` (the acceleration rises towards zero, `v_stop`
+    /// unchanged), then the quickest stop from there (`-σ J`, a hold at `-σ A` if it needs
+    /// one, `σ J`). `D_b(0) = D(0)`, `D_b(|a0| / J) = D(v_stop)`, and braking later covers
+    /// more ground: `σ D_b` grows with `τ`; its root `D_b(τ) = Δ` by bisection. No cruise,
+    /// no zero of the acceleration before the end (Pontryagin: the jerk is `±J` off the
+    /// limits, so the one switch inside `(a0, 0)` is the free parameter).
+    fn braking(start: &MotionState<T>, target: T, limits: &Limits<T>) -> Self {
+        let delta = target - start.position;
+        let a0 = start.acceleration;
+        let sigma = if start.stop_velocity(limits) >= T::zero() {
+            T::one()
+        } else {
+            -T::one()
+        };
+        // only an acceleration against v_stop rises towards zero (with it, the band is empty)
+        let tau_max = if sigma * a0 < T::zero() {
+            a0.abs() / limits.jerk
+        } else {
+            T::zero()
+        };
+        let (mut lo, mut hi) = (T::zero(), tau_max);
+        for _ in 0..BISECTIONS {
+            let mid = lit::<T>(0.5) * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            if sigma * bump(start, sigma, mid, limits).1 < sigma * delta {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let (b, _) = bump(start, sigma, lit::<T>(0.5) * (lo + hi), limits);
+        let none = Segment {
+            jerk: T::zero(),
+            duration: T::zero(),
+        };
+        Self::assemble(
+            start,
+            target,
+            [b[0], none, none, none, b[1], b[2], b[3]],
+            None,
+        )
     }
 
     /// A profile from `start` to rest at `target` that lasts `duration` s, or the
@@ -327,7 +401,17 @@ impl<T: ArmScalar> Profile<T> {
         // its displacement needs, last T(v_p) = T_c(v_p) + (Δ - D(v_p)) / v_p: T_min at the
         // optimum, growing without bound towards v_p = 0 (the cruise `(Δ - D) / v_p` is >= 0
         // there, D growing with v_p). Bisect for T(v_p) = T, keeping `fast` with T(fast) <= T.
-        let v_opt = fastest.peak_velocity();
+        let v_opt = match fastest.peak {
+            Some(v) => v,
+            // a braking start's: no peak; the profiles through one in the band between
+            // v_stop and 0 (each longer) start the search, and a duration between the two
+            // gets the braking one, early
+            None => {
+                let stop = start.stop_velocity(limits);
+                let (lo, hi) = (stop.min(T::zero()), stop.max(T::zero()));
+                Self::peak_between(start, delta, limits, lo, hi)
+            }
+        };
         let late = |vp: T| {
             let (_, d, t) = through(start, vp, limits);
             t + (delta - d) / vp > duration
@@ -422,7 +506,20 @@ impl<T: ArmScalar> Profile<T> {
             jerk: T::zero(),
             duration: cruise,
         };
-        let segments = [s[0], s[1], s[2], cruise, s[3], s[4], s[5]];
+        Self::assemble(
+            start,
+            target,
+            [s[0], s[1], s[2], cruise, s[3], s[4], s[5]],
+            Some(peak),
+        )
+    }
+
+    fn assemble(
+        start: &MotionState<T>,
+        target: T,
+        segments: [Segment<T>; 7],
+        peak: Option<T>,
+    ) -> Self {
         let duration = segments.iter().fold(T::zero(), |acc, g| acc + g.duration);
         Self {
             start: *start,
@@ -431,11 +528,6 @@ impl<T: ArmScalar> Profile<T> {
             peak,
             duration,
         }
-    }
-
-    /// The velocity at the end of the first change (the cruise's).
-    fn peak_velocity(&self) -> T {
-        self.peak
     }
 
     /// Duration, s.
@@ -468,12 +560,14 @@ impl<T: ArmScalar> Profile<T> {
                     return x.advance(g.jerk, left);
                 }
                 x = x.advance(g.jerk, g.duration);
-                if i == 2 {
-                    // the first change ends at (v_p, 0) exactly
-                    x.velocity = self.peak;
-                    x.acceleration = T::zero();
-                } else if i == 3 {
-                    x.acceleration = T::zero();
+                if let Some(peak) = self.peak {
+                    if i == 2 {
+                        // the first change ends at (v_p, 0) exactly
+                        x.velocity = peak;
+                        x.acceleration = T::zero();
+                    } else if i == 3 {
+                        x.acceleration = T::zero();
+                    }
                 }
                 left -= g.duration;
             }
