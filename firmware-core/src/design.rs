@@ -8,7 +8,7 @@
 //! | quantity | rule |
 //! |---|---|
 //! | top speed | `w_top = V_bus / (Ke N)` (no-load joint speed at the nominal bus) |
-//! | velocity limit (position loop output) | `VELOCITY_LIMIT_RATIO w_top` = 0.8 `w_top` |
+//! | velocity limit (position loop output; a task-space line's joint-rate limit by default) | `VELOCITY_LIMIT_RATIO w_top` = 0.8 `w_top` |
 //! | over-speed trip | `OVERSPEED_RATIO w_top` = 0.95 `w_top` |
 //! | instant over-current trip | `CURRENT_TRIP_RATIO I_max` = 1.5 `I_max` |
 //! | hardware over-current trip (boards) | `HARDWARE_TRIP_RATIO` × the instant trip = 1.2 × 1.5 `I_max` |
@@ -299,6 +299,18 @@ impl JointDesign {
     /// No-load joint speed at the nominal bus, `V_bus / (Ke N)`, rad/s.
     pub fn top_speed(&self) -> f32 {
         self.motor.no_load_speed(self.bus_voltage)
+    }
+
+    /// The joint's velocity limit, `VELOCITY_LIMIT_RATIO w_top`, rad/s: the position loop's
+    /// output limit, and the joint-rate limit of a task-space line by default.
+    ///
+    /// ```
+    /// use firmware_core::design::JointDesign;
+    /// // 0.8 * 48 V / (0.056 V s/rad * 100)
+    /// assert!((JointDesign::SPEC_DEFAULT.velocity_limit() - 6.857_143).abs() < 1e-5);
+    /// ```
+    pub fn velocity_limit(&self) -> f32 {
+        VELOCITY_LIMIT_RATIO * self.top_speed()
     }
 
     /// The instant over-current trip level, `CURRENT_TRIP_RATIO I_max`, A.
@@ -699,7 +711,7 @@ impl ArmDesign {
             position_bandwidth: b.position,
             joint_inertia: inertia,
             current_limit: d.current_limit,
-            velocity_limit: VELOCITY_LIMIT_RATIO * d.top_speed(),
+            velocity_limit: d.velocity_limit(),
             voltage_limit: d.bus_voltage,
         };
         let mut cfg = CascadeConfig::tuned(&d.motor, &tuning, h, d.faults(h, inertia));

@@ -380,10 +380,12 @@ impl<T: nalgebra::Scalar + Copy> ReferenceConfig<T> {
                         },
                         PointSpace::Task {
                             limits,
+                            joint_velocity,
                             elbow,
                             margin,
                         } => PointSpace::Task {
                             limits: l(limits),
+                            joint_velocity: joint_velocity.map(&f),
                             elbow,
                             margin: f(margin),
                         },

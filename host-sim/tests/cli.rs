@@ -830,8 +830,9 @@ fn calibrate_cogging_refuses_a_zero_speed_before_printing() {
 
 /// A bad `points` list is refused naming the point, its field and value, with exit 2 and
 /// nothing written: a target out of the workspace (found by the drive's planner: the list's
-/// first prefix it refuses), a line through the base's hole, times out of order, a per-joint
-/// limit in task space, a list too long.
+/// first prefix it refuses), a line through the base's hole, times out of order or not
+/// finite, a per-joint limit in task space, a list too long, a joint-rate limit not > 0 or in
+/// joint space.
 #[test]
 fn bad_points_lists_name_the_point_exit_2_and_write_nothing() {
     let d = tmpdir("badpoints");
@@ -883,6 +884,27 @@ fn bad_points_lists_name_the_point_exit_2_and_write_nothing() {
                 &[("jerk = [40.0, 100.0]", "jerk = [40.0, 0.0]")],
             ),
             "trajectory.jerk = 0: must be finite and > 0",
+        ),
+        (
+            edited(
+                "points-line.toml",
+                &[("jerk = 30.0", "jerk = 30.0\njoint_velocity = [6.0, -1.0]")],
+            ),
+            "trajectory.joint_velocity = [6.0, -1.0]: must be finite and > 0",
+        ),
+        (
+            edited(
+                "points.toml",
+                &[(
+                    "synchronised = true",
+                    "synchronised = true\njoint_velocity = [6.0, 6.0]",
+                )],
+            ),
+            "trajectory.joint_velocity: only for space = \"task\"",
+        ),
+        (
+            edited("points-line.toml", &[("time = 1.5", "time = nan")]),
+            "trajectory.points[1].time = NaN: must be finite",
         ),
     ];
     for (text, needle) in cases {

@@ -58,7 +58,7 @@ fn joint_targets_are_followed_through_re_targets() {
         "{fastest:?}"
     );
     // at rest at the target within a few encoder counts (2π / 16384 / 100 = 3.8e-6 rad;
-    // measured 2.8e-6 and -3.6e-6 rad)
+    // measured 2.4e-6 and 2.7e-8 rad)
     assert!(end.iter().all(|e| e.abs() < 2e-5), "{end:?}");
     assert!(m.rms_task_error_mm < 0.65, "{}", m.rms_task_error_mm);
 }

@@ -1771,6 +1771,7 @@ fn arm_step<T: ArmScalar>(o: &mut Opaque, s: fn(f32) -> T) {
     } else {
         PointSpace::Task {
             limits: l,
+            joint_velocity: [x(o, 10.0), x(o, 10.0)],
             elbow,
             margin: x(o, 0.1),
         }

@@ -9,7 +9,11 @@
 //!   `p = p_a + s û`, `ṗ = ṡ û`, `p̈ = s̈ û`, then `q = IK(p)`, `q̇ = J⁻¹ ṗ`,
 //!   `q̈ = J⁻¹ (p̈ - J̇ q̇)`. A line starts at its point's time or when the line before it ends,
 //!   whichever is later (a line is not bent mid-way). Every line is checked against the
-//!   workspace with the margin, its closest approach to the base included.
+//!   workspace with the margin, its closest approach to the base included, and moves no
+//!   faster than its joints' rate limits allow: `|q̇_j| = |(J⁻¹ û)_j| ṡ <= ω_j` on
+//!   [`RATE_SAMPLES`] points of the line, dense about the closest approach (where the rates
+//!   peak: the shoulder's grows as `ṡ / r` near the base), lowering the line's velocity
+//!   limit to `min ω_j / |(J⁻¹ û)_j|` where that is below the path's.
 //!
 //! The profiles are planned once, at construction ([`Points::new`]); sampling is O(1) (at most
 //! [`MAX_POINTS`] start times compared, seven pieces of one profile per joint evaluated).
@@ -37,11 +41,28 @@ use super::online::{joint_reference, plan_joints};
 use super::scurve::{Limits, MotionState, Profile};
 use crate::arm::computed_torque::JointReference;
 use crate::arm::kinematics::Elbow;
-use crate::arm::{Arm, ArmScalar, positive};
+use crate::arm::{Arm, ArmScalar, lit, positive};
 use crate::error::{ConfigError, ErrorKind};
 
 /// The most points a list holds.
 pub const MAX_POINTS: usize = 8;
+
+/// Offsets from a line's closest approach to the base at which its joint rates are checked,
+/// in units of that distance `r_min` (each on both sides), besides [`UNIFORM_SAMPLES`] + 1
+/// evenly spaced points: near the base `(J⁻¹ û)` varies on the scale `r_min`.
+const NEAR_OFFSETS: [f64; 13] = [
+    0.125, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0,
+];
+
+/// Intervals of the evenly spaced joint-rate checks along a line.
+const UNIFORM_SAMPLES: usize = 32;
+
+/// The share of the joint-rate limits a line's speed keeps below the sampled bound: the
+/// peak between samples is higher (measured 1.5e-4 over, 5 cm from the base).
+const RATE_MARGIN: f64 = 1e-3;
+
+/// How many points of a task-space line its joint rates are checked on.
+pub const RATE_SAMPLES: usize = UNIFORM_SAMPLES + 2 + 2 * NEAR_OFFSETS.len();
 
 /// A target and the time it becomes active.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -70,6 +91,9 @@ pub enum PointSpace<T> {
     Task {
         /// Along the path.
         limits: Limits<T>,
+        /// Each joint's rate limit along the lines, rad/s, `> 0` (shoulder, elbow): a line
+        /// whose path speed would turn a joint faster moves slower.
+        joint_velocity: [T; 2],
         /// The inverse kinematics' branch.
         elbow: Elbow,
         /// Clearance from the workspace's boundaries, m, `> 0`.
@@ -140,13 +164,54 @@ fn norm<T: ArmScalar>(x: [T; 2]) -> T {
     (x[0] * x[0] + x[1] * x[1]).sqrt_portable()
 }
 
+/// The highest path speed, m/s, at which no joint of `arm` turns faster than `rates` (rad/s)
+/// on the line `p = from + s u`, `s` in `[0, length]`, checked at [`RATE_SAMPLES`] points:
+/// `(1 - RATE_MARGIN) min_k min_j ω_j / |(J⁻¹(q(s_k)) u)_j|`, the samples evenly spaced and
+/// about the closest approach to the base `closest` (m along the line); at most `cap` (the
+/// path's limit, also for a line of no length).
+#[allow(clippy::too_many_arguments)]
+fn rate_limited_speed<T: ArmScalar>(
+    arm: &Arm<T>,
+    elbow: Elbow,
+    from: [T; 2],
+    u: [T; 2],
+    length: T,
+    closest: T,
+    rates: [T; 2],
+    cap: T,
+) -> T {
+    let mut speed = cap;
+    let r_min = norm([from[0] + closest * u[0], from[1] + closest * u[1]]);
+    let uniform =
+        (0..=UNIFORM_SAMPLES).map(|k| length * lit::<T>(k as f64 / UNIFORM_SAMPLES as f64));
+    let near = NEAR_OFFSETS
+        .iter()
+        .flat_map(|&c| [closest - r_min * lit::<T>(c), closest + r_min * lit::<T>(c)]);
+    let at = uniform.chain(core::iter::once(closest)).chain(near);
+    for s in at.map(|s| s.max(T::zero()).min(length)) {
+        let p = Vector2::new(from[0] + s * u[0], from[1] + s * u[1]);
+        // every point of a validated line is in reach; one that is not is skipped by the
+        // check and refused by the validation of the line itself
+        if let Ok(q) = arm.inverse_kinematics(&p, elbow) {
+            let (per_speed, _) = arm.joint_velocity(&q, &Vector2::new(u[0], u[1]));
+            for (w, limit) in [per_speed.x, per_speed.y].iter().zip(rates) {
+                if w.abs() > T::zero() {
+                    speed = speed.min(lit::<T>(1.0 - RATE_MARGIN) * limit / w.abs());
+                }
+            }
+        }
+    }
+    speed
+}
+
 impl<T: ArmScalar> Points<T> {
     /// Validate and plan. Errors (within `points` for a point's fields): `OutOfRange("count")`
     /// outside `1..=MAX_POINTS`; `NonFinite("start")`, `NonFinite("target")`,
     /// `NonFinite("time")`, `Negative("time")`, `OutOfRange("time")` for a time not after the
     /// one before; the limits' own (within `shoulder`, `elbow` or `limits`); in task space
     /// `OutOfRange("start")` or `OutOfRange("target")` for a point or a line closer than the
-    /// margin to the workspace's boundaries, `NonPositive("margin")`.
+    /// margin to the workspace's boundaries, `NonPositive("margin")`,
+    /// `NonPositive("joint_velocity")`.
     pub fn new(cfg: &PointsConfig<T>, arm: &Arm<T>) -> Result<Self, ConfigError> {
         if cfg.count == 0 || cfg.count > MAX_POINTS {
             return Err(ConfigError::new(ErrorKind::OutOfRange, "count"));
@@ -199,11 +264,16 @@ impl<T: ArmScalar> Points<T> {
             }
             PointSpace::Task {
                 limits,
+                joint_velocity,
                 elbow,
                 margin,
             } => {
                 let limits = limits.validated().map_err(|e| e.within("limits"))?;
                 let margin = positive(margin, "margin")?;
+                let rates = [
+                    positive(joint_velocity[0], "joint_velocity")?,
+                    positive(joint_velocity[1], "joint_velocity")?,
+                ];
                 let [a1, a2] = arm.lengths();
                 let (inner, outer) = ((a1 - a2).abs() + margin, a1 + a2 - margin);
                 let inside = |p: [T; 2]| {
@@ -253,8 +323,23 @@ impl<T: ArmScalar> Points<T> {
                     } else {
                         [T::zero(); 2]
                     };
-                    let profile = Profile::plan(&MotionState::rest(T::zero()), length, &limits)
-                        .map_err(|_| out())?;
+                    let closest = t * length;
+                    let line_limits = Limits {
+                        velocity: rate_limited_speed(
+                            arm,
+                            elbow,
+                            from,
+                            direction,
+                            length,
+                            closest,
+                            rates,
+                            limits.velocity,
+                        ),
+                        ..limits
+                    };
+                    let profile =
+                        Profile::plan(&MotionState::rest(T::zero()), length, &line_limits)
+                            .map_err(|_| out())?;
                     *leg_start = w.time.max(free);
                     free = *leg_start + profile.duration();
                     *line = Line {
@@ -350,6 +435,8 @@ impl<T: ArmScalar> Points<T> {
 
 #[cfg(test)]
 mod tests {
+    extern crate std;
+
     use super::*;
 
     fn list(space: PointSpace<f64>, start: [f64; 2], pts: &[(f64, [f64; 2])]) -> PointsConfig<f64> {
@@ -374,6 +461,7 @@ mod tests {
         let l = Limits::new(0.5, 2.0, 20.0).unwrap();
         let space = PointSpace::Task {
             limits: l,
+            joint_velocity: [6.0, 6.0],
             elbow: Elbow::Positive,
             margin: 0.02,
         };
@@ -401,6 +489,7 @@ mod tests {
         let arm = Arm::<f64>::paper();
         let space = PointSpace::Task {
             limits: Limits::new(0.5, 2.0, 20.0).unwrap(),
+            joint_velocity: [6.0, 6.0],
             elbow: Elbow::Positive,
             margin: 0.02,
         };
@@ -414,5 +503,68 @@ mod tests {
         let cfg = list(space, [1.0, 0.0], &[(0.5, [1.0, 0.5]), (0.5, [1.0, 0.6])]);
         let e = Points::new(&cfg, &arm).unwrap_err();
         assert_eq!((e.kind, e.field), (ErrorKind::OutOfRange, "time"));
+    }
+
+    #[test]
+    fn a_line_past_the_base_slows_to_its_joint_rate_limits() {
+        let arm = Arm::<f64>::paper();
+        let (v, w_max) = (0.8, [6.857, 6.857]);
+        let space = PointSpace::Task {
+            limits: Limits::new(v, 3.0, 30.0).unwrap(),
+            joint_velocity: w_max,
+            elbow: Elbow::Positive,
+            margin: 0.02,
+        };
+        // 5 cm from the base at its closest: at 0.8 m/s the shoulder would turn at about
+        // v / r = 16 rad/s there
+        let cfg = list(space, [0.6, 0.05], &[(0.0, [-0.6, 0.05])]);
+        let p = Points::new(&cfg, &arm).unwrap();
+        let (mut peak, mut t) = ([0.0f64; 2], 0.0);
+        while t < p.leg_duration(0) {
+            let r = p.joint(t);
+            peak = [peak[0].max(r.qd.x.abs()), peak[1].max(r.qd.y.abs())];
+            t += 1e-4;
+        }
+        let worst = peak[0].max(peak[1]);
+        std::println!(
+            "past the base: peak joint rates {peak:?} rad/s, {} s",
+            p.leg_duration(0)
+        );
+        // the limit held (without the margin the peak between samples is 1.5e-4 over), and
+        // met: the line no slower than the limit needs (within 1 %: the margin's 0.1 % and
+        // the 0.1 ms scan's resolution)
+        assert!(worst <= w_max[0], "{peak:?}");
+        assert!(worst >= w_max[0] * 0.99, "{peak:?}");
+        // and longer than the path limit alone would take (1.2 m at 0.8 m/s: under 1.9 s)
+        assert!(p.leg_duration(0) > 2.5, "{}", p.leg_duration(0));
+        // a line far from the base keeps its path limit
+        let cfg = list(space, [1.2, 0.4], &[(0.0, [1.0, 0.8])]);
+        let q = Points::new(&cfg, &arm).unwrap();
+        let rest_to_rest = Profile::plan(
+            &MotionState::rest(0.0),
+            0.2f64.hypot(0.4),
+            &Limits::new(v, 3.0, 30.0).unwrap(),
+        )
+        .unwrap()
+        .duration();
+        assert!((q.leg_duration(0) - rest_to_rest).abs() < 1e-12);
+        let e = Points::new(
+            &list(
+                PointSpace::Task {
+                    limits: Limits::new(v, 3.0, 30.0).unwrap(),
+                    joint_velocity: [6.0, 0.0],
+                    elbow: Elbow::Positive,
+                    margin: 0.02,
+                },
+                [1.2, 0.4],
+                &[(0.0, [1.0, 0.8])],
+            ),
+            &arm,
+        )
+        .unwrap_err();
+        assert_eq!(
+            (e.kind, e.field),
+            (ErrorKind::NonPositive, "joint_velocity")
+        );
     }
 }

@@ -49,7 +49,7 @@ impl Setup {
     pub fn new(sc: &Scenario) -> Result<Self, String> {
         let arm = plant_arm(&sc.arm)?;
         let motors = Joint::ALL.map(|j| sc.motor.params(j));
-        let reference64 = reference_config(&sc.trajectory);
+        let reference64 = reference_config(sc);
         let tau = std::f64::consts::TAU;
         let c = &sc.control;
         let hz = |f: f64| (tau * f) as f32;
@@ -197,10 +197,25 @@ fn plant_arm(m: &ArmModel) -> Result<Arm<f64>, String> {
     }
 }
 
+/// Each joint's velocity limit, rad/s ([`JointDesign::velocity_limit`] of its motor at the
+/// bus): a task-space line's joint-rate limit where the scenario gives none.
+fn velocity_limits(sc: &Scenario) -> [f64; 2] {
+    Joint::ALL.map(|j| {
+        f64::from(
+            JointDesign {
+                motor: sc.motor.params(j),
+                bus_voltage: sc.motor.bus_voltage as f32,
+                ..JointDesign::SPEC_DEFAULT
+            }
+            .velocity_limit(),
+        )
+    })
+}
+
 /// The trajectory as firmware-core's reference, in f64 (a circle keeps [`CIRCLE_MARGIN`]).
-fn reference_config(tr: &Trajectory) -> ReferenceConfig<f64> {
+fn reference_config(sc: &Scenario) -> ReferenceConfig<f64> {
     let v = |a: [f64; 2]| Vector2::new(a[0], a[1]);
-    match *tr {
+    match sc.trajectory {
         Trajectory::Circle {
             centre,
             radius,
@@ -241,6 +256,7 @@ fn reference_config(tr: &Trajectory) -> ReferenceConfig<f64> {
             jerk,
             synchronised,
             elbow,
+            joint_velocity,
             ref points,
         } => {
             let limits = |j: usize| Limits {
@@ -267,6 +283,7 @@ fn reference_config(tr: &Trajectory) -> ReferenceConfig<f64> {
                     },
                     SpaceArg::Task => PointSpace::Task {
                         limits: limits(0),
+                        joint_velocity: joint_velocity.unwrap_or_else(|| velocity_limits(sc)),
                         elbow: elbow_of(elbow),
                         margin: f64::from(CIRCLE_MARGIN),
                     },
@@ -333,8 +350,17 @@ fn value_of(section: &impl Serialize, field: &str) -> Option<String> {
 fn describe_points(e: &DesignError, sc: &Scenario) -> String {
     let field = e.error.field;
     let requirement = e.error.kind.requirement();
-    let (Trajectory::Points { from, points, .. }, ReferenceConfig::Points(mut cfg)) =
-        (&sc.trajectory, reference_config(&sc.trajectory))
+    let (
+        Trajectory::Points {
+            from,
+            points,
+            velocity,
+            acceleration,
+            jerk,
+            ..
+        },
+        ReferenceConfig::Points(mut cfg),
+    ) = (&sc.trajectory, reference_config(sc))
     else {
         return format!("trajectory.{field}: {requirement}");
     };
@@ -342,8 +368,32 @@ fn describe_points(e: &DesignError, sc: &Scenario) -> String {
         " (each point, and the line to it, must stay {} cm inside the workspace)",
         CIRCLE_MARGIN * 100.0
     );
-    if field == "start" {
-        return format!("trajectory.from = {from:?}: {requirement}{margin}");
+    let out_of_reach = if e.error.kind == ErrorKind::OutOfRange {
+        margin.as_str()
+    } else {
+        ""
+    };
+    match field {
+        "start" => return format!("trajectory.from = {from:?}: {requirement}{out_of_reach}"),
+        "velocity" | "acceleration" | "jerk" => {
+            let values = match field {
+                "velocity" => velocity,
+                "acceleration" => acceleration,
+                _ => jerk,
+            }
+            .values();
+            let value = match e.error.scope {
+                Some("elbow") => values[1],
+                _ => values[0],
+            };
+            return format!("trajectory.{field} = {value}: {requirement}");
+        }
+        "joint_velocity" => {
+            if let PointSpace::Task { joint_velocity, .. } = cfg.space {
+                return format!("trajectory.joint_velocity = {joint_velocity:?}: {requirement}");
+            }
+        }
+        _ => {}
     }
     let first = plant_arm(&sc.arm).ok().and_then(|arm| {
         (1..=cfg.count).find(|&n| {
@@ -353,9 +403,16 @@ fn describe_points(e: &DesignError, sc: &Scenario) -> String {
     });
     match first.and_then(|n| points.get(n - 1).map(|p| (n - 1, p))) {
         Some((i, p)) if field == "target" => format!(
-            "trajectory.points[{i}].target = {:?}: {requirement}{margin}",
+            "trajectory.points[{i}].target = {:?}: {requirement}{out_of_reach}",
             p.target
         ),
+        Some((i, p)) if field == "time" && e.error.kind == ErrorKind::OutOfRange && i > 0 => {
+            format!(
+                "trajectory.points[{i}].time = {}: must be after the point before ({})",
+                p.time,
+                points[i - 1].time
+            )
+        }
         Some((i, p)) if field == "time" => {
             format!("trajectory.points[{i}].time = {}: {requirement}", p.time)
         }

@@ -101,7 +101,13 @@ pub enum Trajectory {
         synchronised: bool,
         /// Task space: the inverse kinematics' branch.
         elbow: ElbowArg,
-        /// The targets, at most `MAX_POINTS`, their times increasing.
+        /// Task space: each joint's rate limit along the lines, rad/s (default
+        /// firmware-core's `JointDesign::path_joint_speed`, 0.8 of the no-load speed); a line
+        /// that would turn a joint faster moves slower.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        joint_velocity: Option<[f64; 2]>,
+        /// The targets, at most `MAX_POINTS`, their times increasing (the rest of their
+        /// checks are firmware-core's `Points::new`, at setup).
         points: Vec<PointArg>,
     },
 }
@@ -134,6 +140,7 @@ struct TrajectoryTable {
     acceleration: Option<PerJoint>,
     jerk: Option<PerJoint>,
     synchronised: Option<bool>,
+    joint_velocity: Option<[f64; 2]>,
     points: Option<Vec<PointArg>>,
 }
 
@@ -239,6 +246,15 @@ impl TryFrom<TrajectoryTable> for Trajectory {
                             .into(),
                     );
                 }
+                if !task && t.joint_velocity.is_some() {
+                    return Err(
+                        "trajectory.joint_velocity: only for space = \"task\" (in joint space \
+                         `velocity` is each joint's)"
+                            .into(),
+                    );
+                }
+                // the values' checks are firmware-core's (Limits::new, Points::new, at setup,
+                // named there); here what the table's shape decides
                 let limit = |v: Option<PerJoint>, field: &str| -> Result<PerJoint, String> {
                     let v = need(v, field, name)?;
                     if let (true, PerJoint::Each(x)) = (task, v) {
@@ -246,14 +262,7 @@ impl TryFrom<TrajectoryTable> for Trajectory {
                             "trajectory.{field} = {x:?}: one value along the path in task space"
                         ));
                     }
-                    match v
-                        .values()
-                        .into_iter()
-                        .find(|x| !(x.is_finite() && *x > 0.0))
-                    {
-                        Some(x) => Err(format!("trajectory.{field} = {x}: must be finite and > 0")),
-                        None => Ok(v),
-                    }
+                    Ok(v)
                 };
                 let points = need(t.points, "points", name)?;
                 if points.is_empty() || points.len() > MAX_POINTS {
@@ -262,31 +271,7 @@ impl TryFrom<TrajectoryTable> for Trajectory {
                         points.len()
                     ));
                 }
-                for (i, p) in points.iter().enumerate() {
-                    if !(p.time.is_finite() && p.time >= 0.0) {
-                        return Err(format!(
-                            "trajectory.points[{i}].time = {}: must be finite and >= 0",
-                            p.time
-                        ));
-                    }
-                    if i > 0 && p.time <= points[i - 1].time {
-                        return Err(format!(
-                            "trajectory.points[{i}].time = {}: must be after the point before \
-                             ({})",
-                            p.time,
-                            points[i - 1].time
-                        ));
-                    }
-                    if let Some(x) = p.target.iter().find(|x| !x.is_finite()) {
-                        return Err(format!(
-                            "trajectory.points[{i}].target = {x}: must be finite"
-                        ));
-                    }
-                }
                 let from = need(t.from, "from", name)?;
-                if let Some(x) = from.iter().find(|x| !x.is_finite()) {
-                    return Err(format!("trajectory.from = {x}: must be finite"));
-                }
                 Self::Points {
                     space,
                     from,
@@ -295,6 +280,7 @@ impl TryFrom<TrajectoryTable> for Trajectory {
                     jerk: limit(t.jerk, "jerk")?,
                     synchronised: t.synchronised.unwrap_or(true),
                     elbow: t.elbow.unwrap_or_default(),
+                    joint_velocity: t.joint_velocity,
                     points,
                 }
             }
