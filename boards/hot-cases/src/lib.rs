@@ -35,7 +35,10 @@ use firmware_core::trajectory::scurve::{Limits, MotionState, Profile};
 use firmware_core::trajectory::{CircleParams, ReferenceConfig, TickReference};
 use nalgebra::Vector2;
 
+pub mod exact_joint;
 pub mod stack;
+
+use exact_joint::{ExactJoint, ExactJointState};
 
 /// Names of the input cases, by number.
 pub const CASES: [&str; 4] = ["rest", "sliding", "saturated", "faulted"];
@@ -529,57 +532,31 @@ fn motor_id_end_case() -> Option<(MotorId, MotorIdState, MotorIdInputs)> {
         ..MotorIdConfig::spec_default(1.0)
     };
     let id = MotorId::new(&cfg).ok()?;
-    let (r, l, ke, kt, n, jj, b, fc, g) = (0.6f32, 1.4e-3, 0.056, 0.056, 100.0, 1.2, 0.5, 0.3, 5.0);
+    let joint = ExactJoint {
+        resistance: 0.6,
+        inductance: 1.4e-3,
+        back_emf_constant: 0.056,
+        torque_constant: 0.056,
+        gear_ratio: 100.0,
+        inertia: 1.2,
+        viscous: 0.5,
+        coulomb: 0.3,
+        gravity: (5.0, 0.0, 0.0),
+    };
     let h = cfg.tick_period;
-    // e^(-h R/L) by its series (x = 0.021: the fourth term is 8e-9)
-    let x = h * r / l;
-    let a = 1.0 - x + x * x / 2.0 - x * x * x / 6.0;
     let nkt0 = cfg.nominal.joint_torque_constant();
     let mut st = id.start();
-    let (mut i, mut w, mut q, mut u, mut integ) = (0.0f32, 0.0f32, 0.0f32, 0.0f32, 0.0f32);
+    let mut x = ExactJointState::default();
     let last = id.total_ticks();
     for k in 0..=last {
-        let i_inf = (u - ke * n * w) / r;
-        let i1 = i_inf + (i - i_inf) * a;
-        let i_mean = i_inf + (i - i_inf) * (1.0 - a) * l / (r * h);
-        let sgn = if w > 0.0 {
-            1.0
-        } else if w < 0.0 {
-            -1.0
-        } else {
-            0.0
-        };
-        let dw = (n * kt * i_mean - g - fc * sgn - b * w) / jj * h;
-        q += (w + 0.5 * dw) * h;
-        w += dw;
-        i = i1;
-        let m = MotorIdInputs {
-            position: q,
-            velocity: w,
-            current: i,
-            voltage: u,
-            gravity: g,
-            temperature: None,
-        };
+        let m = joint.step(&mut x, h);
         if k == last - 1 {
             let mut probe = st;
             id.step(&mut probe, &m);
             return (probe.phase() == Phase::Done).then_some((id, st, m));
         }
         let c = id.step(&mut st, &m);
-        let i_ref = match c.mode {
-            firmware_core::cascade::Mode::Current => c.setpoint.current,
-            firmware_core::cascade::Mode::Velocity => {
-                20.0 * (c.setpoint.velocity - w) + c.setpoint.torque / nkt0
-            }
-            firmware_core::cascade::Mode::Position => {
-                200.0 * (c.setpoint.position - q) - 20.0 * w + c.setpoint.torque / nkt0
-            }
-            _ => 0.0,
-        };
-        let e = i_ref - i;
-        integ += 0.5 * e * h / (l / r);
-        u = 5.0 * (e + integ) + r * i_ref + ke * n * w;
+        joint.control(&mut x, &c, nkt0, h);
     }
     None
 }
