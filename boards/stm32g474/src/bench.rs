@@ -1,7 +1,8 @@
 //! `--features bench`: the hot functions timed with the DWT cycle counter, the same calls and
 //! input cases as the emulated count (`hot-cases`, `tools/cycle-count`), plus one tick of the
-//! whole two-joint stack in its worst case (the arm-task tick) and the motor identification's
-//! ticks. Each figure is the minimum and
+//! whole two-joint stack in its worst case (the arm-task tick), the full tick with two filters
+//! and the disturbance observer, the trajectory generator's plans and samples, and the motor
+//! identification's ticks. Each figure is the minimum and
 //! maximum over 256 runs, less the cost of an empty call.
 
 use core::sync::atomic::{Ordering, compiler_fence};
@@ -25,6 +26,14 @@ const FUNCTIONS: [(&str, Call); 8] = [
 
 /// The names of [`Bench::motor_id_step`]'s cases, in order.
 const MOTOR_ID_CASES: [&str; 4] = ["settle", "step", "window row", "end of Resistance"];
+
+/// The names of [`Bench::trajectory`]'s cases, in order.
+const TRAJECTORY_CASES: [&str; 4] = [
+    "plan with a cruise",
+    "plan from a moving start",
+    "synchronised re-target",
+    "points sample",
+];
 
 #[inline(never)]
 fn timed(f: impl FnOnce()) -> u32 {
@@ -66,6 +75,19 @@ pub fn run() -> ! {
             lo.saturating_sub(overhead),
             hi.saturating_sub(overhead)
         );
+        // the full tick with two filters and the disturbance observer, from its constructed
+        // state (the reset is outside the timed call)
+        let (lo, hi) = min_max(|| {
+            b.reset_filtered();
+            timed(|| b.filtered_tick(case))
+        });
+        defmt::info!(
+            "cascade_tick_filtered {=str}: {}..{} cycles",
+            name,
+            lo.saturating_sub(overhead),
+            hi.saturating_sub(overhead)
+        );
+
         for (f_name, f) in FUNCTIONS {
             let (lo, hi) = min_max(|| timed(|| f(&mut b, case)));
             defmt::info!(
@@ -94,6 +116,16 @@ pub fn run() -> ! {
         lo.saturating_sub(overhead),
         hi.saturating_sub(overhead)
     );
+    // the trajectory generator (hot_cases::Bench::trajectory's four cases)
+    for (case, name) in TRAJECTORY_CASES.iter().enumerate() {
+        let (lo, hi) = min_max(|| timed(|| b.trajectory(case as u32)));
+        defmt::info!(
+            "trajectory {=str}: {}..{} cycles",
+            name,
+            lo.saturating_sub(overhead),
+            hi.saturating_sub(overhead)
+        );
+    }
     // the whole stack, as the control interrupt runs it, on the board's configuration
     if let Ok(mut servo) = crate::config::design().servo() {
         let x = ServoInputs {
