@@ -125,7 +125,10 @@ struct Line<T> {
     direction: [T; 2],
     /// The path length's profile, from rest at 0.
     profile: Profile<T>,
-    /// The joint angles at `from`, held should the inverse kinematics ever fail by rounding.
+    /// The joint angles at `from`, at rest: the reference should the inverse kinematics fail
+    /// on the line. It cannot for a validated line (every point of it at least the margin
+    /// inside the workspace, far beyond rounding; a NaN time samples the line's start), so
+    /// this only keeps `leg` total.
     from_joint: [T; 2],
 }
 
