@@ -3,7 +3,7 @@
 //! state the motion is in when it changes.
 //!
 //! Synchronised, both joints arrive together: each joint's time-optimal duration `T_j` is
-//! planned, and both take `T = max T_j` ([`Profile::plan_for_duration`]: the faster joint
+//! planned, and both take `T = max T_j` ([`Profile::stretched`]: the faster joint
 //! with a lower peak velocity and a longer cruise).
 //!
 //! ```
@@ -46,14 +46,10 @@ pub fn plan_joints<T: ArmScalar>(
         return Ok(fastest);
     }
     let t = fastest[0].duration().max(fastest[1].duration());
-    let stretch = |j: usize| {
-        if fastest[j].duration() < t {
-            Profile::plan_for_duration(&starts[j], targets[j], &limits[j], t)
-        } else {
-            Ok(fastest[j])
-        }
-    };
-    Ok([stretch(0)?, stretch(1)?])
+    Ok([
+        fastest[0].stretched(&limits[0], t),
+        fastest[1].stretched(&limits[1], t),
+    ])
 }
 
 /// The joint reference of two axis states.

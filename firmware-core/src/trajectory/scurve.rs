@@ -392,10 +392,18 @@ impl<T: ArmScalar> Profile<T> {
         if !duration.is_finite() {
             return Err(PlanError::NonFinite);
         }
-        let fastest = Self::plan(start, target, limits)?;
-        if duration <= fastest.duration {
-            return Ok(fastest);
+        Ok(Self::plan(start, target, limits)?.stretched(limits, duration))
+    }
+
+    /// This time-optimal profile ([`Profile::plan`] under `limits`, the same) made to last
+    /// `duration` s ([`Profile::plan_for_duration`], without planning the fastest again);
+    /// itself for a duration not longer (or not finite).
+    pub fn stretched(&self, limits: &Limits<T>, duration: T) -> Self {
+        let fastest = *self;
+        if duration <= fastest.duration || !duration.is_finite() {
+            return fastest;
         }
+        let (start, target) = (&fastest.start, fastest.target);
         let delta = target - start.position;
         // The profiles through a peak v_p between the optimum's and 0, each with the cruise
         // its displacement needs, last T(v_p) = T_c(v_p) + (Δ - D(v_p)) / v_p: T_min at the
@@ -455,7 +463,7 @@ impl<T: ArmScalar> Profile<T> {
                 }
             }
             let Some((mut a, mut b)) = found else {
-                return Ok(fastest);
+                return fastest;
             };
             for _ in 0..BISECTIONS {
                 let mid = lit::<T>(0.5) * (a + b);
@@ -471,18 +479,12 @@ impl<T: ArmScalar> Profile<T> {
             // the bracket may have closed on the loss of validity rather than on T
             let (_, d, t) = through(start, a, limits);
             if (t + (delta - d) / a - duration).abs() > lit::<T>(1e-6) * duration {
-                return Ok(fastest);
+                return fastest;
             }
             vp = a;
         }
         let (segs, _, t) = through(start, vp, limits);
-        Ok(Self::with_cruise(
-            start,
-            target,
-            segs,
-            vp,
-            (duration - t).max(T::zero()),
-        ))
+        Self::with_cruise(start, target, segs, vp, (duration - t).max(T::zero()))
     }
 
     fn check(start: &MotionState<T>, target: T, limits: &Limits<T>) -> Result<(), PlanError> {
