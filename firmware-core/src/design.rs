@@ -262,9 +262,14 @@ pub struct JointDesign {
     /// Filters on the velocity loop's output ([`CascadeConfig::filters`]); none by default.
     #[cfg_attr(feature = "serde", serde(default))]
     pub filters: [Option<FilterConfig>; MAX_FILTERS],
-    /// Bandwidth of a disturbance observer on the velocity loop, rad/s ([`crate::dob`]: its
-    /// nominal inertia the velocity loop's, its output limited to the torque at the current
-    /// limit, `N Kt I_max`); `None` for none.
+    /// Filters on the current reference ([`CascadeConfig::current_filters`], every mode,
+    /// designed at the tick rate); none by default.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub current_filters: [Option<FilterConfig>; MAX_FILTERS],
+    /// Bandwidth of a disturbance observer, rad/s ([`crate::dob`], at the velocity-loop rate,
+    /// on the velocity loop or, in computed torque, on the current command: its nominal
+    /// inertia the velocity loop's, its output limited to the torque at the current limit,
+    /// `N Kt I_max`); `None` for none.
     #[cfg_attr(feature = "serde", serde(default))]
     pub disturbance_observer: Option<f32>,
 }
@@ -293,6 +298,7 @@ impl JointDesign {
         friction: None,
         thermal: None,
         filters: [None; MAX_FILTERS],
+        current_filters: [None; MAX_FILTERS],
         disturbance_observer: None,
     };
 
@@ -720,6 +726,7 @@ impl ArmDesign {
         cfg.phases = phases;
         cfg.thermal = d.thermal;
         cfg.filters = d.filters;
+        cfg.current_filters = d.current_filters;
         cfg.disturbance_observer = d.disturbance_observer.map(|bandwidth| DobConfig {
             inertia,
             bandwidth,

@@ -27,6 +27,22 @@
 //! must exceed `20 log10 √2 = 3.01 dB` (a notch shallower than that has no `-3 dB` points).
 //! The design runs once, in `f64`.
 //!
+//! **What f32 holds.** The coefficients run in `f32`, so the design is validated on the
+//! rounded ones: the poles of `z² + a1 z + a2` are inside the unit circle iff `|a2| < 1` and
+//! `|a1| < 1 + a2` (the stability triangle), and both are required with the margin
+//! [`STABILITY_MARGIN`]: `1 - |a2| >= m` (the pole radius `√a2`, named `width` for a notch,
+//! `q` for a low-pass) and `1 + a2 - |a1| >= m` (the poles' distance from `z = ±1`, named
+//! `frequency`). For a prototype `p² + c1 p + t0²` the two distances from `z = ±1` are
+//! `4 t0² / a0` and `4 / a0` (`a0 = 1 + c1 + t0²`): the first, the DC gain's denominator
+//! `1 + a1 + a2`, is about `4 t0²` for a low corner, and each `f32` coefficient (`|a1| < 2`)
+//! is rounded by at most `2^-24`, so the margin `1e-4` keeps the DC gain within
+//! `2 · 2^-24 / 1e-4 = 0.12 %` of 1 (a 0.1 Hz low-pass at 5 kHz has `1 + a1 + a2 = 1.6e-8`,
+//! below one rounding: an integrator, or an unstable filter). At 5 kHz this admits a
+//! Butterworth low-pass from 7.99 Hz and any filter up to `0.4984 fs` (`4 / t0² >= 1e-4`,
+//! `t0 <= 200`); a notch's pole radius, `1 - a2 ≈ 2π W T / √(1 - 2 g²)`, admits widths from
+//! `W = 1e-4 √(1 - 2 g²) / (2π T)`, 0.079 Hz at 5 kHz for 20 dB. The quality factor is also
+//! at least [`MIN_Q`].
+//!
 //! **Faults.** [`Biquad::update`] is O(1) and cannot panic. A non-finite input, or an output
 //! that is not finite, resets the state to zero and is returned as it is (NaN stays NaN), so
 //! the caller's fault handling sees it and the filter does not stay poisoned.
@@ -57,6 +73,14 @@ pub const MAX_NOTCH_DEPTH_DB: f32 = 120.0;
 /// Largest low-pass quality factor.
 pub const MAX_Q: f32 = 50.0;
 
+/// Smallest low-pass quality factor: below it the two real poles lie more than
+/// `(1/q)² = 100` apart and the filter is a first-order one with a far second pole.
+pub const MIN_Q: f32 = 0.1;
+
+/// The least distance of the `f32` coefficients from the stability triangle's edges,
+/// `1 - |a2|` and `1 + a2 - |a1|` (module doc, "What f32 holds").
+pub const STABILITY_MARGIN: f64 = 1e-4;
+
 /// What a filter is to do. Validated by [`Biquad::new`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -66,7 +90,8 @@ pub enum FilterConfig {
     Notch {
         /// Centre frequency `f0`, Hz, in `(0, 0.4999 fs)`.
         frequency: f32,
-        /// Distance between the `-3 dB` frequencies, Hz, `> 0` and below `0.4999 fs`.
+        /// Distance between the `-3 dB` frequencies, Hz, `> 0` and below `0.4999 fs` (and
+        /// wide enough for the margin of the module doc's "What f32 holds").
         width: f32,
         /// Attenuation at the centre, dB, in `[3.1, 120]`.
         depth: f32,
@@ -75,7 +100,7 @@ pub enum FilterConfig {
     LowPass {
         /// Corner frequency `f0`, Hz, in `(0, 0.4999 fs)`.
         frequency: f32,
-        /// Quality factor `Q` (`|H(f0)| = Q`; `1/√2` for Butterworth), in `(0, 50]`.
+        /// Quality factor `Q` (`|H(f0)| = Q`; `1/√2` for Butterworth), in `[0.1, 50]`.
         q: f32,
     },
 }
@@ -112,13 +137,17 @@ impl BiquadState {
 type Prototype = ([f64; 3], [f64; 3]);
 
 impl Biquad {
-    /// The filter `cfg` at sample time `sample_time` (s), designed as the module's doc says;
-    /// an error names the field (`frequency`, `width`, `depth`, `q` or `sample_time`).
+    /// The filter `cfg` at sample time `sample_time` (s), designed as the module's doc says
+    /// and validated on its `f32` coefficients ("What f32 holds"); an error names the field
+    /// (`frequency`, `width`, `depth`, `q` or `sample_time`).
     ///
     /// ```
     /// use firmware_core::filter::{Biquad, FilterConfig};
     /// let lp = FilterConfig::LowPass { frequency: 3000.0, q: 0.7 };
     /// assert_eq!(Biquad::new(&lp, 200e-6).unwrap_err().field, "frequency"); // above 2.5 kHz
+    /// // 0.1 Hz at 5 kHz: 1 + a1 + a2 = 1.6e-8 in f64, nothing in f32
+    /// let slow = FilterConfig::LowPass { frequency: 0.1, q: 0.7 };
+    /// assert_eq!(Biquad::new(&slow, 200e-6).unwrap_err().field, "frequency");
     /// ```
     pub fn new(cfg: &FilterConfig, sample_time: f32) -> Result<Self, ConfigError> {
         let h = f64::from(check::positive(sample_time, "sample_time")?);
@@ -155,7 +184,7 @@ impl Biquad {
             }
             FilterConfig::LowPass { frequency, q } => {
                 let f0 = centre(frequency)?;
-                let q = f64::from(check::within(q, f32::MIN_POSITIVE, MAX_Q, "q")?);
+                let q = f64::from(check::within(q, MIN_Q, MAX_Q, "q")?);
                 let t0 = libm::tan(core::f64::consts::PI * f0 * h);
                 ([0.0, 0.0, t0 * t0], [1.0, t0 / q, t0 * t0])
             }
@@ -170,6 +199,14 @@ impl Biquad {
                 .all(|c| c.is_finite()),
             "frequency",
         )?;
+        // the poles f32 holds, inside the stability triangle with the margin
+        let [a1, a2] = coefficients.a.map(f64::from);
+        let radius_field = match cfg {
+            FilterConfig::Notch { .. } => "width",
+            FilterConfig::LowPass { .. } => "q",
+        };
+        check::require(1.0 - libm::fabs(a2) >= STABILITY_MARGIN, radius_field)?;
+        check::require(1.0 + a2 - libm::fabs(a1) >= STABILITY_MARGIN, "frequency")?;
         Ok(coefficients)
     }
 
@@ -303,11 +340,20 @@ impl FilterChain {
         cfg: &[Option<FilterConfig>; MAX_FILTERS],
         sample_time: f32,
     ) -> Result<Self, ConfigError> {
-        const SCOPES: [&str; MAX_FILTERS] = ["filters[0]", "filters[1]"];
+        Self::new_scoped(cfg, sample_time, &["filters[0]", "filters[1]"])
+    }
+
+    /// [`FilterChain::new`] with stage `k`'s error scoped `scopes[k]` (e.g.
+    /// `current_filters[1]`).
+    pub fn new_scoped(
+        cfg: &[Option<FilterConfig>; MAX_FILTERS],
+        sample_time: f32,
+        scopes: &[&'static str; MAX_FILTERS],
+    ) -> Result<Self, ConfigError> {
         let mut stages = [None; MAX_FILTERS];
-        for (k, c) in cfg.iter().enumerate() {
+        for ((stage, c), scope) in stages.iter_mut().zip(cfg).zip(scopes) {
             if let Some(c) = c {
-                stages[k] = Some(Biquad::new(c, sample_time).map_err(|e| e.within(SCOPES[k]))?);
+                *stage = Some(Biquad::new(c, sample_time).map_err(|e| e.within(scope))?);
             }
         }
         Ok(Self { stages })

@@ -482,9 +482,17 @@ fn any_config() -> impl Strategy<Value = CascadeConfig> {
         any_compensation(),
         [any_filter(), any_filter()],
         proptest::option::of(0.01f32..0.5),
+        [any_filter(), any_filter()],
     )
         .prop_map(
-            |((h, nv, np, duty_max), (wc, wv_div, jl, dmx), friction, filters, dob)| {
+            |(
+                (h, nv, np, duty_max),
+                (wc, wv_div, jl, dmx),
+                friction,
+                filters,
+                dob,
+                current_filters,
+            )| {
                 let base = CascadeConfig::spec_default();
                 let motor = base.motor;
                 let mut t = firmware_core::cascade::Tuning::spec_default(&motor);
@@ -500,6 +508,7 @@ fn any_config() -> impl Strategy<Value = CascadeConfig> {
                     velocity_estimator_bandwidth: 0.4 / h,
                     friction,
                     filters,
+                    current_filters,
                     // a disturbance observer at a fraction of its largest bandwidth 0.5/(nv h)
                     disturbance_observer: dob.map(|g| firmware_core::dob::DobConfig {
                         inertia: t.joint_inertia,

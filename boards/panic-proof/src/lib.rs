@@ -569,6 +569,7 @@ fn cascade_config(o: &mut Opaque) -> CascadeConfig {
     cfg.friction = o.pick(all);
     cfg.thermal = o.maybe(thermal_config);
     cfg.filters = [o.maybe(filter_config), o.maybe(filter_config)];
+    cfg.current_filters = [o.maybe(filter_config), o.maybe(filter_config)];
     cfg.disturbance_observer = o.maybe(dob_config);
     // phases up to their dividers (those at a divider are refused at construction)
     let up_to = |o: &mut Opaque, n: u32| o.u32().checked_rem(n.saturating_add(1)).unwrap_or(0);

@@ -81,6 +81,31 @@ impl<T: ArmScalar> ComputedTorque<T> {
         self.arm.inverse_dynamics(q, qd, &v) + friction
     }
 
+    /// The PD part of [`ComputedTorque::torque`], `D(q)(-Kv edot - Kp e)`, N m: the torque
+    /// less it is what the model accounts for, `D(q) qdd_d + C(q, qd) qd + g(q) + F̂`.
+    ///
+    /// ```
+    /// use firmware_core::arm::{Arm, computed_torque::{ComputedTorque, JointReference}};
+    /// use nalgebra::Vector2;
+    /// let ct = ComputedTorque::new(Arm::<f64>::paper(), [100.0; 2], [20.0; 2]).unwrap();
+    /// let r = JointReference { q: Vector2::zeros(), qd: Vector2::zeros(), qdd: Vector2::zeros() };
+    /// let (q, qd) = (Vector2::new(0.01, -0.02), Vector2::new(0.1, 0.0));
+    /// let f = Vector2::new(0.3, -0.2);
+    /// let model = ct.torque(&q, &qd, &r, &f) - ct.feedback(&q, &qd, &r);
+    /// let expected = ct.arm().inverse_dynamics(&q, &qd, &Vector2::zeros()) + f;
+    /// assert!((model - expected).norm() < 1e-12);
+    /// ```
+    #[inline]
+    pub fn feedback(&self, q: &Vector2<T>, qd: &Vector2<T>, r: &JointReference<T>) -> Vector2<T> {
+        let e = q - r.q;
+        let ed = qd - r.qd;
+        let v = Vector2::new(
+            -self.kv[0] * ed.x - self.kp[0] * e.x,
+            -self.kv[1] * ed.y - self.kp[1] * e.y,
+        );
+        self.arm.inertia(q) * v
+    }
+
     /// Model feedforward on the reference, `D(q_d) qdd_d + C(q_d, qd_d) qd_d + g(q_d)`, N m.
     #[inline]
     pub fn feedforward(&self, r: &JointReference<T>) -> Vector2<T> {

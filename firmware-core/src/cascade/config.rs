@@ -54,12 +54,19 @@ pub struct CascadeConfig {
     /// Filters on the velocity loop's output, the current reference before its limit
     /// ([`crate::filter`], run in series at the velocity-loop rate, designed for its sample
     /// time `velocity_divider · tick_period`): e.g. a notch on a gearbox resonance. `None`
-    /// slots pass; all `None` by default.
+    /// slots pass; all `None` by default. Velocity and position modes only.
     #[cfg_attr(feature = "serde", serde(default))]
     pub filters: [Option<FilterConfig>; MAX_FILTERS],
-    /// A disturbance observer on the velocity loop ([`crate::dob`], at its rate), its
-    /// estimate added to the torque feedforward beside (or instead of) the friction
-    /// compensation; `None` by default.
+    /// Filters on the current reference the current loop receives, in every mode that runs
+    /// the loops (current mode included, so a computed-torque command is filtered too): run in
+    /// series every tick, designed for `tick_period`, before the current limit; errors scoped
+    /// `current_filters[k]`. All `None` by default.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub current_filters: [Option<FilterConfig>; MAX_FILTERS],
+    /// A disturbance observer ([`crate::dob`], at the velocity-loop rate), its estimate
+    /// added to the torque feedforward in velocity and position modes (beside, or instead
+    /// of, the friction compensation) and to the current command in current mode (see
+    /// [`super`]); `None` by default.
     #[cfg_attr(feature = "serde", serde(default))]
     pub disturbance_observer: Option<DobConfig>,
 }
@@ -153,6 +160,7 @@ impl CascadeConfig {
             friction: CompensationConfig::None,
             thermal: None,
             filters: [None; MAX_FILTERS],
+            current_filters: [None; MAX_FILTERS],
             disturbance_observer: None,
         }
     }

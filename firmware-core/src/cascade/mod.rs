@@ -1,20 +1,34 @@
 //! One joint's servo cascade, multi-rate from a single control tick (SPEC section 5).
 //!
 //! ```text
-//! position PID  (every Np ticks):  w_ref = PID_p(q_ref - q) + w_ff                  rad/s
-//! velocity PI   (every Nv ticks):  i_ref = F(PI_v(w_ref - w) + tau_ff / (N Kt))     A
-//! current PI    (every tick):      u     = PI_i(i_ref - i) + R i_ref + Ke N w       V
+//! position PID  (every Np ticks):  w_ref  = PID_p(q_ref - q) + w_ff                 rad/s
+//! velocity PI   (every Nv ticks):  i_loop = F(PI_v(w_ref - w) + tau_ff / (N Kt))    A
+//!   (current mode:                 i_loop = i_sp + τ̂_d / (N Kt))
+//! every tick:                      i_ref  = sat(F_c(i_loop + i_ff), ±I_max)          A
+//! current PI    (every tick):      u      = PI_i(i_ref - i) + R i_ref + Ke N w      V
 //! duty = sat(u, ±duty_max V_bus) / V_bus
 //! ```
 //!
-//! With a [`CascadeConfig::disturbance_observer`], `tau_ff` also carries its estimate
-//! `τ̂_d` ([`crate::dob`]), fed by the torque beyond the model feedforward `tau_ff` held over
-//! the last velocity period (`N Kt i_loop - τ_model - F̂`: the PI's part and `τ̂_d` itself) and
-//! the speed error against the velocity feedforward, `w - w_ff`.
+//! With a [`CascadeConfig::disturbance_observer`], `tau_ff` (current mode: the current
+//! command) also carries its estimate `τ̂_d` ([`crate::dob`]), fed by the speed error
+//! against the speed the model feedforward is for, `w - w_ff` (`w_ff` = `Setpoint::velocity`),
+//! and by the torque beyond that feedforward over the last velocity period: the mean of what
+//! the current loop received, `i_ref` after its filters and limit, less the current
+//! feedforward `i_ff` (the anticogging table compensates what it models, as `F̂` does),
+//! times `N Kt`, less the model torque `τ_model` (`Setpoint::torque`) and the friction
+//! compensation `F̂`. That is the PI's part (current mode: the part of the command beyond
+//! the model, e.g. computed torque's PD term), `τ̂_d` itself and whatever the limit took off,
+//! so a saturated current is not read as a disturbance. In current mode with
+//! `Setpoint::torque` and `Setpoint::velocity` at 0 this is the classic observer
+//! `τ̂_d = Q(s)(N Kt i_ref - J_n s ω)` on the whole command; the arm's computed torque
+//! ([`crate::servo`]) sends its model torque and `q̇_d` there instead, so that the estimate is
+//! what its model misses, not the gravity and inertia it already commands.
 //!
-//! `F` is the chain of [`CascadeConfig::filters`] (notch, low-pass: [`crate::filter`]), the
-//! identity without one; the current reference is limited after it. A mode switch settles it
-//! on the current reference it starts from, every reset puts it at rest.
+//! `F` is the chain of [`CascadeConfig::filters`] (notch, low-pass: [`crate::filter`]) at the
+//! velocity-loop rate, `F_c` that of [`CascadeConfig::current_filters`] at the tick rate,
+//! each the identity without a filter. A mode switch settles `F` on the current it starts
+//! from; `F_c` runs on through switches (the reference it filters is continuous there). Every
+//! reset puts both at rest.
 //!
 //! The loop limits are the loops' output limits: `position_loop.output_limits` is the velocity
 //! limit, `velocity_loop.output_limits` the current limit and `current_loop.output_limits` the
@@ -198,6 +212,8 @@ struct Coefficients {
     friction: Compensator,
     /// Filters on the velocity loop's output.
     filters: FilterChain,
+    /// Filters on the current reference.
+    current_filters: FilterChain,
     /// The disturbance observer, where configured.
     dob: Option<DisturbanceObserver>,
     /// `N Kt`, N m/A.
@@ -210,6 +226,31 @@ struct Coefficients {
     quick_stop_step: f32,
     /// Speed below which a quick stop is complete, rad/s.
     standstill_speed: f32,
+}
+
+/// A running mean: a sum and its count, O(1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+struct Mean {
+    sum: f32,
+    n: u32,
+}
+
+impl Mean {
+    const ZERO: Self = Self { sum: 0.0, n: 0 };
+
+    fn push(&mut self, x: f32) {
+        self.sum += x;
+        self.n = self.n.saturating_add(1);
+    }
+
+    /// The mean since the last `take` (`None` if nothing was pushed), and start again.
+    fn take(&mut self) -> Option<f32> {
+        let n = self.n;
+        let sum = self.sum;
+        *self = Self::ZERO;
+        (n > 0).then(|| sum / n as f32)
+    }
 }
 
 /// What the supervision needs of the previous tick.
@@ -238,6 +279,11 @@ pub struct Cascade {
     observer: ObserverState,
     /// The velocity-loop output filters' state.
     filter: FilterChainState,
+    /// The current-reference filters' state.
+    current_filter: FilterChainState,
+    /// The current the current loop received beyond the current feedforward, summed over
+    /// the ticks since the last velocity-loop tick (the observer's applied torque), A.
+    applied: Mean,
     /// The disturbance observer's state and its estimate held between updates, N m.
     dob: DobState,
     disturbance: f32,
@@ -312,6 +358,11 @@ impl Cascade {
         let friction =
             Compensator::new(&cfg.friction, h * nv as f32).map_err(|e| e.within("friction"))?;
         let filters = FilterChain::new(&cfg.filters, h * nv as f32)?;
+        let current_filters = FilterChain::new_scoped(
+            &cfg.current_filters,
+            h,
+            &["current_filters[0]", "current_filters[1]"],
+        )?;
         let dob = cfg
             .disturbance_observer
             .map(|d| DisturbanceObserver::new(&d, h * nv as f32))
@@ -338,6 +389,7 @@ impl Cascade {
                 position_limits: cfg.faults.position_limits,
                 friction,
                 filters,
+                current_filters,
                 dob,
                 nm_per_amp: m.joint_torque_constant(),
                 l_over_h: m.inductance / h,
@@ -352,6 +404,8 @@ impl Cascade {
             faults,
             observer: ObserverState::default(),
             filter: FilterChainState::default(),
+            current_filter: FilterChainState::default(),
+            applied: Mean::ZERO,
             dob: DobState::default(),
             disturbance: 0.0,
             friction: 0.0,
@@ -519,6 +573,8 @@ impl Cascade {
         self.voltage = 0.0;
         self.observer = ObserverState::default();
         self.filter.reset();
+        self.current_filter.reset();
+        self.applied = Mean::ZERO;
         self.dob.reset();
         self.disturbance = 0.0;
         self.friction = 0.0;
@@ -651,7 +707,13 @@ impl Cascade {
             return self.command(0.0, Bridge::Off, q_ref, w);
         }
         if self.stop == Stop::Run && sp.torque.is_finite() {
-            self.held_torque = sp.torque;
+            // current mode's torque is the observer's model part, not a feedforward: a quick
+            // stop from it ramps without one
+            self.held_torque = if mode == Mode::Current {
+                0.0
+            } else {
+                sp.torque
+            };
         }
         let (w_lo, w_hi) = self.coef.position.output_limits();
         let (i_lo, i_hi) = self.current_limits();
@@ -670,6 +732,15 @@ impl Cascade {
         // borrowed, not copied: the coefficients are a few hundred bytes
         let c = &self.coef;
         let duty_max = c.duty_max;
+        // the torque beyond the model's over the last velocity period (module doc), before
+        // this period's friction compensation replaces the one that was applied
+        let tau_fb = if velocity_due {
+            self.applied
+                .take()
+                .map_or(0.0, |i| i * c.nm_per_amp - sp.torque - self.friction)
+        } else {
+            0.0
+        };
 
         match mode {
             Mode::Position if position_due => {
@@ -682,8 +753,6 @@ impl Cascade {
         }
         match mode {
             Mode::Position | Mode::Velocity if velocity_due => {
-                // the torque beyond the model's held over the last period: the PI's and τ̂_d
-                let tau_fb = self.loop_current * c.nm_per_amp - sp.torque - self.friction;
                 self.friction = c.friction.update(
                     &mut self.observer,
                     &CompensationInputs {
@@ -712,11 +781,24 @@ impl Cascade {
                 // limited again below, with the feedforward (a notch's transient may overshoot)
                 self.loop_current = c.filters.update(&mut self.filter, i_pi);
             }
-            Mode::Current => self.loop_current = clamp(sp.current, i_lo, i_hi),
+            Mode::Current => {
+                // no friction compensation runs in current mode
+                self.friction = 0.0;
+                if velocity_due && let Some(dob) = &c.dob {
+                    self.disturbance = dob.update(&mut self.dob, tau_fb, w - w_ff);
+                }
+                self.loop_current =
+                    clamp(sp.current + self.disturbance * c.amps_per_nm, i_lo, i_hi);
+            }
             _ => {}
         }
-        // i_ref = clamp(i_loop + i_ff): the feedforward every tick, not held with the loop
-        self.current_ref = clamp(self.loop_current + sp.current_feedforward, i_lo, i_hi);
+        // i_ref = clamp(F_c(i_loop + i_ff)): the feedforward every tick, not held with the loop
+        let i_ref = c.current_filters.update(
+            &mut self.current_filter,
+            self.loop_current + sp.current_feedforward,
+        );
+        self.current_ref = clamp(i_ref, i_lo, i_hi);
+        self.applied.push(self.current_ref - sp.current_feedforward);
         let duty = self.current_loop(m, w);
         if !duty.is_finite() {
             // never applied: the axis brakes, whatever it was doing
@@ -747,6 +829,11 @@ impl Cascade {
             }
             _ => (lo, hi),
         }
+    }
+
+    /// The disturbance observer's estimate `τ̂_d` in force, N m (0 without one).
+    pub const fn disturbance(&self) -> f32 {
+        self.disturbance
     }
 
     /// The current limit of the loops, A (the velocity loop's output limit, before any

@@ -202,6 +202,109 @@ fn invalid_configurations_name_their_field() {
     assert_eq!(err(lp(f32::INFINITY, 0.7), H).field, "frequency");
 }
 
+/// `tan(π f T)`'s inverse: the frequency, Hz, at which the prewarped `t` is reached.
+fn frequency_of(t: f64, h: f64) -> f64 {
+    t.atan() / (PI * h)
+}
+
+/// A Butterworth low-pass's `1 + a1 + a2 = 4 t0² / (1 + t0/Q + t0²)` reaches the margin at
+/// `t0 = 5.0177e-3` (Q = 1/√2): 7.99 Hz at 5 kHz. 2 % above it the design is accepted and
+/// its f32 DC gain is 1 within 0.12 % (module doc); 2 % below it is refused naming the
+/// corner, and so is the 0.1 Hz low-pass that f32 rounds to an integrator.
+#[test]
+fn a_low_corner_is_refused_where_f32_loses_the_dc_gain() {
+    let q = std::f64::consts::FRAC_1_SQRT_2;
+    let m = STABILITY_MARGIN;
+    // 4 t² = m (1 + t/q + t²), solved for t
+    let (a, b, c) = (4.0 - m, -m / q, -m);
+    let t = (-b + (b * b - 4.0 * a * c).sqrt()) / (2.0 * a);
+    let fb = frequency_of(t, f64::from(H));
+    assert!((fb - 7.99).abs() < 0.01, "boundary {fb} Hz");
+    let lp = |f: f64| FilterConfig::LowPass {
+        frequency: f as f32,
+        q: q as f32,
+    };
+    let above = Biquad::new(&lp(1.02 * fb), H).unwrap();
+    assert!(
+        (above.dc_gain() - 1.0).abs() < 1.2e-3,
+        "DC gain {}",
+        above.dc_gain()
+    );
+    for f in [0.98 * fb, 0.1] {
+        let e = Biquad::new(&lp(f), H).unwrap_err();
+        assert_eq!(
+            (e.field, e.kind),
+            ("frequency", ErrorKind::OutOfRange),
+            "{f} Hz"
+        );
+    }
+}
+
+/// Near Nyquist the poles' distance from `z = -1` is `4 / a0 ≈ 4 / t0²`: the margin holds
+/// up to `t0 = 200`, `f = fs (1/2 - 1/(200 π))` = 2492.04 Hz at 5 kHz, for a low-pass or a
+/// notch alike.
+#[test]
+fn a_centre_near_nyquist_is_refused_at_the_margin() {
+    let fb = frequency_of(2.0 / STABILITY_MARGIN.sqrt(), f64::from(H));
+    assert!((fb - 2492.04).abs() < 0.05, "boundary {fb} Hz");
+    let lp = |f: f64| FilterConfig::LowPass {
+        frequency: f as f32,
+        q: 0.707,
+    };
+    assert!(Biquad::new(&lp(fb - 2.0), H).is_ok());
+    assert_eq!(
+        Biquad::new(&lp(fb + 2.0), H).unwrap_err().field,
+        "frequency"
+    );
+    let nf = |f: f64| FilterConfig::Notch {
+        frequency: f as f32,
+        width: 20.0,
+        depth: 20.0,
+    };
+    assert!(Biquad::new(&nf(fb - 2.0), H).is_ok());
+    assert_eq!(
+        Biquad::new(&nf(fb + 2.0), H).unwrap_err().field,
+        "frequency"
+    );
+}
+
+/// A notch's pole radius: `1 - a2 ≈ 2π W T / √(1 - 2 g²)`, so the narrowest notch the
+/// margin admits is `W = 1e-4 √(1 - 2 g²) / (2π T)`, 0.0788 Hz for 20 dB at 5 kHz: 5 %
+/// wider is accepted, 5 % narrower refused naming the width (at 250 Hz and at 1 kHz).
+#[test]
+fn a_narrow_notch_is_refused_at_the_margin() {
+    let g: f64 = 0.1;
+    let wb = STABILITY_MARGIN * (1.0 - 2.0 * g * g).sqrt() / (2.0 * PI * f64::from(H));
+    assert!((wb - 0.0788).abs() < 1e-4, "boundary {wb} Hz");
+    for f0 in [250.0, 1000.0] {
+        let nf = |w: f64| FilterConfig::Notch {
+            frequency: f0,
+            width: w as f32,
+            depth: 20.0,
+        };
+        assert!(Biquad::new(&nf(1.05 * wb), H).is_ok(), "{f0} Hz");
+        let e = Biquad::new(&nf(0.95 * wb), H).unwrap_err();
+        assert_eq!(
+            (e.field, e.kind),
+            ("width", ErrorKind::OutOfRange),
+            "{f0} Hz"
+        );
+    }
+}
+
+/// The quality factor's range is `[MIN_Q, MAX_Q]` = `[0.1, 50]`, both ends included.
+#[test]
+fn q_is_bounded_at_both_ends() {
+    let lp = |q| FilterConfig::LowPass {
+        frequency: 500.0,
+        q,
+    };
+    assert!(Biquad::new(&lp(MIN_Q), H).is_ok());
+    assert!(Biquad::new(&lp(MAX_Q), H).is_ok());
+    assert_eq!(Biquad::new(&lp(0.099), H).unwrap_err().field, "q");
+    assert_eq!(Biquad::new(&lp(50.01), H).unwrap_err().field, "q");
+}
+
 proptest! {
     /// No configuration makes the design panic; a valid filter stays finite and bounded on
     /// any bounded input, and a non-finite one leaves it at rest.

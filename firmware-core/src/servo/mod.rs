@@ -10,7 +10,9 @@
 //!      `τ_ff = D(q_d) q̈_d + C(q_d, q̇_d) q̇_d + g(q_d)` as each joint's position-mode setpoint;
 //!    * [`Structure::ComputedTorque`]: eq. 11 of the first seed,
 //!      `τ = D(q)(q̈_d + Kv ė + Kp e) + C q̇ + g + F̂` with `F̂` from a LuGre observer or a static
-//!      model (per joint), sent to each drive's current loop as `i_ref = τ / (N Kt)`;
+//!      model (per joint), sent to each drive's current loop as `i_ref = τ / (N Kt)`, with
+//!      the model's part of `τ` (less the PD term) and `q̇_d` for a drive's disturbance
+//!      observer ([`crate::cascade`]);
 //!    * the arm-level supervision ([`supervisor`]: tracking in every structure, the
 //!      generalised-momentum residual);
 //! 3. both [`Cascade`]s in two halves: first both sense (estimators, monitors, the start of a
@@ -347,7 +349,7 @@ impl ArmServo {
                 .map(|e| (u32::MAX >> (32 - e.counter_bits), e.counts_per_rev)),
         };
         let ff = me.ct.feedforward(&now);
-        me.start = me.setpoints_for(&now, &ff);
+        me.start = me.setpoints_for(&now, &ff, &ff);
         me.setpoints = me.start;
         Ok(me)
     }
@@ -728,7 +730,7 @@ impl ArmServo {
         match self.structure {
             Structure::Cascade => {
                 let ff = self.ct.feedforward(&r);
-                self.setpoints = self.setpoints_for(&r, &ff);
+                self.setpoints = self.setpoints_for(&r, &ff, &ff);
             }
             Structure::ComputedTorque => {
                 let [m0, m1] = m;
@@ -747,7 +749,8 @@ impl ArmServo {
                 }
                 self.friction = fhat;
                 let tau = self.ct.torque(&q, &qd, &r, &Vector2::new(fhat[0], fhat[1]));
-                self.setpoints = self.setpoints_for(&r, &tau);
+                let model = tau - self.ct.feedback(&q, &qd, &r);
+                self.setpoints = self.setpoints_for(&r, &tau, &model);
             }
         }
         self.supervise(m);
@@ -756,11 +759,21 @@ impl ArmServo {
     /// The axes' setpoints for reference `r` and joint torque `tau`, N m: in the cascade
     /// structure the position carried ahead to the axis' position-loop tick, the velocity and
     /// `tau` as the torque feedforward; in computed torque the position (for the following
-    /// error) and the current `tau / (N Kt)`.
-    fn setpoints_for(&self, r: &JointReference<f32>, tau: &Vector2<f32>) -> [Setpoint; 2] {
-        let per_joint = [(r.q.x, r.qd.x, tau.x), (r.q.y, r.qd.y, tau.y)];
+    /// error), the current `tau / (N Kt)` and, for a drive's disturbance observer
+    /// ([`crate::cascade`]), the part `model` of `tau` the arm model accounts for (`tau` less
+    /// its PD term) with the speed `q̇_d` it is for.
+    fn setpoints_for(
+        &self,
+        r: &JointReference<f32>,
+        tau: &Vector2<f32>,
+        model: &Vector2<f32>,
+    ) -> [Setpoint; 2] {
+        let per_joint = [
+            (r.q.x, r.qd.x, tau.x, model.x),
+            (r.q.y, r.qd.y, tau.y, model.y),
+        ];
         let mut sp = [Setpoint::default(); 2];
-        for (((s, (position, velocity, torque)), k), lead) in sp
+        for (((s, (position, velocity, torque, model)), k), lead) in sp
             .iter_mut()
             .zip(per_joint)
             .zip(self.amps_per_nm)
@@ -776,8 +789,10 @@ impl ArmServo {
                 },
                 Structure::ComputedTorque => Setpoint {
                     position,
+                    velocity,
+                    torque: model,
                     current: torque * k,
-                    ..Setpoint::default()
+                    current_feedforward: 0.0,
                 },
             };
         }
