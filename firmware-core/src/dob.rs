@@ -1,5 +1,5 @@
-//! A disturbance observer (DOB) on the velocity loop: the torque the loop's model does not
-//! explain, estimated from the torque it commands and the speed it measures, low-passed by a
+//! A disturbance observer (DOB) on the velocity loop (or on a current-mode axis' command,
+//! [`crate::cascade`]): the torque the loop's model does not explain, estimated from the torque it commands and the speed it measures, low-passed by a
 //! first-order `Q(s) = g / (s + g)`, and fed forward so that the PI only sees what the
 //! estimate misses.
 //!
@@ -97,8 +97,7 @@ impl DisturbanceObserver {
     pub fn new(cfg: &DobConfig, period: f32) -> Result<Self, ConfigError> {
         let h = check::positive(period, "period")?;
         let j = check::positive(cfg.inertia, "inertia")?;
-        let g = check::positive(cfg.bandwidth, "bandwidth")?;
-        check::require(g * h <= 0.5, "bandwidth")?;
+        let g = Self::check_bandwidth(cfg.bandwidth, h)?;
         let limit = check::non_negative(cfg.limit, "limit")?;
         let j_over_h = j / h;
         check::require(j_over_h.is_finite(), "inertia")?;
@@ -107,6 +106,28 @@ impl DisturbanceObserver {
             alpha: one_minus_exp_neg(g * h),
             limit,
         })
+    }
+
+    /// The largest bandwidth `g` for update period `period` (s): `0.5 / period`, rad/s.
+    pub fn max_bandwidth(period: f32) -> f32 {
+        0.5 / period
+    }
+
+    /// `bandwidth` (rad/s) checked for update period `period` (s): finite, `> 0` and
+    /// `g Δ <= 0.5` ([`DisturbanceObserver::max_bandwidth`]); the one home of the limit, which
+    /// [`DisturbanceObserver::new`] and a configuration's own validation call. An error names
+    /// `bandwidth` (or `period`).
+    ///
+    /// ```
+    /// use firmware_core::dob::DisturbanceObserver;
+    /// assert!(DisturbanceObserver::check_bandwidth(2500.0, 200e-6).is_ok());
+    /// assert_eq!(DisturbanceObserver::check_bandwidth(2501.0, 200e-6).unwrap_err().field, "bandwidth");
+    /// ```
+    pub fn check_bandwidth(bandwidth: f32, period: f32) -> Result<f32, ConfigError> {
+        let h = check::positive(period, "period")?;
+        let g = check::positive(bandwidth, "bandwidth")?;
+        check::require(g * h <= 0.5, "bandwidth")?;
+        Ok(g)
     }
 
     /// One update: `τ̂_d = y <- y + α (τ_fb - J_n (e - e_prev)/Δ - y)`, limited to `±limit`,

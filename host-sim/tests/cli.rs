@@ -227,13 +227,22 @@ fn bad_scenario_names_field_and_value_exits_2_and_writes_nothing() {
             good.replace("current_range = 40.0", "current_range = 25.0"),
             "sensors.current_range = 25: must exceed the instant over-current trip",
         ),
-        // the default structure is computed torque: no velocity loop for an observer to act on
+        // the default structure is computed torque: no velocity loop for a velocity-output
+        // filter to sit on (a current-reference one is accepted)
+        (
+            format!(
+                "{good}\n[[filters]]\njoint = 1\nkind = \"notch\"\nfrequency = 60.0\n\
+                 width = 30.0\ndepth = 20.0\n"
+            ),
+            "filters[0].placement = \"velocity-output\": only with structure = \"cascade\"",
+        ),
+        // the observer's limit is firmware-core's, named as the scenario's field
         (
             good.replace(
                 "pll_bandwidth = 1000.0",
-                "pll_bandwidth = 1000.0\ndisturbance_observer_hz = 10.0",
+                "pll_bandwidth = 1000.0\ndisturbance_observer_hz = 500.0",
             ),
-            "control.disturbance_observer_hz = 10: only with structure = \"cascade\"",
+            "control.disturbance_observer_hz = 500: must be in (0, 397.9] Hz",
         ),
     ] {
         let f = d.join("bad.toml");

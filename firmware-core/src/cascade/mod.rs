@@ -136,9 +136,12 @@ pub struct Measurement {
 pub struct Setpoint {
     /// Position reference, rad (position mode; limited to the position limits).
     pub position: f32,
-    /// Velocity reference (velocity mode) or feedforward (position mode), rad/s.
+    /// Velocity reference (velocity mode) or feedforward (position mode), rad/s; in current
+    /// mode the speed the command's model part is for (the disturbance observer's, module doc).
     pub velocity: f32,
-    /// Joint torque feedforward, N m (velocity and position modes).
+    /// Joint torque feedforward, N m (velocity and position modes); in current mode the part
+    /// of the command a model accounts for (the disturbance observer's, module doc; not a
+    /// feedforward: not held through a quick stop).
     pub torque: f32,
     /// Current reference, A (current mode).
     pub current: f32,

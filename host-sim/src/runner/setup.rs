@@ -23,7 +23,7 @@ use serde::Serialize;
 
 use crate::plant::arm_plant::JointPlant;
 use crate::scenario::{
-    ArmModel, CompensationKind, ElbowArg, FrictionSet, LoopKind, Scenario, SpaceArg,
+    ArmModel, CompensationKind, ElbowArg, FrictionSet, LoopKind, Placement, Scenario, SpaceArg,
     Structure as Sc, Trajectory,
 };
 
@@ -54,12 +54,14 @@ impl Setup {
         let c = &sc.control;
         let hz = |f: f64| (tau * f) as f32;
         let velocity_period = sc.simulation.tick * f64::from(sc.simulation.velocity_divider);
-        let filters =
-            Joint::ALL.map(|j| crate::scenario::joint_filters(&sc.filters, j, velocity_period));
-        let filters = match filters {
-            [Ok(a), Ok(b)] => [a, b],
-            [Err(e), _] | [_, Err(e)] => return Err(e),
+        let placed = |placement: Placement, h: f64| -> Result<_, String> {
+            Ok([
+                sc.filters.joint(Joint::Shoulder, placement, h)?,
+                sc.filters.joint(Joint::Elbow, placement, h)?,
+            ])
         };
+        let filters = placed(Placement::VelocityOutput, velocity_period)?;
+        let current_filters = placed(Placement::CurrentReference, sc.simulation.tick)?;
         let joint = |j: Joint| JointDesign {
             motor: *j.of(&motors),
             bus_voltage: sc.motor.bus_voltage as f32,
@@ -80,6 +82,7 @@ impl Setup {
             friction: None,
             thermal: None,
             filters: *j.of(&filters),
+            current_filters: *j.of(&current_filters),
             disturbance_observer: c.disturbance_observer_hz.map(hz),
         };
         let arm32 = Arm::from_coefficients(

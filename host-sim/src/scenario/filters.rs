@@ -1,6 +1,5 @@
-//! `[[filters]]`: the drives' filters on the velocity loop's output (firmware-core's
-//! [`crate::scenario`]'s `filters`, [`firmware_core::filter`]), each for one joint, at most
-//! [`MAX_FILTERS`] per joint, run in the order given:
+//! `[[filters]]`: the drives' filters ([`firmware_core::filter`]), each for one joint and at
+//! one place, at most [`MAX_FILTERS`] per joint and place, run in the order given:
 //!
 //! ```toml
 //! [[filters]]
@@ -15,9 +14,26 @@
 //! kind = "low-pass"
 //! frequency = 800.0    # Hz, corner
 //! q = 0.707
+//! placement = "current-reference"
 //! ```
+//!
+//! `placement` is where the filter sits:
+//!
+//! * `"velocity-output"` (the default): on the velocity loop's output, run and designed at
+//!   the velocity-loop rate (`CascadeConfig::filters`); the cascade structure only, since
+//!   computed torque runs no velocity loop (refused there, naming `filters[k].placement`);
+//! * `"current-reference"`: on the current reference the current loop receives, run every
+//!   tick and designed at the tick rate (`CascadeConfig::current_filters`), in every mode:
+//!   it filters a computed-torque command as well as the cascade's.
+//!
+//! Each filter is designed and checked by firmware-core (its `f32` poles inside the stability
+//! triangle with a margin, the quality factor in `[0.1, 50]`, the notch depth in
+//! `[3.1, 120]` dB); an error names `filters[k].field`.
 
-use firmware_core::filter::{Biquad, FilterConfig, MAX_FILTERS};
+use firmware_core::filter::{
+    Biquad, FilterConfig, MAX_FILTERS, MAX_NOTCH_DEPTH_DB, MAX_Q, MIN_NOTCH_DEPTH_DB, MIN_Q,
+    STABILITY_MARGIN,
+};
 use firmware_core::joint::Joint;
 use serde::{Deserialize, Serialize};
 
@@ -91,44 +107,122 @@ impl Filter {
     }
 }
 
-/// Joint `j`'s filters in order, checked: at most [`MAX_FILTERS`], each designed by
-/// firmware-core for the velocity loop's sample time `sample_time` (s); an error names
-/// `filters[k].field`.
-///
-/// ```
-/// use firmware_core::joint::Joint;
-/// use host_sim::scenario::{Filter, joint_filters};
-/// let f = [Filter::Notch { joint: Joint::Elbow, frequency: 3000.0, width: 100.0, depth: 20.0 }];
-/// let e = joint_filters(&f, Joint::Elbow, 200e-6).unwrap_err();
-/// assert!(e.starts_with("filters[0].frequency = 3000: is out of range"), "{e}");
-/// assert_eq!(joint_filters(&f, Joint::Shoulder, 200e-6).unwrap(), [None, None]);
-/// ```
-pub fn joint_filters(
-    filters: &[Filter],
-    j: Joint,
-    sample_time: f64,
-) -> Result<[Option<FilterConfig>; MAX_FILTERS], String> {
-    let mut out = [None; MAX_FILTERS];
-    let mine = filters.iter().enumerate().filter(|(_, f)| f.joint() == j);
-    for (n, (k, f)) in mine.enumerate() {
-        if n == MAX_FILTERS {
-            return Err(format!(
-                "filters[{k}].joint = {}: the drive takes at most {MAX_FILTERS} filters per joint",
-                j.index()
-            ));
+/// Where a filter sits in the drive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Placement {
+    /// On the velocity loop's output, at the velocity-loop rate.
+    #[default]
+    VelocityOutput,
+    /// On the current reference, every tick.
+    CurrentReference,
+}
+
+impl Placement {
+    /// As written in a scenario.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Placement::VelocityOutput => "velocity-output",
+            Placement::CurrentReference => "current-reference",
         }
-        let cfg = f.config();
-        Biquad::new(&cfg, sample_time as f32).map_err(|e| {
-            format!(
-                "filters[{k}].{} = {}: {} (the velocity loop samples at {:.1} Hz: frequencies \
-                 below 0.4999 of it, the notch depth in [3.1, 120] dB, q in (0, 50])",
-                e.field,
-                f.value(e.field),
-                e.kind.requirement(),
-                1.0 / sample_time
-            )
-        })?;
-        out[n] = Some(cfg);
     }
-    Ok(out)
+}
+
+/// One `[[filters]]` entry: a filter and where it sits.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+pub struct PlacedFilter {
+    /// The filter (its `kind` and values).
+    #[serde(flatten)]
+    pub filter: Filter,
+    /// Where it sits.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub placement: Placement,
+}
+
+fn is_default(p: &Placement) -> bool {
+    *p == Placement::default()
+}
+
+/// A scenario's `[[filters]]`, in order.
+#[derive(Debug, Clone, PartialEq, Default, Deserialize, Serialize)]
+#[serde(transparent)]
+pub struct Filters(pub Vec<PlacedFilter>);
+
+impl Filters {
+    /// Add `f` on the velocity loop's output (the default placement).
+    pub fn push(&mut self, f: Filter) {
+        self.place(f, Placement::VelocityOutput);
+    }
+
+    /// Add `f` at `placement`.
+    pub fn place(&mut self, filter: Filter, placement: Placement) {
+        self.0.push(PlacedFilter { filter, placement });
+    }
+
+    /// No filter.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    /// The entries in order, with their index `k` in `[[filters]]`.
+    pub fn iter(&self) -> impl Iterator<Item = (usize, &PlacedFilter)> {
+        self.0.iter().enumerate()
+    }
+
+    /// Joint `j`'s filters at `placement` in order, checked: at most [`MAX_FILTERS`], each
+    /// designed by firmware-core for that place's sample time `sample_time` (s: the
+    /// velocity loop's or the tick); an error names `filters[k].field`.
+    ///
+    /// ```
+    /// use firmware_core::joint::Joint;
+    /// use host_sim::scenario::{Filter, Filters, Placement};
+    /// let mut f = Filters::default();
+    /// f.push(Filter::Notch { joint: Joint::Elbow, frequency: 3000.0, width: 100.0, depth: 20.0 });
+    /// let e = f.joint(Joint::Elbow, Placement::VelocityOutput, 200e-6).unwrap_err();
+    /// assert!(e.starts_with("filters[0].frequency = 3000: is out of range"), "{e}");
+    /// // at the 20 kHz tick, on the current reference, 3 kHz is fine
+    /// f.0[0].placement = Placement::CurrentReference;
+    /// assert!(f.joint(Joint::Elbow, Placement::CurrentReference, 50e-6).unwrap()[0].is_some());
+    /// assert_eq!(f.joint(Joint::Elbow, Placement::VelocityOutput, 200e-6).unwrap(), [None, None]);
+    /// assert_eq!(f.joint(Joint::Shoulder, Placement::CurrentReference, 50e-6).unwrap(), [None, None]);
+    /// ```
+    pub fn joint(
+        &self,
+        j: Joint,
+        placement: Placement,
+        sample_time: f64,
+    ) -> Result<[Option<FilterConfig>; MAX_FILTERS], String> {
+        let mut out = [None; MAX_FILTERS];
+        let mine = self
+            .iter()
+            .filter(|(_, f)| f.filter.joint() == j && f.placement == placement);
+        for (n, (k, f)) in mine.enumerate() {
+            if n == MAX_FILTERS {
+                return Err(format!(
+                    "filters[{k}].joint = {}: the drive takes at most {MAX_FILTERS} filters per \
+                     joint at placement = \"{}\"",
+                    j.index(),
+                    placement.name()
+                ));
+            }
+            let cfg = f.filter.config();
+            Biquad::new(&cfg, sample_time as f32).map_err(|e| {
+                format!(
+                    "filters[{k}].{} = {}: {} (placement = \"{}\" samples at {:.1} Hz: the \
+                     f32 poles inside the stability triangle by {:e}, i.e. the frequency between \
+                     a few 1e-4 of the rate and 0.498 of it and a notch not too narrow; the notch \
+                     depth in [{MIN_NOTCH_DEPTH_DB}, {MAX_NOTCH_DEPTH_DB}] dB, q in \
+                     [{MIN_Q}, {MAX_Q}])",
+                    e.field,
+                    f.filter.value(e.field),
+                    e.kind.requirement(),
+                    placement.name(),
+                    1.0 / sample_time,
+                    STABILITY_MARGIN,
+                )
+            })?;
+            out[n] = Some(cfg);
+        }
+        Ok(out)
+    }
 }

@@ -17,12 +17,13 @@ mod protection;
 mod trajectory;
 
 use firmware_core::design::JointDesign;
+use firmware_core::dob::DisturbanceObserver;
 use firmware_core::joint::Joint;
 use serde::{Deserialize, Serialize};
 
 pub use anticogging::Anticogging;
 pub use faults::{CommandName, FaultInjection, HostCommand};
-pub use filters::{Filter, joint_filters};
+pub use filters::{Filter, Filters, PlacedFilter, Placement};
 pub use friction::{Adaptation, CompensationKind, Friction, FrictionSet, IdentifiedFriction};
 pub use motor::{IdentifiedMotor, IdentifiedMotors, Motor};
 pub use per_joint::{PerJoint, joint_index};
@@ -69,10 +70,10 @@ pub struct Scenario {
     /// Hand-set (or tuned) gains replacing the bandwidth-derived ones of one loop.
     #[serde(default)]
     pub gains: Vec<GainOverride>,
-    /// Filters on the drives' velocity-loop outputs (`[[filters]]`: notch, low-pass); none
-    /// by default.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub filters: Vec<Filter>,
+    /// Filters in the drives (`[[filters]]`: notch, low-pass, on the velocity loop's output
+    /// or on the current reference: [`Filters`]); none by default.
+    #[serde(default, skip_serializing_if = "Filters::is_empty")]
+    pub filters: Filters,
     /// Gearbox compliance per joint (`[compliance]`, the plant's two-mass model); rigid
     /// joints by default.
     #[serde(default)]
@@ -277,9 +278,10 @@ pub struct Control {
     /// joints or `[shoulder, elbow]`); none by default.
     #[serde(default)]
     pub thermal: Option<PerJoint<ThermalProtection>>,
-    /// Bandwidth of a disturbance observer on each velocity loop (firmware-core's `dob`),
-    /// Hz, in `(0, 0.5 / (2 pi tick velocity_divider)]`; none by default. With the cascade
-    /// structure only (the computed-torque structure runs no velocity loop: refused there).
+    /// Bandwidth of a disturbance observer in each drive (firmware-core's `dob`, at the
+    /// velocity-loop rate), Hz, in `(0, 0.5 / (2 pi tick velocity_divider)]` (firmware-core's
+    /// check); none by default. On the velocity loop in the cascade structure; on the current
+    /// command in computed torque, told the model's part of the command and `q̇_d`.
     #[serde(default)]
     pub disturbance_observer_hz: Option<f64>,
 }
@@ -536,32 +538,32 @@ impl Scenario {
             finite(t.alpha, "motor.thermal.alpha")?;
         }
         if let Some(f) = self.control.disturbance_observer_hz {
-            let top = 0.5 / (std::f64::consts::TAU * s.tick * f64::from(s.velocity_divider));
+            // firmware-core's limit, g Δ <= 0.5 at the velocity-loop period Δ
+            let period = s.tick * f64::from(s.velocity_divider);
+            let g = std::f64::consts::TAU * f;
+            let top = f64::from(DisturbanceObserver::max_bandwidth(period as f32))
+                / std::f64::consts::TAU;
             check(
-                f.is_finite() && f > 0.0 && f <= top,
+                f.is_finite()
+                    && DisturbanceObserver::check_bandwidth(g as f32, period as f32).is_ok(),
                 "control.disturbance_observer_hz",
                 num(f),
                 &format!("must be in (0, {top:.1}] Hz (0.5 / (2 pi velocity-loop period))"),
             )?;
         }
-        // the filters sit on the velocity loop's output and the observer on the velocity loop:
-        // computed torque runs the drives' current loops only, where neither would act
+        // velocity-output filters sit on the velocity loop's output, which computed torque
+        // (the drives in current mode) does not run; current-reference filters and the
+        // observer act in current mode too
         if self.control.structure == Structure::ComputedTorque {
-            if let Some(f) = self.control.disturbance_observer_hz {
+            for (k, f) in self.filters.iter() {
                 check(
-                    false,
-                    "control.disturbance_observer_hz",
-                    num(f),
-                    "only with structure = \"cascade\" (computed torque runs no velocity loop)",
+                    f.placement != Placement::VelocityOutput,
+                    &format!("filters[{k}].placement"),
+                    format!("\"{}\"", f.placement.name()),
+                    "only with structure = \"cascade\" (computed torque runs no velocity \
+                     loop): use placement = \"current-reference\"",
                 )?;
             }
-            check(
-                self.filters.is_empty(),
-                "filters",
-                format!("{} filter(s)", self.filters.len()),
-                "only with structure = \"cascade\" (they filter the velocity loop's output, \
-                 which computed torque does not run)",
-            )?;
         }
         for j in Joint::ALL {
             if let Some(c) = self.compliance.get(j) {
