@@ -88,7 +88,8 @@ fn the_observer_on_the_cascade_circle() {
 /// The default scenario (computed torque, plant friction `stiff`): without compensation the
 /// friction leaves 0.382 mm; the observer on each drive's current command, told the model's
 /// part of it, takes that to 0.04922 mm at 10 Hz (7.8 times less; the friction-free plant
-/// gives 0.050 mm, `arm_closed_loop.rs`), 0.05160 mm at 5 Hz and 0.04928 mm at 20 Hz, with no
+/// gives 0.05077 mm, and 0.05083 mm with the observer: it injects nothing where there is
+/// nothing to take out), 0.05160 mm at 5 Hz and 0.04928 mm at 20 Hz, with no
 /// LuGre model. The default LuGre compensation with its level adaptation gives 0.03569 mm,
 /// and an observer beside it 0.04773 mm (the two estimate the same friction: the observer's lag
 /// costs more than it adds).
@@ -107,6 +108,16 @@ fn the_observer_under_computed_torque_takes_the_friction_error_out() {
         ],
     );
     assert!(runs[0].rms_task_error_mm > 7.0 * runs[2].rms_task_error_mm);
+    // on a friction-free plant the observer has nothing to take out, and adds nothing
+    let mut free = Scenario::default_scenario();
+    free.friction.plant = host_sim::scenario::FrictionSet::None;
+    let _ = check(
+        &free,
+        &[
+            ("friction-free, none", Off, None, 0.05077),
+            ("friction-free, observer 10 Hz", Off, Some(10.0), 0.05083),
+        ],
+    );
 }
 
 /// `compliant.toml` under computed torque, with a 20 dB notch on the elbow's current

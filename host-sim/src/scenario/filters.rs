@@ -226,3 +226,51 @@ impl Filters {
         Ok(out)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `[[filters]]` as TOML: the placement defaults to the velocity loop's output, parses
+    /// `"current-reference"`, and an unknown placement or key is refused (the filter's own
+    /// keys are still checked through the entry's flattening).
+    #[test]
+    fn entries_parse_with_their_placement_and_refuse_unknown_keys() {
+        #[derive(Deserialize)]
+        struct Doc {
+            filters: Filters,
+        }
+        let parse = |extra: &str| {
+            toml::from_str::<Doc>(&format!(
+                "[[filters]]\njoint = 1\nkind = \"notch\"\nfrequency = 60\nwidth = 30.0\n\
+                 depth = 20.0\n{extra}"
+            ))
+            .map(|d| d.filters)
+        };
+        let f = parse("").unwrap();
+        assert_eq!(f.0[0].placement, Placement::VelocityOutput);
+        assert_eq!(f.0[0].filter.joint(), Joint::Elbow);
+        assert_eq!(
+            f.0[0].filter.config(),
+            FilterConfig::Notch {
+                frequency: 60.0,
+                width: 30.0,
+                depth: 20.0
+            }
+        );
+        let c = parse("placement = \"current-reference\"").unwrap();
+        assert_eq!(c.0[0].placement, Placement::CurrentReference);
+        assert!(parse("placement = \"somewhere\"").is_err());
+        assert!(parse("q = 0.7").is_err(), "a low-pass key on a notch");
+        // written back, the default placement is left out and the rest round-trips
+        #[derive(Serialize)]
+        struct Out<'a> {
+            filters: &'a Filters,
+        }
+        let text = toml::to_string(&Out { filters: &c }).unwrap();
+        assert!(text.contains("placement = \"current-reference\""), "{text}");
+        assert_eq!(toml::from_str::<Doc>(&text).unwrap().filters, c);
+        let plain = toml::to_string(&Out { filters: &f }).unwrap();
+        assert!(!plain.contains("placement"), "{plain}");
+    }
+}
