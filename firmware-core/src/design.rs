@@ -28,7 +28,8 @@
 //! | loop gains | [`CascadeConfig::tuned`] from the bandwidths, then the overrides ([`IdealGains`]) |
 //! | static compensation | the LuGre set's Stribeck curve plus `sigma2 v`, linear within ±[`STATIC_BAND`] |
 //! | computed-torque gains | `Kp = ω²`, `Kv = 2ω` |
-//! | position limits | `ulp(max(|min|, |max|)) <= 2π / (counts N)`: the f32 joint angle resolves one encoder count everywhere inside them ([`resolved_angle`]: below 64 rad for 16384 counts and N = 100) |
+//! | position limits | `ulp(max(|min|, |max|)) <= 2π / (counts N)`: the f32 joint angle resolves one encoder count everywhere inside them ([`resolved_angle`]: below 64 rad for 16384 counts and N = 100); with a link encoder also `<= 2π / link counts` |
+//! | link encoder | absolute, `q_link = count 2π / cpr`; with `closes_position_loop` the position loop, following error, limits and arm task use `q_link`, the velocity loop `θ̇_m / N` (dual loop) |
 //!
 //! ```
 //! use firmware_core::design::ArmDesign;
@@ -47,7 +48,7 @@ use crate::dob::DobConfig;
 use crate::error::{ConfigError, check};
 #[cfg(doc)]
 use crate::estimate::resolved_angle;
-use crate::estimate::{Encoder, EncoderConfig, PllConfig, TrackingPll, ulp};
+use crate::estimate::{Encoder, EncoderConfig, LinkEncoder, PllConfig, TrackingPll, ulp};
 use crate::fault::{FaultConfig, ResidualConfig};
 use crate::filter::{FilterConfig, MAX_FILTERS};
 use crate::friction::StaticFriction;
@@ -267,6 +268,26 @@ pub struct JointDesign {
     /// limit, `N Kt I_max`); `None` for none.
     #[cfg_attr(feature = "serde", serde(default))]
     pub disturbance_observer: Option<f32>,
+    /// A second, absolute encoder on the link side of the gearbox ([`LinkEncoder`]); `None`
+    /// for the motor encoder alone.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub link_encoder: Option<LinkEncoderDesign>,
+}
+
+/// A joint's link-side encoder: its resolution and whether the position loop closes on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct LinkEncoderDesign {
+    /// Counts per link revolution, `>= 1`, with `ulp(max |position limit|) <= 2π / counts`
+    /// (the f32 angle resolves one count inside the limits; `OutOfRange` otherwise).
+    pub counts_per_rev: u32,
+    /// Dual loop: the position loop (and the following error, the limits and the arm task)
+    /// on the link angle `q_link`, the velocity loop on the motor encoder's `θ̇_m / N`. With
+    /// `false` the position loop closes on the motor encoder's `θ_m / N`, which a twisted
+    /// gearbox (`τ / k` at the joint) leaves away from the link; the link angle is read and
+    /// reported ([`ServoOutputs::link_position`](crate::servo::ServoOutputs::link_position)).
+    pub closes_position_loop: bool,
 }
 
 impl JointDesign {
@@ -294,6 +315,7 @@ impl JointDesign {
         thermal: None,
         filters: [None; MAX_FILTERS],
         disturbance_observer: None,
+        link_encoder: None,
     };
 
     /// No-load joint speed at the nominal bus, `V_bus / (Ke N)`, rad/s.
@@ -490,6 +512,9 @@ pub enum Part {
     CurrentSenseRange,
     /// [`JointDesign::thermal`] (the error's field is the [`ThermalConfig`] field).
     Thermal,
+    /// [`JointDesign::link_encoder`] (the error's field is `counts_per_rev`, or
+    /// `position_limits` for limits its f32 angle does not resolve).
+    LinkEncoder,
 }
 
 /// A refused [`ArmDesign`]: which joint (if the field is per joint), which field, and what is
@@ -637,13 +662,23 @@ impl ArmDesign {
             };
             check::require(ulp(widest) <= encoder.rad_per_count(), "position_limits")
                 .map_err(at(Part::PositionLimits))?;
-            Ok((drive, encoder, self.arm_friction(d)))
+            let link = d
+                .link_encoder
+                .map(|l| {
+                    let e = LinkEncoder::new(l.counts_per_rev)?;
+                    check::require(ulp(widest) <= e.rad_per_count(), "position_limits")?;
+                    Ok(l)
+                })
+                .transpose()
+                .map_err(at(Part::LinkEncoder))?;
+            Ok((drive, encoder, self.arm_friction(d), link))
         };
-        let (d0, e0, f0) = joint(Joint::Shoulder)?;
-        let (d1, e1, f1) = joint(Joint::Elbow)?;
+        let (d0, e0, f0, l0) = joint(Joint::Shoulder)?;
+        let (d1, e1, f1, l1) = joint(Joint::Elbow)?;
         Ok(ArmServoConfig {
             drives: [d0, d1],
             encoders: [e0, e1],
+            link_encoders: [l0, l1],
             origin: self.origin,
             arm,
             reference: self.reference,

@@ -276,3 +276,50 @@ impl Encoder {
         }
     }
 }
+
+/// An absolute encoder on a joint's output, behind the gearbox (a link-side or secondary
+/// encoder): its position word is the link angle in counts from the joint's zero, two's
+/// complement in 32 bits, and the angle is
+///
+/// ```text
+/// q_link = count · 2π / cpr   (rad; cpr counts per link revolution)
+/// ```
+///
+/// with no gear ratio: the motor encoder's joint angle is `θ_m / N` ([`EncoderConfig::ratio`]),
+/// this one reads the link itself, the gearbox's twist `θ_m / N - q_link` included. Being
+/// absolute it needs no homing and no state: a drive with one closes its position loop on the
+/// link from the first tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct LinkEncoder {
+    /// `2π / cpr`, rad per count.
+    rad_per_count: f32,
+}
+
+impl LinkEncoder {
+    /// Validate `counts_per_rev` (`>= 1`; `NonPositive("counts_per_rev")` otherwise).
+    pub fn new(counts_per_rev: u32) -> Result<Self, ConfigError> {
+        check::nonzero(counts_per_rev, "counts_per_rev")?;
+        Ok(Self {
+            rad_per_count: core::f32::consts::TAU / counts_per_rev as f32,
+        })
+    }
+
+    /// Radians per count, `2π / cpr` in f32.
+    pub const fn rad_per_count(&self) -> f32 {
+        self.rad_per_count
+    }
+
+    /// The link angle of position word `raw`, rad.
+    ///
+    /// ```
+    /// use firmware_core::estimate::LinkEncoder;
+    /// let e = LinkEncoder::new(1 << 20).unwrap();
+    /// assert_eq!(e.angle(1 << 18), core::f32::consts::FRAC_PI_2);
+    /// // -1 count in two's complement
+    /// assert!((e.angle(u32::MAX) + core::f32::consts::TAU / (1 << 20) as f32).abs() < 1e-12);
+    /// ```
+    pub fn angle(&self, raw: u32) -> f32 {
+        i64_to_f32(i64::from(raw as i32)) * self.rad_per_count
+    }
+}

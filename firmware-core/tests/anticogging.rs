@@ -28,6 +28,7 @@ fn servo() -> ArmServo {
 fn inputs(count: u32) -> ServoInputs {
     ServoInputs {
         encoder: [count, 0],
+        link_encoder: [0; 2],
         current: [0.0; 2],
         bus_voltage: 48.0,
     }

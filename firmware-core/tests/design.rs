@@ -100,6 +100,7 @@ fn computed_torque_sends_each_joint_its_own_current_per_newton_metre() {
     let mut s = ArmServo::new(&d.config().unwrap()).unwrap();
     let o = s.tick(&ServoInputs {
         encoder: [0; 2],
+        link_encoder: [0; 2],
         current: [0.0; 2],
         bus_voltage: 48.0,
     });
@@ -370,7 +371,7 @@ proptest! {
             }
             let mut s = ArmServo::new(&cfg).expect("config() promises an accepted stack");
             for _ in 0..25 {
-                let o = s.tick(&ServoInputs { encoder: raw, current, bus_voltage: bus });
+                let o = s.tick(&ServoInputs { encoder: raw, link_encoder: [0; 2], current, bus_voltage: bus });
                 for c in o.commands {
                     prop_assert!(c.duty.is_finite() && c.duty.abs() <= 0.95);
                 }
@@ -387,4 +388,57 @@ proptest! {
             }
         }
     }
+}
+
+/// A link-side encoder's position word reaches the loops as `count 2π / cpr` on the joint whose
+/// position loop closes on it, and is only reported on the one whose does not (its loops keep
+/// the motor encoder's `θ_m / N`); a resolution of zero, or one finer than the f32 angle
+/// resolves at the position limits, is refused naming the joint and field.
+#[test]
+fn a_link_encoder_feeds_the_position_loop_only_where_it_closes_it() {
+    use firmware_core::design::LinkEncoderDesign;
+    let link = |counts_per_rev, closes_position_loop| {
+        Some(LinkEncoderDesign {
+            counts_per_rev,
+            closes_position_loop,
+        })
+    };
+    let mut design = ArmDesign::spec_default();
+    design.joints[0].link_encoder = link(1 << 20, false);
+    design.joints[1].link_encoder = link(1 << 20, true);
+    let mut s = design.servo().unwrap();
+    let o = s.tick(&ServoInputs {
+        encoder: [0; 2],
+        link_encoder: [1000, (-2000i32) as u32],
+        current: [0.0; 2],
+        bus_voltage: 48.0,
+    });
+    let rpc = core::f32::consts::TAU / (1u32 << 20) as f32;
+    assert_eq!(o.link_position, [Some(1000.0 * rpc), Some(-2000.0 * rpc)]);
+    assert_eq!(o.measurements[0].position, design.origin[0]);
+    assert_eq!(o.measurements[1].position, -2000.0 * rpc);
+    assert!(o.commands.iter().all(|c| c.fault.is_none()));
+    // the same stack without link encoders reports none
+    let o = ArmDesign::spec_default()
+        .servo()
+        .unwrap()
+        .tick(&ServoInputs {
+            bus_voltage: 48.0,
+            ..ServoInputs::default()
+        });
+    assert_eq!(o.link_position, [None; 2]);
+
+    design.joints[1].link_encoder = link(0, true);
+    let e = design.config().unwrap_err();
+    assert_eq!(
+        (e.joint, e.part, e.error.field),
+        (Some(Joint::Elbow), Part::LinkEncoder, "counts_per_rev")
+    );
+    // 2^24 counts: 3.7e-7 rad, below ulp(10 rad) = 9.5e-7 rad at the ±10 rad limits
+    design.joints[1].link_encoder = link(1 << 24, true);
+    let e = design.config().unwrap_err();
+    assert_eq!(
+        (e.joint, e.part, e.error.field),
+        (Some(Joint::Elbow), Part::LinkEncoder, "position_limits")
+    );
 }

@@ -174,6 +174,7 @@ fn the_stack_behaves_the_same_at_any_uptime() {
                 let counts = (f64::from(q.q[j] - design.origin[j]) * counts_per_rad).round();
                 counts as i64 as u32
             }),
+            link_encoder: [0; 2],
             current: [1.0, -0.5],
             bus_voltage: 48.0,
         };

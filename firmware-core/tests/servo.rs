@@ -31,6 +31,7 @@ fn config(structure: Structure) -> ArmServoConfig {
     ArmServoConfig {
         drives: [drive; 2],
         encoders: [encoder; 2],
+        link_encoders: [None; 2],
         origin: [0.3, 1.1],
         arm,
         reference: ReferenceConfig::Step(Step {
@@ -52,6 +53,7 @@ fn config(structure: Structure) -> ArmServoConfig {
 /// At rest on the reference start (encoders at zero, no current).
 const REST: ServoInputs = ServoInputs {
     encoder: [0, 0],
+    link_encoder: [0; 2],
     current: [0.0, 0.0],
     bus_voltage: 48.0,
 };
@@ -417,11 +419,13 @@ fn re_enabling_restarts_the_reference_and_refuses_off_it() {
     for k in 1..=10u32 {
         s.tick(&ServoInputs {
             encoder: [counts * k / 10, 0],
+            link_encoder: [0; 2],
             ..REST
         });
     }
     let moved = ServoInputs {
         encoder: [counts, 0],
+        link_encoder: [0; 2],
         ..REST
     };
     // the speed estimate settles (a fault reset checks over-speed on it)

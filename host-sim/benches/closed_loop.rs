@@ -75,6 +75,7 @@ fn parts(c: &mut Criterion, sc: &Scenario, runner: &mut Runner) {
         let p = runner.plant();
         inputs.push(ServoInputs {
             encoder: Joint::ALL.map(|j| sensors.encoder(j, p.motor_angle(j))),
+            link_encoder: [0; 2],
             current: Joint::ALL.map(|j| sensors.current(j, p.joint(j).i)),
             bus_voltage: bus as f32,
         });

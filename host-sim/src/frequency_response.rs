@@ -29,7 +29,7 @@ use nalgebra::Vector2;
 
 use crate::plant::arm_plant::ArmPlant;
 use crate::runner::setup::Setup;
-use crate::scenario::{FrictionSet, Scenario};
+use crate::scenario::{FrictionSet, PositionFeedback, Scenario};
 
 /// The chirp and the analysis grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -62,6 +62,23 @@ impl Chirp {
             settle: 0.5,
             points: 120,
         }
+    }
+
+    /// The analysis frequencies, Hz: `points` (at least 2) log-spaced over
+    /// `[1.2 from, to / 1.2]`.
+    pub fn frequencies(&self) -> Vec<f64> {
+        let (lo, hi) = ((1.2 * self.from).ln(), (self.to / 1.2).ln());
+        let np = self.points.max(2);
+        (0..np)
+            .map(|p| (lo + (hi - lo) * p as f64 / (np - 1) as f64).exp())
+            .collect()
+    }
+
+    /// The ratio of neighbouring analysis frequencies, `(to / (1.44 from))^(1/(points - 1))`:
+    /// a peak read off the grid is within `sqrt` of it (half a step in `log f`) of the
+    /// response's own peak (4.2 % a step for [`Chirp::elbow`]).
+    pub fn grid_step(&self) -> f64 {
+        (self.to / (1.44 * self.from)).powf(1.0 / (self.points.max(2) - 1) as f64)
     }
 
     /// `d(t)`, A.
@@ -135,8 +152,58 @@ impl Response {
     }
 }
 
-/// Measure `chirp` on `sc`'s arm (its plant without friction) through its drives.
+/// The two-mass resonance of joint `j` at `sc`'s starting pose `q0` (SPEC section 8), Hz;
+/// `None` for a rigid joint:
+///
+/// ```text
+/// f = sqrt(k (1/(N² Jm) + 1/J_e)) / 2π,   J_e = D_jj - D_jo² / (D_oo + N_o² Jm_o)
+/// ```
+///
+/// with `D(q0)` the links' inertia (firmware-core's, without the rotors) and `J_e` the link
+/// inertia the spring sees with the other joint `o` free; the other rotor `N_o² Jm_o` counts
+/// where that joint is rigid (behind a compliant gearbox of its own it is left out).
+pub fn two_mass_frequency(sc: &Scenario, j: Joint) -> Result<Option<f64>, String> {
+    let Some(c) = sc.compliance.get(j) else {
+        return Ok(None);
+    };
+    let setup = Setup::new(sc)?;
+    let q = setup.reference.joint(0.0).q;
+    let d = setup.arm.inertia(&Vector2::new(q.x, q.y));
+    let rotor = |j: Joint| f64::from(sc.motor.params(j).reflected_inertia());
+    let (a, o) = (j.index(), 1 - j.index());
+    let other = Joint::ALL[o];
+    let other_rotor = if sc.compliance.get(other).is_none() {
+        rotor(other)
+    } else {
+        0.0
+    };
+    let je = d[(a, a)] - d[(a, o)] * d[(a, o)] / (d[(o, o)] + other_rotor);
+    Ok(Some(
+        (c.stiffness * (1.0 / rotor(j) + 1.0 / je)).sqrt() / TAU,
+    ))
+}
+
+/// Whether the bench can measure `sc`: not when a position loop closes on a link-side
+/// encoder.
+pub fn check(sc: &Scenario) -> Result<(), String> {
+    if let Some(j) = Joint::ALL
+        .into_iter()
+        .find(|&j| sc.control.position_feedback.get(j) == PositionFeedback::Link)
+    {
+        // its cascades estimate the speed from the one angle they are given
+        return Err(format!(
+            "control.position_feedback = {}: the frequency-response bench closes every \
+             position loop on the motor encoder (the {j}'s is on the link)",
+            sc.control.position_feedback
+        ));
+    }
+    Ok(())
+}
+
+/// Measure `chirp` on `sc`'s arm (its plant without friction) through its drives; refused
+/// for a scenario whose position loop closes on a link-side encoder.
 pub fn measure(sc: &Scenario, chirp: &Chirp) -> Result<Response, String> {
+    check(sc)?;
     let mut sc = sc.clone();
     sc.friction.plant = FrictionSet::None;
     let setup = Setup::new(&sc)?;
@@ -200,11 +267,7 @@ pub fn measure(sc: &Scenario, chirp: &Chirp) -> Result<Response, String> {
         plant.step(applied, bus);
     }
     let c: Vec<f64> = u.iter().zip(&d).map(|(u, d)| u - d).collect();
-    let (lo, hi) = ((1.2 * chirp.from).ln(), (chirp.to / 1.2).ln());
-    let np = chirp.points.max(2);
-    let frequency: Vec<f64> = (0..np)
-        .map(|p| (lo + (hi - lo) * p as f64 / (np - 1) as f64).exp())
-        .collect();
+    let frequency = chirp.frequencies();
     let (mut open_loop, mut plant_frf) = (Vec::new(), Vec::new());
     const M: i32 = 8;
     for &f in &frequency {

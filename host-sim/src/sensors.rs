@@ -1,5 +1,7 @@
-//! Drive sensors: a quadrature encoder on each motor shaft (16-bit counter), a current ADC with
-//! resolution, offset and seeded Gaussian noise, and the bus-voltage measurement. Fault
+//! Drive sensors: a quadrature encoder on each motor shaft (16-bit counter), optionally an
+//! absolute encoder on the link side of a joint's gearbox (its 32-bit position word), a
+//! current ADC with resolution, offset and seeded Gaussian noise, and the bus-voltage
+//! measurement. Fault
 //! injection acts here (frozen encoder, current-sensor offset) and on the bus.
 //!
 //! Deterministic: one ChaCha8 stream per run, seeded from the scenario.
@@ -35,6 +37,32 @@ pub struct SensorConfig {
     /// Bus-voltage measurement noise, V rms.
     #[serde(default)]
     pub bus_noise: f64,
+    /// Counts per link revolution of each joint's link-side encoder, e.g.
+    /// `link_encoder_counts = { elbow = 1048576 }`; a joint not named has none. Quantised as
+    /// the motor encoder (`floor(q_link cpr / 2 pi)`), read as firmware-core's `LinkEncoder`.
+    #[serde(default)]
+    pub link_encoder_counts: LinkEncoderCounts,
+}
+
+/// `sensors.link_encoder_counts`: per joint, the link-side encoder's counts per link
+/// revolution, if the joint has one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkEncoderCounts {
+    /// The shoulder's.
+    pub shoulder: Option<u32>,
+    /// The elbow's.
+    pub elbow: Option<u32>,
+}
+
+impl LinkEncoderCounts {
+    /// Joint `j`'s.
+    pub const fn get(&self, j: Joint) -> Option<u32> {
+        match j {
+            Joint::Shoulder => self.shoulder,
+            Joint::Elbow => self.elbow,
+        }
+    }
 }
 
 fn counts() -> PerJoint<u32> {
@@ -60,6 +88,7 @@ impl Default for SensorConfig {
             adc_offset: 0.0,
             adc_noise: noise(),
             bus_noise: 0.0,
+            link_encoder_counts: LinkEncoderCounts::default(),
         }
     }
 }
@@ -83,6 +112,11 @@ impl Sensors {
                 "sensors.encoder_counts = {}: must be >= 1",
                 cfg.encoder_counts
             ));
+        }
+        for j in Joint::ALL {
+            if cfg.link_encoder_counts.get(j) == Some(0) {
+                return Err(format!("sensors.link_encoder_counts.{j} = 0: must be >= 1"));
+            }
         }
         if let Some(r) = cfg
             .current_range
@@ -133,6 +167,14 @@ impl Sensors {
             Some(held) => held,
             None => raw,
         }
+    }
+
+    /// Joint `j`'s link-side encoder's position word for link angle `q` (rad): the count
+    /// `floor(q cpr / 2 pi)` in 32-bit two's complement; 0 without a link encoder.
+    pub fn link_encoder(&self, j: Joint, q: f64) -> u32 {
+        self.cfg.link_encoder_counts.get(j).map_or(0, |cpr| {
+            (q / std::f64::consts::TAU * f64::from(cpr)).floor() as i64 as u32
+        })
     }
 
     /// ADC reading of a current (A): offset, noise, saturation at `±current_range`,

@@ -88,6 +88,9 @@ pub struct MeasurementFrame {
     pub seq: u32,
     /// Encoder counter registers.
     pub encoder: [u16; 2],
+    /// Link-side encoders' position words ([`ServoInputs::link_encoder`]; 0 on a joint
+    /// without one).
+    pub link_encoder: [u32; 2],
     /// Armature currents, A.
     pub current: [f32; 2],
     /// Bus voltage, V.
@@ -287,6 +290,7 @@ impl From<&MeasurementFrame> for ServoInputs {
     fn from(m: &MeasurementFrame) -> Self {
         Self {
             encoder: m.encoder.map(u32::from),
+            link_encoder: m.link_encoder,
             current: m.current,
             bus_voltage: m.bus_voltage,
         }

@@ -9,6 +9,7 @@ fn measurement(seq: u32) -> MeasurementFrame {
     MeasurementFrame {
         seq,
         encoder: [seq as u16, (seq as u16).wrapping_mul(7)],
+        link_encoder: [0; 2],
         current: [seq as f32 * 0.25, -1.5],
         bus_voltage: 48.0,
         control: None,

@@ -18,12 +18,10 @@ use host_sim::anticogging::{
 };
 use host_sim::scenario::{Scenario, Structure};
 
+mod common;
+
 fn scenario() -> Scenario {
-    Scenario::load(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../host-sim/scenarios/anticogging.toml"),
-    )
-    .unwrap()
+    common::scenario("anticogging.toml")
 }
 
 #[test]

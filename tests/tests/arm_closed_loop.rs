@@ -2,21 +2,12 @@
 //! computed torque, the RK4 plant with LuGre joint friction, sensors with noise).
 
 use host_sim::report::write_trace;
-use host_sim::runner::{Metrics, Runner, TraceRow};
+use host_sim::runner::Runner;
 use host_sim::scenario::{CompensationKind, FrictionSet, Scenario, Structure};
 
-fn scenario(file: &str) -> Scenario {
-    Scenario::load(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../host-sim/scenarios")
-            .join(file),
-    )
-    .unwrap()
-}
+mod common;
 
-fn run(sc: &Scenario) -> (Vec<TraceRow>, Metrics) {
-    Runner::new(sc).unwrap().run(|_| {})
-}
+use common::{run, scenario, scenarios_dir};
 
 fn with(mut sc: Scenario, plant: FrictionSet, comp: CompensationKind) -> Scenario {
     sc.friction.model = Some(FrictionSet::Stiff);
@@ -318,7 +309,7 @@ fn same_scenario_and_seed_give_a_byte_identical_trace() {
 
 #[test]
 fn every_shipped_scenario_loads_and_a_physical_arm_runs() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/scenarios");
+    let dir = scenarios_dir();
     let mut n = 0;
     for e in std::fs::read_dir(&dir).unwrap() {
         let sc = Scenario::load(&e.unwrap().path()).unwrap();

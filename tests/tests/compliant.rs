@@ -1,46 +1,26 @@
 //! The compliant elbow (`compliant.toml`, SPEC section 8: k = 3e4 N m/rad at the joint, the
 //! encoder on the motor side) under the default loop bandwidths: its resonance measured
 //! through the drive by a chirp ([`host_sim::frequency_response`]), before and after a notch
-//! on the velocity loop's output, and the circle's error with and without the notch.
+//! on the velocity loop's output, the circle's error with and without the notch, and the
+//! static twist a link-side encoder removes.
 
 use firmware_core::joint::Joint;
-use host_sim::frequency_response::{Chirp, measure, plot};
+use host_sim::frequency_response::{Chirp, measure, plot, two_mass_frequency};
 use host_sim::runner::setup::Setup;
-use host_sim::runner::{Metrics, Runner, TraceRow};
-use host_sim::scenario::{Filter, Scenario};
-use nalgebra::Vector2;
+use host_sim::scenario::{
+    CompensationKind, Filter, FrictionSet, PerJoint, PositionFeedback, Trajectory,
+};
 
-fn scenario(file: &str) -> Scenario {
-    Scenario::load(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../host-sim/scenarios")
-            .join(file),
-    )
-    .unwrap()
-}
+mod common;
 
-fn run(sc: &Scenario) -> (Vec<TraceRow>, Metrics) {
-    Runner::new(sc).unwrap().run(|_| {})
-}
-
-/// The elbow's two-mass frequency at the scenario's starting pose, Hz:
-/// `sqrt(k (1/(N² Jm) + 1/J_e)) / 2π` with `J_e = D22 - D12² / (D11 + N² Jm)` (the link
-/// inertia the spring sees with the shoulder free), from firmware-core's `D(q)`.
-fn two_mass_frequency(sc: &Scenario) -> f64 {
-    let setup = Setup::new(sc).unwrap();
-    let q = setup.reference.joint(0.0).q;
-    let d = setup.arm.inertia(&Vector2::new(q.x, q.y));
-    let jm = |j: Joint| f64::from(sc.motor.params(j).reflected_inertia());
-    let je = d[(1, 1)] - d[(0, 1)] * d[(0, 1)] / (d[(0, 0)] + jm(Joint::Shoulder));
-    let k = sc.compliance.elbow.unwrap().stiffness;
-    (k * (1.0 / jm(Joint::Elbow) + 1.0 / je)).sqrt() / std::f64::consts::TAU
-}
+use common::{run, scenario};
 
 /// The default bandwidths on the compliant elbow: the velocity loop crosses 0 dB at about
 /// 27 Hz, dips at the antiresonance and rises again to a resonance peak above 0 dB at the
-/// two-mass frequency (measured +19.5 dB at 58.7 Hz; the plant's |G| peak within 8 % of the
-/// analytic 58.9 Hz). A 20 dB notch at the measured resonance, 0.6 of it wide, takes that peak
-/// down by at least 10 dB (measured 12.9 dB) with the crossover within 5 % (27.4 -> 27.0 Hz);
+/// two-mass frequency (measured +19.5 dB at 58.7 Hz; the plant's |G| peak at 58.68 Hz,
+/// 0.36 % from the analytic 58.88 Hz, asserted within 2.6 %). A 20 dB notch at the measured
+/// resonance, 0.6 of it wide, takes that peak down by at least 10 dB (measured 12.9 dB) with
+/// the crossover within 5 % (27.4 -> 27.0 Hz);
 /// the circle's error does not grow (0.190 mm RMS either way: the link's static lag behind the
 /// motor-side encoder, `tau / k`, dominates it).
 #[test]
@@ -52,16 +32,21 @@ fn a_notch_takes_the_compliant_elbow_resonance_down_at_unchanged_bandwidth() {
         .crossover(15.0, 45.0)
         .expect("a crossover below the antiresonance");
     let fr = before.resonance_above(45.0);
-    let analytic = two_mass_frequency(&sc);
+    let analytic = two_mass_frequency(&sc, Joint::Elbow).unwrap().unwrap();
     let (peak, at) = before.peak_above(45.0);
     println!(
         "before: crossover {fc:.2} Hz, resonance {fr:.2} Hz (two-mass {analytic:.2} Hz), \
          |L| peak {peak:.2} dB at {at:.2} Hz"
     );
     assert!((20.0..35.0).contains(&fc), "crossover {fc} Hz");
+    // the peak is read off the analysis grid, whose points are a step of 4.2 % apart: half a
+    // step (2.1 %) from the response's own peak at most, plus 0.5 % for the two-mass model's
+    // idealisation (the PLL's and the current loop's phase, the damping's shift of the peak);
+    // measured 0.36 %
+    let tolerance = chirp.grid_step().sqrt() - 1.0 + 0.005;
     assert!(
-        (fr / analytic - 1.0).abs() < 0.08,
-        "resonance {fr} Hz, two-mass {analytic} Hz"
+        (fr / analytic - 1.0).abs() < tolerance,
+        "resonance {fr} Hz, two-mass {analytic} Hz, tolerance {tolerance}"
     );
     assert!(peak > 10.0, "the resonance lifts |L| to {peak} dB only");
 
@@ -109,4 +94,68 @@ fn a_compliant_shoulder_at_the_default_bandwidths_diverges() {
     let (_, m) = run(&sc);
     println!("{:?}", m.faults);
     assert!(!m.faults.is_empty(), "no fault: {:?}", m.rms_task_error_mm);
+}
+
+/// The compliant elbow held at the circle's start against gravity, the plant without
+/// friction (friction acts on the motor side and would add its own static offset), run 1 s
+/// (the last 0.5 s averaged): with the position loop on the motor encoder the motor side sits
+/// on the reference and the spring's twist stays in the link, `q - q_d = -g_2(q) / k`
+/// (SPEC section 8 at rest: `k (q_m - q) = g_2(q)`); with it on a 2^20-count link encoder
+/// (dual loop: the velocity loop stays on the motor encoder) the error goes. Measured: the
+/// twist `-g_2/k = -1.719e-4` rad, the motor-side loop's elbow error -1.711e-4 rad (0.5 %
+/// off, 0.2 of a motor count), the link-side loop's 2.9e-6 rad (half a link count, 59x
+/// smaller).
+#[test]
+fn a_link_side_encoder_removes_the_compliant_elbows_static_twist() {
+    let mut sc = scenario("compliant.toml");
+    sc.friction.plant = FrictionSet::None;
+    sc.friction.compensation = CompensationKind::None;
+    let q0 = Setup::new(&sc).unwrap().reference.joint(0.0).q;
+    sc.trajectory = Trajectory::Step {
+        from: [q0.x, q0.y],
+        to: [q0.x, q0.y],
+        at: 0.0,
+    };
+    sc.simulation.duration = 1.0;
+    sc.sensors.link_encoder_counts.elbow = Some(1 << 20);
+    let setup = Setup::new(&sc).unwrap();
+    let k = sc.compliance.elbow.unwrap().stiffness;
+    let twist = setup.arm.gravity(&q0)[1] / k;
+    let static_error = |feedback: PositionFeedback| {
+        let mut sc = sc.clone();
+        sc.control.position_feedback = PerJoint::Each([PositionFeedback::Motor, feedback]);
+        let (rows, m) = run(&sc);
+        assert!(
+            m.faults.is_empty() && m.diverged.is_none(),
+            "{:?}",
+            m.faults
+        );
+        let tail: Vec<_> = rows.iter().filter(|r| r.t > 0.5).collect();
+        let mean =
+            |j: usize| tail.iter().map(|r| r.q[j] - r.q_d[j]).sum::<f64>() / tail.len() as f64;
+        [mean(0), mean(1)]
+    };
+    let motor = static_error(PositionFeedback::Motor);
+    let link = static_error(PositionFeedback::Link);
+    println!(
+        "gravity twist -g2/k = {:.4e} rad; elbow error: motor-side loop {:.4e} rad, link-side \
+         {:.4e} rad (shoulder {:.2e}, {:.2e})",
+        -twist, motor[1], link[1], motor[0], link[0]
+    );
+    // the motor side within one motor count (at the joint) of the reference: the link off it
+    // by the twist; on the link, within one link count (the floor quantisation leaves half a
+    // count on average, pi / 2^20 = 3.0e-6 rad)
+    let motor_count = std::f64::consts::TAU
+        / (f64::from(sc.sensors.encoder_counts.get(Joint::Elbow))
+            * sc.motor.gear_ratio.get(Joint::Elbow));
+    let link_count = std::f64::consts::TAU / f64::from(1u32 << 20);
+    assert!(
+        twist.abs() > 40.0 * link_count,
+        "a load too small to tell: {twist}"
+    );
+    assert!(
+        (motor[1] + twist).abs() < motor_count,
+        "{motor:?} vs {twist}"
+    );
+    assert!(link[1].abs() < link_count, "{link:?}");
 }

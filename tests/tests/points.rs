@@ -5,14 +5,9 @@
 use host_sim::runner::{Metrics, Runner, TraceRow};
 use host_sim::scenario::{Scenario, Trajectory};
 
-fn scenario(name: &str) -> Scenario {
-    Scenario::load(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../host-sim/scenarios")
-            .join(name),
-    )
-    .unwrap()
-}
+mod common;
+
+use common::scenario;
 
 fn run(sc: &Scenario) -> (Vec<TraceRow>, Metrics) {
     let (rows, m) = Runner::new(sc).unwrap().run(|_| {});

@@ -6,16 +6,14 @@ use firmware_core::joint::Joint;
 use host_sim::runner::{Metrics, Runner, TraceRow};
 use host_sim::scenario::Scenario;
 
+mod common;
+
 fn scenario() -> Scenario {
-    Scenario::load(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../host-sim/scenarios/thermal-overload.toml"),
-    )
-    .unwrap()
+    common::scenario("thermal-overload.toml")
 }
 
 fn run(sc: &Scenario) -> Metrics {
-    Runner::new(sc).unwrap().run(|_| {}).1
+    common::run(sc).1
 }
 
 fn run_traced(sc: &Scenario) -> (Vec<TraceRow>, Metrics) {

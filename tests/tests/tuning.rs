@@ -5,11 +5,10 @@ use firmware_core::joint::Joint;
 use host_sim::scenario::{LoopKind, Scenario};
 use host_sim::tuning::{LoopGains, scenario_gains, toml_block, tune};
 
+mod common;
+
 fn step_scenario() -> Scenario {
-    Scenario::load(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/scenarios/step.toml"),
-    )
-    .unwrap()
+    common::scenario("step.toml")
 }
 
 /// A deliberately poor start (kp x0.3, Ti x3.3 of the bandwidth design), position loop of the
@@ -80,10 +79,7 @@ fn tuning_the_current_loop_is_deterministic_and_its_block_loads() {
             && a.tuned.1.peak_current <= sc.motor.current_limit.get(Joint::Elbow) * 1.01
     );
     // the TOML block is a scenario fragment as is
-    let text = std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../host-sim/scenarios/step.toml"),
-    )
-    .unwrap();
+    let text = std::fs::read_to_string(common::scenarios_dir().join("step.toml")).unwrap();
     let with = Scenario::from_toml(&format!(
         "{text}\n{}",
         toml_block(Joint::Elbow, LoopKind::Current, &a.tuned.0)

@@ -109,6 +109,7 @@ impl StackBench {
             voltage: [0.0; 2],
             inputs: ServoInputs {
                 encoder: [0; 2],
+                link_encoder: [0; 2],
                 current: [0.0; 2],
                 bus_voltage: 48.0,
             },

@@ -835,6 +835,7 @@ impl Harness {
         }
         let x = black_box(ServoInputs {
             encoder: *counters,
+            link_encoder: [0; 2],
             current: [currents[0] + o.quiet(0.01), currents[1] + o.quiet(0.01)],
             bus_voltage: 48.0 + o.quiet(0.5),
         });
@@ -972,6 +973,7 @@ impl Harness {
         let m = MeasurementFrame {
             seq: o.u32(),
             encoder: [o.u32() as u16, o.u32() as u16],
+            link_encoder: [0; 2],
             current: [o.f32(20.0), o.f32(20.0)],
             bus_voltage: 48.0 + o.quiet(0.5),
             control: if o.one_in(64) { Some(o.u8() % 9) } else { None },
@@ -999,6 +1001,7 @@ impl Harness {
             if let Ok(mut c) = Commissioning::start(&dz, j, nominal, pose) {
                 let x = ServoInputs {
                     encoder: [o.u32(), o.u32()],
+                    link_encoder: [0; 2],
                     current: [o.f32(20.0), o.f32(20.0)],
                     bus_voltage: o.f32(60.0),
                 };
@@ -1043,6 +1046,7 @@ impl Harness {
                 let m = MeasurementFrame {
                     seq: *seq,
                     encoder: [counters[0] as u16, counters[1] as u16],
+                    link_encoder: [0; 2],
                     current: [currents[0] + o.quiet(0.01), currents[1] + o.quiet(0.01)],
                     bus_voltage: 48.0 + o.quiet(0.5),
                     control: if o.one_in(64) { Some(o.u8() % 9) } else { None },
@@ -1120,6 +1124,7 @@ impl Harness {
                         let refused = apply_control(s, c.control);
                         let x = black_box(ServoInputs {
                             encoder: *counters,
+                            link_encoder: [0; 2],
                             current: [currents[0] + o.quiet(0.01), currents[1] + o.quiet(0.01)],
                             bus_voltage: 48.0 + o.quiet(0.5),
                         });

@@ -98,6 +98,7 @@ pub fn run() -> ! {
     if let Ok(mut servo) = crate::config::design().servo() {
         let x = ServoInputs {
             encoder: [12, 65530],
+            link_encoder: [0; 2],
             current: [1.0, -0.5],
             bus_voltage: 48.0,
         };

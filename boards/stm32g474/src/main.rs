@@ -353,6 +353,7 @@ fn ADC1_2() {
         }
         let x = ServoInputs {
             encoder: [encoder::read(&d.tim3), encoder::read(&d.tim4)],
+            link_encoder: [0; 2],
             current: [
                 (f32::from(i0) - d.offset[0]) * adc::AMPS_PER_COUNT,
                 (f32::from(i1) - d.offset[1]) * adc::AMPS_PER_COUNT,

@@ -21,7 +21,7 @@
 //! let d = ArmDesign::spec_default();
 //! let mut servo = d.servo().unwrap();
 //! let mut c = Commissioning::start(&d, Joint::Elbow, None, d.origin).unwrap();
-//! let x = ServoInputs { encoder: [0; 2], current: [0.0; 2], bus_voltage: 48.0 };
+//! let x = ServoInputs { encoder: [0; 2], link_encoder: [0; 2], current: [0.0; 2], bus_voltage: 48.0 };
 //! for _ in 0..10 {
 //!     c.tick(&mut servo, &x);
 //! }

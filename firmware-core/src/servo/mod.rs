@@ -34,9 +34,10 @@ use crate::arm::Arm;
 use crate::arm::computed_torque::{ComputedTorque, JointReference};
 use crate::cascade::{Cascade, CascadeConfig, Command, Measurement, Mode, Phase, Setpoint};
 use crate::cogging::{CoggingTable, STACK_BINS};
+use crate::design::LinkEncoderDesign;
 use crate::drive_state::{Control, DriveState, Refused};
 use crate::error::{ConfigError, ErrorKind, check};
-use crate::estimate::{Encoder, EncoderConfig};
+use crate::estimate::{Encoder, EncoderConfig, LinkEncoder};
 use crate::fault::Fault;
 use crate::fault::reaction::Reaction;
 use crate::friction::StaticFriction;
@@ -91,6 +92,9 @@ pub struct ArmServoConfig {
     pub drives: [CascadeConfig; 2],
     /// Each joint's encoder (motor shaft).
     pub encoders: [EncoderConfig; 2],
+    /// Each joint's link-side encoder, if it has one ([`LinkEncoder`]).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub link_encoders: [Option<LinkEncoderDesign>; 2],
     /// Joint angles at which the encoders read zero, rad (homing).
     pub origin: [f32; 2],
     /// Arm model with the reflected rotor inertia.
@@ -117,6 +121,9 @@ pub struct ArmServoConfig {
 pub struct ServoInputs {
     /// Each encoder's counter register as read (only the configured counter bits are used).
     pub encoder: [u32; 2],
+    /// Each link-side encoder's position word ([`LinkEncoder::angle`]); ignored on a joint
+    /// without one.
+    pub link_encoder: [u32; 2],
     /// Each armature current, A.
     pub current: [f32; 2],
     /// Bus voltage, V.
@@ -128,8 +135,11 @@ pub struct ServoInputs {
 pub struct ServoOutputs {
     /// Each axis' command (duty 0 and the fault when latched).
     pub commands: [Command; 2],
-    /// The measurements the drives saw (decoded angle, PLL speed), SI.
+    /// The measurements the drives saw (decoded angle, PLL speed), SI: the angle is the link
+    /// encoder's where the position loop closes on it.
     pub measurements: [Measurement; 2],
+    /// Each link-side encoder's angle `q_link`, rad (`None` without one).
+    pub link_position: [Option<f32>; 2],
     /// Friction estimate per joint, N m (the cascade's compensation or the computed-torque
     /// term).
     pub friction: [f32; 2],
@@ -215,6 +225,8 @@ impl FrictionTerm {
 pub struct ArmServo {
     drives: [Cascade; 2],
     encoders: [Encoder; 2],
+    /// Per joint, the link-side encoder and whether the position loop closes on it.
+    link_encoders: [Option<(LinkEncoder, bool)>; 2],
     origin: [f32; 2],
     reference: TickReference,
     ct: ComputedTorque<f32>,
@@ -296,6 +308,15 @@ impl ArmServo {
         let [e0, e1] = &cfg.encoders;
         let e0 = Encoder::new(e0).map_err(|e| e.within("encoders"))?;
         let e1 = Encoder::new(e1).map_err(|e| e.within("encoders"))?;
+        let link = |l: &Option<LinkEncoderDesign>| {
+            l.map(|l| {
+                LinkEncoder::new(l.counts_per_rev)
+                    .map(|e| (e, l.closes_position_loop))
+                    .map_err(|e| e.within("link_encoders"))
+            })
+            .transpose()
+        };
+        let link_encoders = [link(&cfg.link_encoders[0])?, link(&cfg.link_encoders[1])?];
         check::finite(cfg.origin[0], "origin")?;
         check::finite(cfg.origin[1], "origin")?;
         let reference = TickReference::new(&cfg.reference, &cfg.arm, c0.tick_period)
@@ -319,6 +340,7 @@ impl ArmServo {
         let mut me = Self {
             drives: [d0, d1],
             encoders: [e0, e1],
+            link_encoders,
             origin: cfg.origin,
             reference,
             ct,
@@ -619,6 +641,21 @@ impl ArmServo {
             m.velocity = Some(est.velocity);
             m.current = current;
         }
+        let mut link_position = [None; 2];
+        for ((m, q), (link, raw)) in meas
+            .iter_mut()
+            .zip(link_position.iter_mut())
+            .zip(self.link_encoders.iter().zip(x.link_encoder))
+        {
+            if let Some((e, closes)) = link {
+                let angle = e.angle(raw);
+                *q = Some(angle);
+                // dual loop: position on the link, speed from the motor encoder
+                if *closes {
+                    m.position = angle;
+                }
+            }
+        }
         self.power_up(x.bus_voltage);
         let before = self.drives.map(|d| d.fault());
         let [m0, m1] = meas;
@@ -667,6 +704,7 @@ impl ArmServo {
         ServoOutputs {
             commands,
             measurements: meas,
+            link_position,
             friction: self.friction,
             reference: self.now,
             states,

@@ -478,6 +478,8 @@ impl Runner {
         for j in Joint::ALL {
             let encoder = self.sensors.encoder(j, self.plant.motor_angle(j));
             *j.of_mut(&mut frame.encoder) = encoder as u16;
+            *j.of_mut(&mut frame.link_encoder) =
+                self.sensors.link_encoder(j, self.plant.link_angle(j));
             *j.of_mut(&mut frame.current) = self.sensors.current(j, self.plant.current(j));
         }
         let np = u64::from(self.scenario.simulation.position_divider);

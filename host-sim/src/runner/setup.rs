@@ -5,11 +5,11 @@
 
 use firmware_core::arm::{Arm, PhysicalParams};
 use firmware_core::design::{
-    ArmDesign, Bandwidths, CIRCLE_MARGIN, Compensation, DesignError, IdealGains, JointDesign, Loop,
-    LoopGains, Part,
+    ArmDesign, Bandwidths, CIRCLE_MARGIN, Compensation, DesignError, IdealGains, JointDesign,
+    LinkEncoderDesign, Loop, LoopGains, Part,
 };
 use firmware_core::error::ErrorKind;
-use firmware_core::estimate::{TrackingPll, resolved_angle};
+use firmware_core::estimate::{TrackingPll, resolved_angle, ulp};
 use firmware_core::friction::adaptation::LevelAdaptationConfig;
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::joint::Joint;
@@ -23,8 +23,8 @@ use serde::Serialize;
 
 use crate::plant::arm_plant::JointPlant;
 use crate::scenario::{
-    ArmModel, CompensationKind, ElbowArg, FrictionSet, LoopKind, Scenario, SpaceArg,
-    Structure as Sc, Trajectory,
+    ArmModel, CompensationKind, ElbowArg, FrictionSet, LoopKind, PositionFeedback, Scenario,
+    SpaceArg, Structure as Sc, Trajectory,
 };
 
 /// A scenario translated: the drive's design and configuration, the plant, the truth.
@@ -60,28 +60,35 @@ impl Setup {
             [Ok(a), Ok(b)] => [a, b],
             [Err(e), _] | [_, Err(e)] => return Err(e),
         };
-        let joint = |j: Joint| JointDesign {
-            motor: *j.of(&motors),
-            bus_voltage: sc.motor.bus_voltage as f32,
-            current_limit: sc.motor.current_limit.get(j) as f32,
-            current_sense_range: sc.sensors.current_range.get(j) as f32,
-            bandwidth: Bandwidths {
-                current: hz(c.current_bandwidth_hz),
-                velocity: hz(c.velocity_bandwidth_hz),
-                position: hz(c.position_bandwidth_hz),
-            },
-            gains: gains(sc, j),
-            following_error: c.following_error.get(j) as f32,
-            position_limits: {
-                let l = c.position_limit.get(j) as f32;
-                (-l, l)
-            },
-            encoder_counts: sc.sensors.encoder_counts.get(j),
-            friction: None,
-            thermal: None,
-            filters: *j.of(&filters),
-            disturbance_observer: c.disturbance_observer_hz.map(hz),
-        };
+        let joint =
+            |j: Joint| JointDesign {
+                motor: *j.of(&motors),
+                bus_voltage: sc.motor.bus_voltage as f32,
+                current_limit: sc.motor.current_limit.get(j) as f32,
+                current_sense_range: sc.sensors.current_range.get(j) as f32,
+                bandwidth: Bandwidths {
+                    current: hz(c.current_bandwidth_hz),
+                    velocity: hz(c.velocity_bandwidth_hz),
+                    position: hz(c.position_bandwidth_hz),
+                },
+                gains: gains(sc, j),
+                following_error: c.following_error.get(j) as f32,
+                position_limits: {
+                    let l = c.position_limit.get(j) as f32;
+                    (-l, l)
+                },
+                encoder_counts: sc.sensors.encoder_counts.get(j),
+                friction: None,
+                thermal: None,
+                filters: *j.of(&filters),
+                disturbance_observer: c.disturbance_observer_hz.map(hz),
+                link_encoder: sc.sensors.link_encoder_counts.get(j).map(|counts| {
+                    LinkEncoderDesign {
+                        counts_per_rev: counts,
+                        closes_position_loop: c.position_feedback.get(j) == PositionFeedback::Link,
+                    }
+                }),
+            };
         let arm32 = Arm::from_coefficients(
             arm.coefficients().map(|x| x as f32),
             arm.gravity_coefficients().map(|x| x as f32),
@@ -488,6 +495,26 @@ fn describe(e: &DesignError, sc: &Scenario) -> String {
             "control.computed_torque_bandwidth_hz".into(),
             Some(c.computed_torque_bandwidth_hz.to_string()),
         ),
+        Part::LinkEncoder => {
+            let j = e.joint.unwrap_or(Joint::Shoulder);
+            let counts = sc.sensors.link_encoder_counts.get(j).unwrap_or(0);
+            if field == "position_limits" {
+                let rpc = std::f32::consts::TAU / counts as f32;
+                return format!(
+                    "sensors.link_encoder_counts.{j} = {counts}: a count of {rpc:.3e} rad is \
+                     finer than the f32 joint angle resolves at control.position_limit = {} \
+                     (at most {:.0} counts per revolution there; or lower the limit below {} \
+                     rad)",
+                    c.position_limit.get(j),
+                    std::f64::consts::TAU / f64::from(ulp(c.position_limit.get(j) as f32)),
+                    resolved_angle(rpc),
+                );
+            }
+            (
+                format!("sensors.link_encoder_counts.{j}"),
+                Some(counts.to_string()),
+            )
+        }
         Part::ObserverGain => (
             "friction.observer_gain".into(),
             Some(sc.friction.observer_gain.to_string()),
@@ -652,5 +679,37 @@ mod tests {
             "[[gains]]\njoint = 1\nloop = \"position\"\nkp = 20.0\nti = nan\n\n[sensors]",
             "gains[0].ti = nan: must be finite",
         );
+    }
+
+    #[test]
+    fn a_link_encoder_is_refused_naming_its_field_and_value() {
+        refused(
+            "[sensors]\n",
+            "[sensors]\nlink_encoder_counts = { elbow = 0 }\n",
+            "sensors.link_encoder_counts.elbow = 0: must be >= 1",
+        );
+        refused(
+            "[control]\n",
+            "[control]\nposition_feedback = [\"motor\", \"link\"]\n",
+            "control.position_feedback = [\"motor\", \"link\"]: the elbow's position loop on \
+             the link needs sensors.link_encoder_counts.elbow",
+        );
+        // 2^24 counts: 3.7e-7 rad, finer than f32 resolves at 10 rad (9.5e-7 rad)
+        refused(
+            "[sensors]\n",
+            "[sensors]\nlink_encoder_counts = { elbow = 16777216 }\n",
+            "sensors.link_encoder_counts.elbow = 16777216: a count of 3.745e-7 rad is finer \
+             than the f32 joint angle resolves at control.position_limit = 10 (at most 6588397 \
+             counts per revolution there; or lower the limit below 4 rad)",
+        );
+        let ok = DEFAULT_TOML.replace(
+            "[sensors]\n",
+            "[sensors]\nlink_encoder_counts = { elbow = 1048576 }\n",
+        );
+        let ok = ok.replace(
+            "[control]\n",
+            "[control]\nposition_feedback = [\"motor\", \"link\"]\n",
+        );
+        Scenario::from_toml(&ok).unwrap();
     }
 }

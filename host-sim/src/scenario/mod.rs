@@ -119,7 +119,8 @@ pub struct GainOverride {
 
 /// `[compliance]`: the plant's gearbox compliance per joint (SPEC section 8), e.g.
 /// `shoulder = { stiffness = 3e4, damping = 30 }` (N m/rad and N m s/rad at the joint); a
-/// joint not named is rigid. The drive's encoder stays on the motor side.
+/// joint not named is rigid. The drive's encoder is on the motor side; a link-side one is
+/// `sensors.link_encoder_counts`, and `control.position_feedback` closes the position loop on it.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct GearCompliance {
@@ -282,6 +283,35 @@ pub struct Control {
     /// structure only (the computed-torque structure runs no velocity loop: refused there).
     #[serde(default)]
     pub disturbance_observer_hz: Option<f64>,
+    /// The encoder each joint's position loop closes on, `"motor"` (the default) or `"link"`
+    /// (dual loop: position on the joint's `sensors.link_encoder_counts` encoder, velocity on
+    /// the motor encoder), once for both joints or `[shoulder, elbow]`.
+    #[serde(default = "motor_feedback")]
+    pub position_feedback: PerJoint<PositionFeedback>,
+}
+
+/// The encoder a joint's position loop closes on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PositionFeedback {
+    /// The motor encoder, `theta_m / N`: a twisted gearbox's `tau / k` stays in the link.
+    #[default]
+    Motor,
+    /// The link-side encoder, `q_link`.
+    Link,
+}
+
+impl std::fmt::Display for PositionFeedback {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::Motor => "\"motor\"",
+            Self::Link => "\"link\"",
+        })
+    }
+}
+
+fn motor_feedback() -> PerJoint<PositionFeedback> {
+    PerJoint::Both(PositionFeedback::Motor)
 }
 
 impl Default for Control {
@@ -297,6 +327,7 @@ impl Default for Control {
             pll_bandwidth: 1000.0,
             thermal: None,
             disturbance_observer_hz: None,
+            position_feedback: motor_feedback(),
         }
     }
 }
@@ -564,6 +595,16 @@ impl Scenario {
             )?;
         }
         for j in Joint::ALL {
+            let feedback = self.control.position_feedback;
+            check(
+                feedback.get(j) == PositionFeedback::Motor
+                    || self.sensors.link_encoder_counts.get(j).is_some(),
+                "control.position_feedback",
+                feedback,
+                &format!(
+                    "the {j}'s position loop on the link needs sensors.link_encoder_counts.{j}"
+                ),
+            )?;
             if let Some(c) = self.compliance.get(j) {
                 let field = |f: &str| format!("compliance.{j}.{f}");
                 check(

@@ -55,12 +55,14 @@ pub fn servo(seed: u64, runs: u64, ticks: u64) -> Outcome {
             let x = if rng.random_bool(odd) {
                 ServoInputs {
                     encoder: [rng.random(), rng.random()],
+                    link_encoder: [0; 2],
                     current: [f32_near(&mut rng, 20.0), f32_near(&mut rng, 20.0)],
                     bus_voltage: f32_near(&mut rng, 48.0),
                 }
             } else {
                 ServoInputs {
                     encoder,
+                    link_encoder: [0; 2],
                     current: [rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0)],
                     bus_voltage: rng.random_range(44.0..52.0),
                 }

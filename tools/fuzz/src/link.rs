@@ -19,6 +19,7 @@ fn frame(rng: &mut ChaCha8Rng) -> Vec<u8> {
             &MeasurementFrame {
                 seq: rng.random(),
                 encoder: [rng.random(), rng.random()],
+                link_encoder: [rng.random(), rng.random()],
                 current: [f32_near(rng, 20.0), f32_near(rng, 20.0)],
                 bus_voltage: f32_near(rng, 48.0),
                 control: rng.random_bool(0.1).then(|| rng.random()),
