@@ -894,3 +894,143 @@ fn bad_points_lists_name_the_point_exit_2_and_write_nothing() {
         assert_eq!(listing(&d), ["bad.toml"], "{needle}: left files");
     }
 }
+
+/// `frequency-response` on compliant.toml's elbow: the CSV (frequency, magnitude and phase
+/// of the open loop and the plant) parses, its |G| peak is the resonance the JSON reports, and
+/// that is the two-mass model's frequency (58.88 Hz at the circle's start) within half the
+/// analysis grid's step (the peak is read off the grid: 2.1 % for 120 points over 6-833 Hz)
+/// plus 0.5 % for the model's idealisation (measured 58.68 Hz, -0.36 %). Bad flags, and a
+/// position loop on a link encoder, which the bench does not model, exit 2 naming the value
+/// and write nothing.
+#[test]
+fn frequency_response_writes_the_compliant_elbows_resonance_and_refuses_bad_flags() {
+    use host_sim::frequency_response::{Chirp, two_mass_frequency};
+    let d = tmpdir("frf");
+    let file = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/compliant.toml");
+    let out = servo_sim_in(
+        &d,
+        &["frequency-response", file, "--joint", "1", "--out", "o"],
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!("{stdout}");
+    let o = d.join("o");
+    assert_eq!(
+        listing(&o),
+        [
+            "frequency_response.csv",
+            "frequency_response.json",
+            "frequency_response.png"
+        ]
+    );
+    assert!(is_png(&o.join("frequency_response.png")));
+    let mut csv = csv::Reader::from_path(o.join("frequency_response.csv")).unwrap();
+    assert_eq!(
+        csv.headers().unwrap(),
+        vec![
+            "frequency_hz",
+            "open_loop_db",
+            "open_loop_phase_deg",
+            "plant_db",
+            "plant_phase_deg"
+        ]
+    );
+    let rows: Vec<[f64; 5]> = csv
+        .records()
+        .map(|r| {
+            let r = r.unwrap();
+            std::array::from_fn(|k| r[k].parse::<f64>().unwrap())
+        })
+        .collect();
+    let chirp = Chirp::elbow();
+    assert_eq!(rows.len(), chirp.points);
+    assert!(rows.iter().flatten().all(|x| x.is_finite()));
+    assert!(
+        rows.iter()
+            .all(|r| r[2].abs() <= 180.0 && r[4].abs() <= 180.0)
+    );
+    // the plant's peak above the antiresonance, from the CSV
+    let peak = rows
+        .iter()
+        .filter(|r| r[0] > 45.0)
+        .max_by(|a, b| a[3].total_cmp(&b[3]))
+        .unwrap()[0];
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(o.join("frequency_response.json")).unwrap())
+            .unwrap();
+    let reported = json["resonance_hz"].as_f64().unwrap();
+    assert!((reported / peak - 1.0).abs() < 1e-5, "{reported} vs {peak}");
+    let sc = host_sim::scenario::Scenario::load(std::path::Path::new(file)).unwrap();
+    let analytic = two_mass_frequency(&sc, firmware_core::joint::Joint::Elbow)
+        .unwrap()
+        .unwrap();
+    assert_eq!(json["two_mass_hz"].as_f64(), Some(analytic));
+    let tolerance = chirp.grid_step().sqrt() - 1.0 + 0.005;
+    assert!(
+        (peak / analytic - 1.0).abs() < tolerance,
+        "resonance {peak} Hz, two-mass {analytic} Hz"
+    );
+    assert!(stdout.contains("two-mass model"), "{stdout}");
+
+    let link = d.join("link.toml");
+    std::fs::write(
+        &link,
+        edited(
+            "compliant.toml",
+            &[
+                (
+                    "bus_noise = 0.0\n",
+                    "bus_noise = 0.0\nlink_encoder_counts = { elbow = 1048576 }\n",
+                ),
+                (
+                    "pll_bandwidth = 1000.0\n",
+                    "pll_bandwidth = 1000.0\nposition_feedback = [\"motor\", \"link\"]\n",
+                ),
+            ],
+        ),
+    )
+    .unwrap();
+    let link = link.to_str().unwrap();
+    for (args, needle) in [
+        (vec![file, "--joint", "2"], "--joint 2: must be 0 or 1"),
+        (vec![file, "--to", "20000"], "--to 20000: must exceed"),
+        (
+            vec![file, "--from", "-5"],
+            "--from -5: must be finite and > 0 Hz",
+        ),
+        (
+            vec![file, "--amplitude", "0"],
+            "--amplitude 0: must be in (0, 20] A",
+        ),
+        (
+            vec![file, "--duration", "nan"],
+            "--duration NaN: must be in (0, 60] s",
+        ),
+        (
+            vec![file, "--points", "1"],
+            "--points 1: must be in [2, 2000]",
+        ),
+        (
+            vec![link],
+            "link.toml: control.position_feedback = [\"motor\", \"link\"]: the frequency-response bench",
+        ),
+    ] {
+        let e = tmpdir("frf-bad");
+        let out = servo_sim_in(
+            &e,
+            &[&["frequency-response"], &args[..], &["--out", "o"]].concat(),
+        );
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(needle),
+            "{args:?}: expected {needle:?} in {err}"
+        );
+        assert!(listing(&e).is_empty(), "{args:?} wrote {:?}", listing(&e));
+        assert!(out.stdout.is_empty(), "{args:?} printed");
+    }
+}

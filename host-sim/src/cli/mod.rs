@@ -11,6 +11,7 @@
 //! | [`identify`] | identify a joint's LuGre friction through the drive |
 //! | [`cogging`] | calibrate a joint's anticogging table through the drive |
 //! | [`step`] | step response of one joint |
+//! | [`frequency_response`] | a chirp through one joint's drive: open loop, plant, resonance |
 //! | [`friction`] | the classic LuGre experiments on a unit mass |
 
 use std::ffi::OsString;
@@ -23,6 +24,7 @@ use crate::interrupt::{self, Interrupted};
 pub mod cogging;
 mod common;
 pub mod compare;
+pub mod frequency_response;
 pub mod friction;
 pub mod identify;
 mod motor_id;
@@ -32,6 +34,7 @@ pub mod tune;
 
 pub use cogging::CalibrateCoggingArgs;
 pub use compare::CompareArgs;
+pub use frequency_response::FrequencyResponseArgs;
 pub use friction::FrictionArgs;
 pub use identify::IdentifyArgs;
 pub use run::RunArgs;
@@ -66,6 +69,10 @@ pub enum Command {
     CalibrateCogging(CalibrateCoggingArgs),
     /// Step response of one joint (SPEC motor, default cascade tuning).
     Step(StepArgs),
+    /// A chirp through one joint's drive: the velocity loop's open loop and the plant as the
+    /// drive measures them, the resonance of a compliant joint; DIR/frequency_response.csv,
+    /// .json and .png.
+    FrequencyResponse(FrequencyResponseArgs),
     /// The classic LuGre experiments (1995 paper) on a unit mass with firmware-core's discrete
     /// friction model.
     Friction(FrictionArgs),
@@ -172,6 +179,7 @@ pub fn dispatch(cli: Cli) -> Result<(), Failure> {
         Some(Command::Identify(a)) => identify::identify(&a),
         Some(Command::CalibrateCogging(a)) => cogging::calibrate_cogging(&a),
         Some(Command::Step(a)) => step::step(&a).map(drop).map_err(Failure::from),
+        Some(Command::FrequencyResponse(a)) => frequency_response::frequency_response(&a).map(drop),
         Some(Command::Friction(a)) => friction::friction(&a).map(drop),
         None => compare::compare(&CompareArgs::default()),
     }
