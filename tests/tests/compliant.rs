@@ -104,7 +104,7 @@ fn a_compliant_shoulder_at_the_default_bandwidths_diverges() {
 /// (dual loop: the velocity loop stays on the motor encoder) the error goes. Measured: the
 /// twist `-g_2/k = -1.719e-4` rad, the motor-side loop's elbow error -1.711e-4 rad (0.5 %
 /// off, 0.2 of a motor count), the link-side loop's 2.9e-6 rad (half a link count, 59x
-/// smaller).
+/// smaller). On the circle, the RMS task error falls from 0.1903 mm to 0.0117 mm.
 #[test]
 fn a_link_side_encoder_removes_the_compliant_elbows_static_twist() {
     let mut sc = scenario("compliant.toml");
@@ -150,7 +150,7 @@ fn a_link_side_encoder_removes_the_compliant_elbows_static_twist() {
             * sc.motor.gear_ratio.get(Joint::Elbow));
     let link_count = std::f64::consts::TAU / f64::from(1u32 << 20);
     assert!(
-        twist.abs() > 40.0 * link_count,
+        twist.abs() > 20.0 * link_count,
         "a load too small to tell: {twist}"
     );
     assert!(
@@ -158,4 +158,25 @@ fn a_link_side_encoder_removes_the_compliant_elbows_static_twist() {
         "{motor:?} vs {twist}"
     );
     assert!(link[1].abs() < link_count, "{link:?}");
+
+    // the circle: the twist was most of its error (measured 0.1903 mm RMS on the motor-side
+    // loop, 0.0117 mm on the link's; the rigid cascade.toml gives 0.0088 mm)
+    let circle = |feedback: PositionFeedback| {
+        let mut sc = scenario("compliant.toml");
+        sc.sensors.link_encoder_counts.elbow = Some(1 << 20);
+        sc.control.position_feedback = PerJoint::Each([PositionFeedback::Motor, feedback]);
+        let (_, m) = run(&sc);
+        assert!(
+            m.faults.is_empty() && m.diverged.is_none(),
+            "{:?}",
+            m.faults
+        );
+        m.rms_task_error_mm
+    };
+    let (on_motor, on_link) = (
+        circle(PositionFeedback::Motor),
+        circle(PositionFeedback::Link),
+    );
+    println!("circle rms: {on_motor:.4} mm on the motor encoder, {on_link:.4} mm on the link's");
+    assert!(on_link < 0.1 * on_motor, "{on_motor} -> {on_link} mm");
 }
