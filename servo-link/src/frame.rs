@@ -106,7 +106,7 @@ impl Kind {
         match self {
             Self::Setup => MAX_PAYLOAD,
             Self::SetupReply => 64,
-            Self::Measurement => 32,
+            Self::Measurement => 40,
             Self::Command => 96,
             Self::Stop => 0,
             Self::Control => 16,

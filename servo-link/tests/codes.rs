@@ -64,10 +64,35 @@ fn design_parts_keep_their_positions() {
         (Part::Stack, vec![20]),
         (Part::CurrentSenseRange, vec![21]),
         (Part::Thermal, vec![22]),
+        (Part::LinkEncoder, vec![23]),
     ];
     for (p, b) in parts {
         assert_eq!(bytes(&p), b, "{p:?}");
     }
+}
+
+/// The largest measurement a host can send fits its kind's payload limit: the sequence number
+/// and the link encoders' words at their widest varints (a negative link count is a u32 at or
+/// above 2^28), a command.
+#[test]
+fn the_widest_measurement_frame_fits_its_payload_limit() {
+    use servo_link::frame::{Kind, MAX_FRAME, encode};
+    use servo_link::message::MeasurementFrame;
+    let m = MeasurementFrame {
+        seq: u32::MAX,
+        encoder: [u16::MAX; 2],
+        link_encoder: [u32::MAX; 2],
+        current: [f32::MAX; 2],
+        bus_voltage: f32::MAX,
+        control: Some(255),
+    };
+    let mut buf = [0u8; 64];
+    let payload = postcard::to_slice(&m, &mut buf).unwrap().len();
+    // 5 + 6 + 10 + 8 + 4 + 2
+    assert_eq!(payload, 35);
+    assert!(payload <= Kind::Measurement.max_len());
+    let mut frame = [0u8; MAX_FRAME];
+    assert!(encode(Kind::Measurement, &m, &mut frame).is_ok());
 }
 
 /// The largest command a drive can send fits its kind's payload limit: every option `Some`,
