@@ -65,7 +65,8 @@ use firmware_core::bridge::{Bridge, Chopper};
 use firmware_core::cascade::{Cascade, CascadeConfig, Measurement, Mode, Setpoint, Tuning};
 use firmware_core::cogging::{CoggingCalibration, CoggingTable, STACK_BINS};
 use firmware_core::design::{
-    ArmDesign, Compensation, IdealGains, JointDesign, Loop, LoopGains, static_model,
+    ArmDesign, Compensation, IdealGains, JointDesign, LinkEncoderDesign, Loop, LoopGains,
+    static_model,
 };
 use firmware_core::dob::{DisturbanceObserver, DobConfig, DobState};
 use firmware_core::drive_state::{Control, DriveState, Refused};
@@ -352,6 +353,12 @@ pub fn design(o: &mut Opaque) -> ArmDesign {
     for j in &mut d.joints {
         j.friction = friction;
         j.position_limits = (-3.0, 3.0);
+        if o.one_in(4) {
+            j.link_encoder = Some(LinkEncoderDesign {
+                counts_per_rev: o.u32(),
+                closes_position_loop: o.bool(),
+            });
+        }
         if o.one_in(4) {
             *j.gains
                 .get_mut(o.pick([Loop::Current, Loop::Velocity, Loop::Position])) =
@@ -973,7 +980,7 @@ impl Harness {
         let m = MeasurementFrame {
             seq: o.u32(),
             encoder: [o.u32() as u16, o.u32() as u16],
-            link_encoder: [0; 2],
+            link_encoder: [o.u32(), o.u32()],
             current: [o.f32(20.0), o.f32(20.0)],
             bus_voltage: 48.0 + o.quiet(0.5),
             control: if o.one_in(64) { Some(o.u8() % 9) } else { None },
@@ -1001,7 +1008,7 @@ impl Harness {
             if let Ok(mut c) = Commissioning::start(&dz, j, nominal, pose) {
                 let x = ServoInputs {
                     encoder: [o.u32(), o.u32()],
-                    link_encoder: [0; 2],
+                    link_encoder: [o.u32(), o.u32()],
                     current: [o.f32(20.0), o.f32(20.0)],
                     bus_voltage: o.f32(60.0),
                 };
@@ -1046,7 +1053,7 @@ impl Harness {
                 let m = MeasurementFrame {
                     seq: *seq,
                     encoder: [counters[0] as u16, counters[1] as u16],
-                    link_encoder: [0; 2],
+                    link_encoder: [o.u32(), o.u32()],
                     current: [currents[0] + o.quiet(0.01), currents[1] + o.quiet(0.01)],
                     bus_voltage: 48.0 + o.quiet(0.5),
                     control: if o.one_in(64) { Some(o.u8() % 9) } else { None },
