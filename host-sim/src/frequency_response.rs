@@ -8,7 +8,9 @@
 //! `φ = 2π f0 T / ln(f1/f0) (e^{t ln(f1/f0)/T} - 1)`, is added to one joint's current
 //! reference after its velocity loop and filters (the cascade's current feedforward input),
 //! and every tick records `d`, the total current reference `u = c + d` (`c` the loop's own
-//! output) and the speed `w` the drive uses (its PLL estimate from the quantised encoder). With
+//! output) and the speed `w` the drive uses (its PLL estimate from the quantised encoder; a
+//! joint whose position loop closes on a link-side encoder is given the link angle and the
+//! motor encoder's speed, the drive's dual loop). With
 //! the spectra `X(f) = Σ x_n e^{-j 2π f n h}` over the record, each response is the H1
 //! estimate over the `2 M + 1` frequencies `f (1 + m/(50 M))`, `m = -M..M`:
 //!
@@ -24,12 +26,14 @@ use std::f64::consts::{PI, TAU};
 
 use firmware_core::bridge::Bridge;
 use firmware_core::cascade::{Cascade, Measurement, Mode, Setpoint};
+use firmware_core::estimate::{Encoder, LinkEncoder};
 use firmware_core::joint::Joint;
 use nalgebra::Vector2;
 
 use crate::plant::arm_plant::ArmPlant;
 use crate::runner::setup::Setup;
-use crate::scenario::{FrictionSet, PositionFeedback, Scenario};
+use crate::scenario::{FrictionSet, Scenario};
+use crate::sensors::Sensors;
 
 /// The chirp and the analysis grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -183,27 +187,8 @@ pub fn two_mass_frequency(sc: &Scenario, j: Joint) -> Result<Option<f64>, String
     ))
 }
 
-/// Whether the bench can measure `sc`: not when a position loop closes on a link-side
-/// encoder.
-pub fn check(sc: &Scenario) -> Result<(), String> {
-    if let Some(j) = Joint::ALL
-        .into_iter()
-        .find(|&j| sc.control.position_feedback.get(j) == PositionFeedback::Link)
-    {
-        // its cascades estimate the speed from the one angle they are given
-        return Err(format!(
-            "control.position_feedback = {}: the frequency-response bench closes every \
-             position loop on the motor encoder (the {j}'s is on the link)",
-            sc.control.position_feedback
-        ));
-    }
-    Ok(())
-}
-
-/// Measure `chirp` on `sc`'s arm (its plant without friction) through its drives; refused
-/// for a scenario whose position loop closes on a link-side encoder.
+/// Measure `chirp` on `sc`'s arm (its plant without friction) through its drives.
 pub fn measure(sc: &Scenario, chirp: &Chirp) -> Result<Response, String> {
-    check(sc)?;
     let mut sc = sc.clone();
     sc.friction.plant = FrictionSet::None;
     let setup = Setup::new(&sc)?;
@@ -224,6 +209,23 @@ pub fn measure(sc: &Scenario, chirp: &Chirp) -> Result<Response, String> {
         c.set_mode(Mode::Position).map_err(|f| format!("{f:?}"))?;
         drives.push(c);
     }
+    // a joint whose position loop closes on its link-side encoder gets the link angle and the
+    // motor encoder's speed, decoded as the drive does (the dual loop)
+    let sensors = Sensors::new(&sc.sensors, sc.simulation.seed)?;
+    let mut dual = [None, None];
+    for ((d, link), motor) in dual
+        .iter_mut()
+        .zip(setup.config.link_encoders)
+        .zip(setup.config.encoders)
+    {
+        if let Some(l) = link.filter(|l| l.closes_position_loop) {
+            let e = |e: firmware_core::ConfigError| e.to_string();
+            *d = Some((
+                LinkEncoder::new(l.counts_per_rev).map_err(e)?,
+                Encoder::new(&motor).map_err(e)?,
+            ));
+        }
+    }
     let bus = sc.motor.bus_voltage;
     let counts = Joint::ALL.map(|j| f64::from(sc.sensors.encoder_counts.get(j)));
     let gear = Joint::ALL.map(|j| sc.motor.gear_ratio.get(j));
@@ -239,11 +241,19 @@ pub fn measure(sc: &Scenario, chirp: &Chirp) -> Result<Response, String> {
         let inject = if n >= settle { chirp.signal(t) } else { 0.0 };
         for j in Joint::ALL {
             let i = j.index();
-            // the encoder on the motor shaft, the drive's joint angle from its count
+            // the encoder on the motor shaft, the drive's joint angle from its count (or the
+            // link encoder's angle)
             let count = (plant.motor_angle(j) / TAU * counts[i]).floor();
+            let (position, velocity) = match &mut dual[i] {
+                Some((link, motor)) => (
+                    link.angle(sensors.link_encoder(j, plant.link_angle(j))),
+                    Some(motor.update(count as i64 as u32).velocity),
+                ),
+                None => ((count * TAU / (counts[i] * gear[i])) as f32, None),
+            };
             let m = Measurement {
-                position: (count * TAU / (counts[i] * gear[i])) as f32,
-                velocity: None,
+                position,
+                velocity,
                 current: plant.current(j) as f32,
                 bus_voltage: bus as f32,
             };

@@ -899,9 +899,8 @@ fn bad_points_lists_name_the_point_exit_2_and_write_nothing() {
 /// of the open loop and the plant) parses, its |G| peak is the resonance the JSON reports, and
 /// that is the two-mass model's frequency (58.88 Hz at the circle's start) within half the
 /// analysis grid's step (the peak is read off the grid: 2.1 % for 120 points over 6-833 Hz)
-/// plus 0.5 % for the model's idealisation (measured 58.68 Hz, -0.36 %). Bad flags, and a
-/// position loop on a link encoder, which the bench does not model, exit 2 naming the value
-/// and write nothing.
+/// plus 0.5 % for the model's idealisation (measured 58.68 Hz, -0.36 %). Bad flags exit 2
+/// naming the value and write nothing.
 #[test]
 fn frequency_response_writes_the_compliant_elbows_resonance_and_refuses_bad_flags() {
     use host_sim::frequency_response::{Chirp, two_mass_frequency};
@@ -976,25 +975,6 @@ fn frequency_response_writes_the_compliant_elbows_resonance_and_refuses_bad_flag
     );
     assert!(stdout.contains("two-mass model"), "{stdout}");
 
-    let link = d.join("link.toml");
-    std::fs::write(
-        &link,
-        edited(
-            "compliant.toml",
-            &[
-                (
-                    "bus_noise = 0.0\n",
-                    "bus_noise = 0.0\nlink_encoder_counts = { elbow = 1048576 }\n",
-                ),
-                (
-                    "pll_bandwidth = 1000.0\n",
-                    "pll_bandwidth = 1000.0\nposition_feedback = [\"motor\", \"link\"]\n",
-                ),
-            ],
-        ),
-    )
-    .unwrap();
-    let link = link.to_str().unwrap();
     for (args, needle) in [
         (vec![file, "--joint", "2"], "--joint 2: must be 0 or 1"),
         (vec![file, "--to", "20000"], "--to 20000: must exceed"),
@@ -1013,10 +993,6 @@ fn frequency_response_writes_the_compliant_elbows_resonance_and_refuses_bad_flag
         (
             vec![file, "--points", "1"],
             "--points 1: must be in [2, 2000]",
-        ),
-        (
-            vec![link],
-            "link.toml: control.position_feedback = [\"motor\", \"link\"]: the frequency-response bench",
         ),
     ] {
         let e = tmpdir("frf-bad");

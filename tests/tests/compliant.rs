@@ -180,3 +180,37 @@ fn a_link_side_encoder_removes_the_compliant_elbows_static_twist() {
     println!("circle rms: {on_motor:.4} mm on the motor encoder, {on_link:.4} mm on the link's");
     assert!(on_link < 0.1 * on_motor, "{on_motor} -> {on_link} mm");
 }
+
+/// The chirp bench closes the elbow's position loop on its link encoder as the drive's dual
+/// loop does (the link angle, the motor encoder's speed): the plant it measures is the same,
+/// its resonance within the grid's tolerance of the two-mass frequency (measured 58.68 Hz, as
+/// on the motor-side loop). The open loop at the current reference is not: the position loop
+/// now sees the link, which towards the antiresonance (`|G|`'s dip at 34 Hz; the link alone
+/// on the spring, `sqrt(k / J_e)`, is 37 Hz) moves more than the motor, so `|L|` rises there
+/// and the crossover moves up, from
+/// 27.36 to 30.07 Hz (+9.9 %; asserted between +5 and +15 %): the price of non-collocated
+/// feedback.
+#[test]
+fn the_chirp_bench_measures_the_dual_loop_too() {
+    let sc = scenario("compliant.toml");
+    let mut dual = sc.clone();
+    dual.sensors.link_encoder_counts.elbow = Some(1 << 20);
+    dual.control.position_feedback =
+        PerJoint::Each([PositionFeedback::Motor, PositionFeedback::Link]);
+    let chirp = Chirp::elbow();
+    let [motor, link] = [&sc, &dual].map(|s| measure(s, &chirp).unwrap());
+    let fc = [&motor, &link].map(|r| r.crossover(15.0, 45.0).expect("a crossover"));
+    let fr = link.resonance_above(45.0);
+    let analytic = two_mass_frequency(&dual, Joint::Elbow).unwrap().unwrap();
+    println!(
+        "dual loop: crossover {:.2} Hz (motor-side loop {:.2} Hz), resonance {fr:.2} Hz \
+         (two-mass {analytic:.2} Hz)",
+        fc[1], fc[0]
+    );
+    let tolerance = chirp.grid_step().sqrt() - 1.0 + 0.005;
+    assert!(
+        (fr / analytic - 1.0).abs() < tolerance,
+        "{fr} vs {analytic}"
+    );
+    assert!((1.05..1.15).contains(&(fc[1] / fc[0])), "{fc:?}");
+}

@@ -106,7 +106,6 @@ fn polar(z: (f64, f64)) -> (f64, f64) {
 pub fn frequency_response(a: &FrequencyResponseArgs) -> Result<Response, Failure> {
     let sc = Scenario::load(&a.scenario)?;
     let chirp = chirp(a, &sc)?;
-    frf::check(&sc).map_err(|e| format!("{}: {e}", a.scenario.display()))?;
     let analytic = frf::two_mass_frequency(&sc, chirp.joint)?;
     let mut staging = Staging::new(&a.out)?;
     println!(
