@@ -1,9 +1,12 @@
 //! The two-joint servo stack: everything a two-axis arm drive runs in one control tick.
 //!
-//! [`ArmServo::tick`] takes the raw samples of one tick (two encoder counters, two phase
-//! currents, the bus voltage) and returns both axes' commands:
+//! [`ArmServo::tick`] takes the raw samples of one tick (two encoder counters, the link-side
+//! encoders' position words where a joint has one, two phase currents, the bus voltage) and
+//! returns both axes' commands:
 //!
-//! 1. encoders: wrap-safe count decoding and the tracking PLL, `q = q0 + θ_m / N`;
+//! 1. encoders: wrap-safe count decoding and the tracking PLL, `q = q0 + θ_m / N`; a joint
+//!    whose position loop closes on its link encoder ([`LinkEncoderDesign`]) takes
+//!    `q = q_link` ([`LinkEncoder::angle`]) and keeps the motor encoder's speed `θ̇_m / N`;
 //! 2. every `position_divider` ticks, the arm task at `t_k = k h` (`k` = 1 for the first tick):
 //!    the reference `r(t_k)` and
 //!    * [`Structure::Cascade`]: position, velocity and the model torque
