@@ -8,7 +8,9 @@
 //! `φ = 2π f0 T / ln(f1/f0) (e^{t ln(f1/f0)/T} - 1)`, is added to one joint's current
 //! reference after its velocity loop and filters (the cascade's current feedforward input),
 //! and every tick records `d`, the total current reference `u = c + d` (`c` the loop's own
-//! output) and the speed `w` the drive uses (its PLL estimate from the quantised encoder). With
+//! output) and the speed `w` the drive uses (its PLL estimate from the quantised encoder; a
+//! joint whose position loop closes on a link-side encoder is given the link angle and the
+//! motor encoder's speed, the drive's dual loop). With
 //! the spectra `X(f) = Σ x_n e^{-j 2π f n h}` over the record, each response is the H1
 //! estimate over the `2 M + 1` frequencies `f (1 + m/(50 M))`, `m = -M..M`:
 //!
@@ -24,12 +26,14 @@ use std::f64::consts::{PI, TAU};
 
 use firmware_core::bridge::Bridge;
 use firmware_core::cascade::{Cascade, Measurement, Mode, Setpoint};
+use firmware_core::estimate::{Encoder, LinkEncoder};
 use firmware_core::joint::Joint;
 use nalgebra::Vector2;
 
 use crate::plant::arm_plant::ArmPlant;
 use crate::runner::setup::Setup;
 use crate::scenario::{FrictionSet, Scenario};
+use crate::sensors::Sensors;
 
 /// The chirp and the analysis grid.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -62,6 +66,23 @@ impl Chirp {
             settle: 0.5,
             points: 120,
         }
+    }
+
+    /// The analysis frequencies, Hz: `points` (at least 2) log-spaced over
+    /// `[1.2 from, to / 1.2]`.
+    pub fn frequencies(&self) -> Vec<f64> {
+        let (lo, hi) = ((1.2 * self.from).ln(), (self.to / 1.2).ln());
+        let np = self.points.max(2);
+        (0..np)
+            .map(|p| (lo + (hi - lo) * p as f64 / (np - 1) as f64).exp())
+            .collect()
+    }
+
+    /// The ratio of neighbouring analysis frequencies, `(to / (1.44 from))^(1/(points - 1))`:
+    /// a peak read off the grid is within `sqrt` of it (half a step in `log f`) of the
+    /// response's own peak (4.2 % a step for [`Chirp::elbow`]).
+    pub fn grid_step(&self) -> f64 {
+        (self.to / (1.44 * self.from)).powf(1.0 / (self.points.max(2) - 1) as f64)
     }
 
     /// `d(t)`, A.
@@ -135,6 +156,37 @@ impl Response {
     }
 }
 
+/// The two-mass resonance of joint `j` at `sc`'s starting pose `q0` (SPEC section 8), Hz;
+/// `None` for a rigid joint:
+///
+/// ```text
+/// f = sqrt(k (1/(N² Jm) + 1/J_e)) / 2π,   J_e = D_jj - D_jo² / (D_oo + N_o² Jm_o)
+/// ```
+///
+/// with `D(q0)` the links' inertia (firmware-core's, without the rotors) and `J_e` the link
+/// inertia the spring sees with the other joint `o` free; the other rotor `N_o² Jm_o` counts
+/// where that joint is rigid (behind a compliant gearbox of its own it is left out).
+pub fn two_mass_frequency(sc: &Scenario, j: Joint) -> Result<Option<f64>, String> {
+    let Some(c) = sc.compliance.get(j) else {
+        return Ok(None);
+    };
+    let setup = Setup::new(sc)?;
+    let q = setup.reference.joint(0.0).q;
+    let d = setup.arm.inertia(&Vector2::new(q.x, q.y));
+    let rotor = |j: Joint| f64::from(sc.motor.params(j).reflected_inertia());
+    let (a, o) = (j.index(), 1 - j.index());
+    let other = Joint::ALL[o];
+    let other_rotor = if sc.compliance.get(other).is_none() {
+        rotor(other)
+    } else {
+        0.0
+    };
+    let je = d[(a, a)] - d[(a, o)] * d[(a, o)] / (d[(o, o)] + other_rotor);
+    Ok(Some(
+        (c.stiffness * (1.0 / rotor(j) + 1.0 / je)).sqrt() / TAU,
+    ))
+}
+
 /// Measure `chirp` on `sc`'s arm (its plant without friction) through its drives.
 pub fn measure(sc: &Scenario, chirp: &Chirp) -> Result<Response, String> {
     let mut sc = sc.clone();
@@ -157,6 +209,23 @@ pub fn measure(sc: &Scenario, chirp: &Chirp) -> Result<Response, String> {
         c.set_mode(Mode::Position).map_err(|f| format!("{f:?}"))?;
         drives.push(c);
     }
+    // a joint whose position loop closes on its link-side encoder gets the link angle and the
+    // motor encoder's speed, decoded as the drive does (the dual loop)
+    let sensors = Sensors::new(&sc.sensors, sc.simulation.seed)?;
+    let mut dual = [None, None];
+    for ((d, link), motor) in dual
+        .iter_mut()
+        .zip(setup.config.link_encoders)
+        .zip(setup.config.encoders)
+    {
+        if let Some(l) = link.filter(|l| l.closes_position_loop) {
+            let e = |e: firmware_core::ConfigError| e.to_string();
+            *d = Some((
+                LinkEncoder::new(l.counts_per_rev).map_err(e)?,
+                Encoder::new(&motor).map_err(e)?,
+            ));
+        }
+    }
     let bus = sc.motor.bus_voltage;
     let counts = Joint::ALL.map(|j| f64::from(sc.sensors.encoder_counts.get(j)));
     let gear = Joint::ALL.map(|j| sc.motor.gear_ratio.get(j));
@@ -172,11 +241,19 @@ pub fn measure(sc: &Scenario, chirp: &Chirp) -> Result<Response, String> {
         let inject = if n >= settle { chirp.signal(t) } else { 0.0 };
         for j in Joint::ALL {
             let i = j.index();
-            // the encoder on the motor shaft, the drive's joint angle from its count
+            // the encoder on the motor shaft, the drive's joint angle from its count (or the
+            // link encoder's angle)
             let count = (plant.motor_angle(j) / TAU * counts[i]).floor();
+            let (position, velocity) = match &mut dual[i] {
+                Some((link, motor)) => (
+                    link.angle(sensors.link_encoder(j, plant.link_angle(j))),
+                    Some(motor.update(count as i64 as u32).velocity),
+                ),
+                None => ((count * TAU / (counts[i] * gear[i])) as f32, None),
+            };
             let m = Measurement {
-                position: (count * TAU / (counts[i] * gear[i])) as f32,
-                velocity: None,
+                position,
+                velocity,
                 current: plant.current(j) as f32,
                 bus_voltage: bus as f32,
             };
@@ -200,11 +277,7 @@ pub fn measure(sc: &Scenario, chirp: &Chirp) -> Result<Response, String> {
         plant.step(applied, bus);
     }
     let c: Vec<f64> = u.iter().zip(&d).map(|(u, d)| u - d).collect();
-    let (lo, hi) = ((1.2 * chirp.from).ln(), (chirp.to / 1.2).ln());
-    let np = chirp.points.max(2);
-    let frequency: Vec<f64> = (0..np)
-        .map(|p| (lo + (hi - lo) * p as f64 / (np - 1) as f64).exp())
-        .collect();
+    let frequency = chirp.frequencies();
     let (mut open_loop, mut plant_frf) = (Vec::new(), Vec::new());
     const M: i32 = 8;
     for &f in &frequency {
