@@ -11,7 +11,7 @@
 
 use nalgebra::Vector2;
 
-use super::{Arm, ArmScalar, positive};
+use super::{Arm, ArmScalar, Trig, positive};
 use crate::error::ConfigError;
 
 /// A joint-space reference: position, velocity and acceleration (rad, rad/s, rad/s^2).
@@ -79,6 +79,45 @@ impl<T: ArmScalar> ComputedTorque<T> {
             r.qdd.y - self.kv[1] * ed.y - self.kp[1] * e.y,
         );
         self.arm.inverse_dynamics(q, qd, &v) + friction
+    }
+
+    /// [`ComputedTorque::torque`] and its PD part [`ComputedTorque::feedback`] together, N m,
+    /// from one evaluation of the configuration's sines and cosines and of `D(q)`:
+    /// `pd = D(q)(-Kv edot - Kp e)`, `tau = D(q) qdd_d + pd + C(q, qd) qd + g(q) + F̂`.
+    ///
+    /// ```
+    /// use firmware_core::arm::{Arm, computed_torque::{ComputedTorque, JointReference}};
+    /// use nalgebra::Vector2;
+    /// let ct = ComputedTorque::new(Arm::<f64>::paper(), [100.0; 2], [20.0; 2]).unwrap();
+    /// let r = JointReference {
+    ///     q: Vector2::new(0.3, 1.1),
+    ///     qd: Vector2::new(0.5, -0.2),
+    ///     qdd: Vector2::new(1.0, 2.0),
+    /// };
+    /// let (q, qd, f) = (Vector2::new(0.31, 1.08), Vector2::new(0.45, -0.1), Vector2::new(0.3, -0.2));
+    /// let (tau, pd) = ct.torque_and_feedback(&q, &qd, &r, &f);
+    /// assert!((tau - ct.torque(&q, &qd, &r, &f)).norm() < 1e-12);
+    /// assert!((pd - ct.feedback(&q, &qd, &r)).norm() < 1e-12);
+    /// ```
+    #[inline]
+    pub fn torque_and_feedback(
+        &self,
+        q: &Vector2<T>,
+        qd: &Vector2<T>,
+        r: &JointReference<T>,
+        friction: &Vector2<T>,
+    ) -> (Vector2<T>, Vector2<T>) {
+        let e = q - r.q;
+        let ed = qd - r.qd;
+        let v = Vector2::new(
+            -self.kv[0] * ed.x - self.kp[0] * e.x,
+            -self.kv[1] * ed.y - self.kp[1] * e.y,
+        );
+        let t = Trig::of(q);
+        let d = self.arm.inertia_at(&t);
+        let pd = d * v;
+        let tau = d * r.qdd + pd + self.arm.coriolis_torque_at(&t, qd) + self.arm.gravity_at(&t);
+        (tau + friction, pd)
     }
 
     /// The PD part of [`ComputedTorque::torque`], `D(q)(-Kv edot - Kp e)`, N m: the torque

@@ -789,8 +789,9 @@ impl ArmServo {
                     *f = term.estimate(v, ej, edj, vref);
                 }
                 self.friction = fhat;
-                let tau = self.ct.torque(&q, &qd, &r, &Vector2::new(fhat[0], fhat[1]));
-                let model = tau - self.ct.feedback(&q, &qd, &r);
+                let friction = Vector2::new(fhat[0], fhat[1]);
+                let (tau, pd) = self.ct.torque_and_feedback(&q, &qd, &r, &friction);
+                let model = tau - pd;
                 self.setpoints = self.setpoints_for(&r, &tau, &model);
             }
         }
