@@ -6,9 +6,11 @@
 //! as the runner does), the plant without friction (the linear part
 //! a drive identifies at speed). A logarithmic chirp `d(t) = A sin φ(t)`,
 //! `φ = 2π f0 T / ln(f1/f0) (e^{t ln(f1/f0)/T} - 1)`, is added to one joint's current
-//! reference after its velocity loop and filters (the cascade's current feedforward input),
-//! and every tick records `d`, the total current reference `u = c + d` (`c` the loop's own
-//! output) and the speed `w` the drive uses (its PLL estimate from the quantised encoder; a
+//! reference after its velocity loop and its filters (the cascade's current feedforward
+//! input, which enters before any current-reference filters `F_c`), and every tick records
+//! `d`, the signal `u = c + d` where it enters (`c` the loop's own output,
+//! [`Cascade::loop_current`]; the current loop then receives `F_c(u)`) and the speed `w` the
+//! drive uses (its PLL estimate from the quantised encoder; a
 //! joint whose position loop closes on a link-side encoder is given the link angle and the
 //! motor encoder's speed, the drive's dual loop). With
 //! the spectra `X(f) = Σ x_n e^{-j 2π f n h}` over the record, each response is the H1
@@ -17,7 +19,7 @@
 //! ```text
 //! H_yx(f) = Σ Y X* / Σ |X|²
 //! open loop   L(f) = -C/U   (c = -L u at the injection point: |L| = 1 at the crossover)
-//! plant       G(f) =  W/U   (current reference to measured speed, rad/s per A)
+//! plant       G(f) =  W/U   (injected current to measured speed, rad/s per A: F_c included)
 //! ```
 //!
 //! Nothing here is part of the firmware: it is the bench a drive's commissioning tool runs.
@@ -269,8 +271,10 @@ pub fn measure(sc: &Scenario, chirp: &Chirp) -> Result<Response, String> {
             }
             volts[i] = (cmd.bridge == Bridge::Switching).then_some(f64::from(cmd.duty) * bus);
             if i == k && n >= settle {
+                // the loop's own output c and the injected d, before the current-reference
+                // chain: the loop is broken where d enters
                 d.push(inject);
-                u.push(f64::from(cmd.current_ref));
+                u.push(f64::from(drives[i].loop_current()) + inject);
                 w.push(f64::from(cmd.velocity));
             }
         }

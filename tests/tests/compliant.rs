@@ -8,7 +8,7 @@ use firmware_core::joint::Joint;
 use host_sim::frequency_response::{Chirp, measure, plot, two_mass_frequency};
 use host_sim::runner::setup::Setup;
 use host_sim::scenario::{
-    CompensationKind, Filter, FrictionSet, PerJoint, PositionFeedback, Trajectory,
+    CompensationKind, Filter, FrictionSet, PerJoint, Placement, PositionFeedback, Trajectory,
 };
 
 mod common;
@@ -38,7 +38,10 @@ fn a_notch_takes_the_compliant_elbow_resonance_down_at_unchanged_bandwidth() {
         "before: crossover {fc:.2} Hz, resonance {fr:.2} Hz (two-mass {analytic:.2} Hz), \
          |L| peak {peak:.2} dB at {at:.2} Hz"
     );
-    assert!((20.0..35.0).contains(&fc), "crossover {fc} Hz");
+    // measured 27.36 Hz and +19.45 dB: the crossover within 3 % (a bandwidth change of the
+    // velocity loop moves it more), the peak within 1 dB (a change of the plant's damping or
+    // of the loop's phase at 59 Hz moves it more)
+    assert!((fc / 27.36 - 1.0).abs() < 0.03, "crossover {fc} Hz");
     // the peak is read off the analysis grid, whose points are a step of 4.2 % apart: half a
     // step (2.1 %) from the response's own peak at most, plus 0.5 % for the two-mass model's
     // idealisation (the PLL's and the current loop's phase, the damping's shift of the peak);
@@ -48,7 +51,10 @@ fn a_notch_takes_the_compliant_elbow_resonance_down_at_unchanged_bandwidth() {
         (fr / analytic - 1.0).abs() < tolerance,
         "resonance {fr} Hz, two-mass {analytic} Hz, tolerance {tolerance}"
     );
-    assert!(peak > 10.0, "the resonance lifts |L| to {peak} dB only");
+    assert!(
+        (peak - 19.45).abs() < 1.0,
+        "the resonance lifts |L| to {peak} dB"
+    );
 
     let mut notched = sc.clone();
     notched.filters.push(Filter::Notch {
@@ -68,6 +74,29 @@ fn a_notch_takes_the_compliant_elbow_resonance_down_at_unchanged_bandwidth() {
     );
     assert!(peak - peak2 >= 10.0, "peak {peak} -> {peak2} dB");
     assert!((fc2 / fc - 1.0).abs() < 0.05, "crossover {fc} -> {fc2} Hz");
+    // the same notch on the current reference (every tick, the loop broken before it)
+    let mut on_current = sc.clone();
+    on_current.filters.place(
+        Filter::Notch {
+            joint: Joint::Elbow,
+            frequency: fr,
+            width: 0.6 * fr,
+            depth: 20.0,
+        },
+        Placement::CurrentReference,
+    );
+    let current = measure(&on_current, &chirp).unwrap();
+    let fc3 = current
+        .crossover(15.0, 45.0)
+        .expect("a crossover with the current-reference notch");
+    let (peak3, at3) = current.peak_above(45.0);
+    println!(
+        "current-reference notch: crossover {fc3:.2} Hz, |L| peak {peak3:.2} dB at {at3:.2} Hz, \
+         reduced by {:.2} dB",
+        peak - peak3
+    );
+    assert!(peak - peak3 >= 10.0, "peak {peak} -> {peak3} dB");
+    assert!((fc3 / fc - 1.0).abs() < 0.05, "crossover {fc} -> {fc3} Hz");
     let png = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("compliant_frf.png");
     plot(&png, &[("no notch", &before), ("notch", &after)]).unwrap();
     println!("wrote {}", png.display());
@@ -79,7 +108,37 @@ fn a_notch_takes_the_compliant_elbow_resonance_down_at_unchanged_bandwidth() {
         m0.rms_task_error_mm, m0.max_task_error_mm, m1.rms_task_error_mm, m1.max_task_error_mm
     );
     assert!(m0.faults.is_empty() && m1.faults.is_empty());
-    assert!(m1.rms_task_error_mm < 1.05 * m0.rms_task_error_mm);
+    // measured 0.1903 mm both: the static lag tau / k dominates; within 0.5 %
+    for m in [&m0, &m1] {
+        assert!((m.rms_task_error_mm / 0.1903 - 1.0).abs() < 0.005, "{m:?}");
+    }
+
+    // the disturbance observer at 10 Hz: alone it excites the resonance (the elbow's current
+    // to its limit), behind the notch it does not
+    let mut observed = sc.clone();
+    observed.control.disturbance_observer_hz = Some(10.0);
+    let mut both = notched.clone();
+    both.control.disturbance_observer_hz = Some(10.0);
+    let (_, m2) = run(&observed);
+    let (_, m3) = run(&both);
+    for (label, m) in [("observer", &m2), ("notch and observer", &m3)] {
+        println!(
+            "{label}: rms {:.4} mm (max {:.4}), peak currents {:.2} / {:.2} A",
+            m.rms_task_error_mm, m.max_task_error_mm, m.peak_current_a[0], m.peak_current_a[1]
+        );
+    }
+    assert!(
+        (m2.rms_task_error_mm / 0.3568 - 1.0).abs() < 0.005,
+        "{m2:?}"
+    );
+    assert!(
+        (m3.rms_task_error_mm / 0.1906 - 1.0).abs() < 0.005,
+        "{m3:?}"
+    );
+    // the excited elbow runs into its 20 A limit (measured 19.8 A); behind the notch it stays
+    // where the notched run without the observer is
+    assert!(m2.peak_current_a[1] > 15.0, "{m2:?}");
+    assert!(m3.peak_current_a[1] < 0.5 * m2.peak_current_a[1], "{m3:?}");
 }
 
 /// With the same harmonic-drive stiffness at the shoulder instead (its link 27 times the

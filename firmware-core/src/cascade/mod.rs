@@ -839,6 +839,14 @@ impl Cascade {
         self.disturbance
     }
 
+    /// The loops' own current reference, A: the velocity loop's output after its filters (or
+    /// the current mode's setpoint), held between velocity ticks, before the current
+    /// feedforward and the current-reference chain: `i_loop` in
+    /// `i_ref = clamp(F_c(i_loop + i_ff))`.
+    pub const fn loop_current(&self) -> f32 {
+        self.loop_current
+    }
+
     /// The current limit of the loops, A (the velocity loop's output limit, before any
     /// thermal derating).
     pub fn current_limit(&self) -> f32 {
