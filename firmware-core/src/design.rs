@@ -22,6 +22,7 @@
 //! | arm tracking | `|q - q_d| <= e_j + |q̈_d| / Kp` (`e_j` the joint's following error) |
 //! | momentum residual | gain [`MOMENTUM_GAIN`] = 50 /s, trips above `MOTION_RESIDUAL_RATIO N Kt I_max` = 0.2 of the torque limit |
 //! | power-up | both axes enabled in the structure's mode once the bus is within its window |
+//! | link-side encoder | trips `LinkEncoder` when `|q_link - θ_m/N| > LINK_TWIST_LIMIT` = 0.02 rad on a joint whose position loop closes on it (brake: the position feedback is in doubt) |
 //! | link watchdog | a drive silent for [`LINK_WATCHDOG_TIME`] = 0.5 s trips `Watchdog` (quick stop, hold) |
 //! | velocity-loop inertia | shoulder `p1 + 2|p2| + N1² Jm1`, elbow `p4 + N2² Jm2` (the largest `D_jj`) |
 //! | arm model | the link coefficients plus `N_j² Jm_j` on `D_jj` |
@@ -109,6 +110,11 @@ pub const LINK_WATCHDOG_TIME: f32 = 0.5;
 pub const MOMENTUM_GAIN: f32 = 50.0;
 /// Motion-residual trip level as a fraction of the joint's torque limit `N Kt I_max`.
 pub const MOTION_RESIDUAL_RATIO: f32 = 0.2;
+/// Largest disagreement between a link-side encoder a position loop closes on and the motor
+/// encoder, `|q_link - θ_m / N|`, rad, before [`Fault::LinkEncoder`](crate::fault::Fault)
+/// trips: 0.02 rad, some 10 times a harmonic drive's twist at its rated torque (the compliant
+/// scenario's elbow: 1.7e-4 rad under gravity).
+pub const LINK_TWIST_LIMIT: f32 = 0.02;
 
 /// Loop bandwidths, rad/s.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -442,3 +442,64 @@ fn a_link_encoder_feeds_the_position_loop_only_where_it_closes_it() {
         (Some(Joint::Elbow), Part::LinkEncoder, "position_limits")
     );
 }
+
+/// A link encoder that sticks while the motor turns: the elbow, whose position loop closes
+/// on it, trips `LinkEncoder` in the tick the two angles first differ by more than
+/// `LINK_TWIST_LIMIT` (0.02 rad), and brakes; the shoulder quick-stops in that same tick. A
+/// link encoder that only reports (the shoulder's) never trips.
+#[test]
+fn a_stuck_link_encoder_trips_in_the_tick_the_twist_passes_its_limit() {
+    use firmware_core::bridge::Bridge;
+    use firmware_core::cascade::Mode;
+    use firmware_core::design::{LINK_TWIST_LIMIT, LinkEncoderDesign};
+    use firmware_core::drive_state::DriveState;
+    use firmware_core::fault::Fault;
+    let mut design = ArmDesign::spec_default();
+    design.origin = [0.0; 2];
+    for (j, closes) in design.joints.iter_mut().zip([false, true]) {
+        j.link_encoder = Some(LinkEncoderDesign {
+            counts_per_rev: 1 << 20,
+            closes_position_loop: closes,
+        });
+    }
+    // the encoder turns with no current and no voltage: the monitors that compare it with the
+    // armature and the arm's momentum would see that first, and are not what this tests
+    let mut cfg = design.config().unwrap();
+    for d in &mut cfg.drives {
+        d.faults.armature_residual = None;
+        d.faults.current_tracking = None;
+    }
+    cfg.supervision.momentum = None;
+    cfg.supervision.tracking = None;
+    let mut s = ArmServo::new(&cfg).unwrap();
+    // 40 counts a tick on the elbow's motor encoder: 40 * 2π / (16384 * 100) = 1.53e-4 rad a
+    // tick (3.1 rad/s at 20 kHz, under the over-speed trip); the link words stay at 0
+    let per_tick = 40.0 * TAU / (16384.0 * 100.0);
+    let mut tripped = None;
+    for k in 0..400u32 {
+        let o = s.tick(&ServoInputs {
+            encoder: [0, 40 * k],
+            link_encoder: [0, 0],
+            current: [0.0; 2],
+            bus_voltage: 48.0,
+        });
+        if let Some(f) = o.commands[1].fault {
+            tripped = Some((k, f, o));
+            break;
+        }
+        assert!(o.commands[0].fault.is_none());
+    }
+    let (k, f, o) = tripped.expect("the stuck link encoder never tripped");
+    assert_eq!(f, Fault::LinkEncoder);
+    // the first tick past the limit, not later: the motor angle there, and a tick before
+    let at = k as f32 * per_tick;
+    assert!(
+        at > LINK_TWIST_LIMIT && at - per_tick <= LINK_TWIST_LIMIT,
+        "tick {k}: {at} rad"
+    );
+    assert_ne!(o.commands[1].bridge, Bridge::Switching, "the elbow brakes");
+    assert_eq!(o.commands[0].fault, None);
+    // the shoulder, at rest, quick-stops (its ramp ends at once in the hold)
+    assert_eq!(o.states[0], DriveState::QuickStopActive);
+    assert_eq!(o.commands[0].mode, Mode::Position);
+}

@@ -69,6 +69,10 @@ pub struct Bench {
     /// disturbance observer ([`Bench::filtered_tick`]), and its constructed state.
     filtered: Cascade,
     filtered_template: Cascade,
+    /// The same axis in current mode (computed torque's drives: the current-reference chain
+    /// and the observer on the current command), and its constructed state.
+    filtered_current: Cascade,
+    filtered_current_template: Cascade,
     cogging: CoggingTable<COGGING_BINS>,
     motor_id: MotorId,
     /// The identification one tick before: a settle tick, a step tick, a window's close (its
@@ -156,6 +160,17 @@ impl Bench {
                     q: core::f32::consts::FRAC_1_SQRT_2,
                 }),
             ],
+            current_filters: [
+                Some(FilterConfig::Notch {
+                    frequency: 800.0,
+                    width: 300.0,
+                    depth: 20.0,
+                }),
+                Some(FilterConfig::LowPass {
+                    frequency: 4000.0,
+                    q: core::f32::consts::FRAC_1_SQRT_2,
+                }),
+            ],
             disturbance_observer: Some(DobConfig {
                 inertia: cfg.motor.reflected_inertia(),
                 bandwidth: 1000.0,
@@ -164,7 +179,11 @@ impl Bench {
             ..cfg
         };
         let mut filtered = Cascade::new(&filtered_cfg).map_err(|_| 11u32)?;
+        let mut filtered_current = filtered;
         filtered.set_mode(Mode::Position).map_err(|_| 12u32)?;
+        filtered_current
+            .set_mode(Mode::Current)
+            .map_err(|_| 13u32)?;
         let observer = LugreObserver::new(
             &ObserverConfig {
                 params,
@@ -198,6 +217,8 @@ impl Bench {
             axis,
             filtered_template: filtered,
             filtered,
+            filtered_current_template: filtered_current,
+            filtered_current,
             observer,
             observer_state: ObserverState::default(),
             ct,
@@ -233,14 +254,26 @@ impl Bench {
     #[inline(always)]
     pub fn reset_filtered(&mut self) {
         self.filtered = self.filtered_template;
+        self.filtered_current = self.filtered_current_template;
     }
 
-    /// One `Cascade::tick` of the axis with the two velocity-output filters and the
-    /// disturbance observer: after [`Bench::reset_filtered`] all three loops run.
+    /// One `Cascade::tick` of the axis with two velocity-output filters, two current-reference
+    /// filters and the disturbance observer: after [`Bench::reset_filtered`] all three loops
+    /// run.
     #[inline(always)]
     pub fn filtered_tick(&mut self, case: u32) {
         let (m, sp) = measurement(case);
         let c: Command = self.filtered.tick(&m, &sp);
+        self.sink += c.duty;
+    }
+
+    /// One `Cascade::tick` of the same axis in current mode (a computed-torque drive: the
+    /// current-reference chain every tick, the observer on the current command at the
+    /// velocity rate; after [`Bench::reset_filtered`] the observer's update runs).
+    #[inline(always)]
+    pub fn filtered_current_tick(&mut self, case: u32) {
+        let (m, sp) = measurement(case);
+        let c: Command = self.filtered_current.tick(&m, &sp);
         self.sink += c.duty;
     }
 
@@ -364,31 +397,37 @@ impl Bench {
     }
 
     /// The trajectory generator: 0 a plan from rest over 1 rad (a cruise: no bisection), 1 a
-    /// plan from a moving, decelerating start to a near target (the peak's bisection), 2 both
-    /// joints synchronised from moving starts (two plans and the duration's bisection: a
+    /// plan from a moving, braking start to a near target (the braking family's bisection), 2
+    /// both joints synchronised from moving starts (two plans and the duration's bisection: a
     /// re-target of [`Online`]), 3 a points list's reference mid-leg
-    /// ([`TickReference::joint`], as the arm task samples it).
+    /// ([`TickReference::joint`], as the arm task samples it), 4 a plan from an accelerating
+    /// start to a near target (the peak's bisection), 5 both joints synchronised, the slower
+    /// one from rest, the faster from the braking start of case 1 (its stretch searches the
+    /// band of peaks: the costliest re-target).
     #[inline(always)]
     pub fn trajectory(&mut self, case: u32) {
-        let c = (case & 3) as usize;
         let l = &PLAN_LIMITS;
-        match c {
-            0 | 1 => {
-                let (st, target) = PLAN_CASES[c];
-                if let Ok(p) = Profile::plan(&st, target, &l[0]) {
-                    self.sink += p.duration();
-                }
-            }
-            2 => {
-                if let Ok(p) = plan_joints(&SYNC_STARTS, SYNC_TARGETS, l, true) {
-                    self.sink += p[0].duration() + p[1].duration();
-                }
-            }
+        let plan = |c: usize| {
+            let (st, target) = PLAN_CASES[c];
+            Profile::plan(&st, target, &l[0]).map_or(0.0, |p| p.duration())
+        };
+        let sync = |starts: &[MotionState<f32>; 2], targets: [f32; 2]| {
+            plan_joints(starts, targets, l, true).map_or(0.0, |p| p[0].duration() + p[1].duration())
+        };
+        self.sink += match case {
+            0 => plan(0),
+            1 => plan(1),
+            2 => sync(&SYNC_STARTS, SYNC_TARGETS),
+            4 => plan(2),
+            5 => sync(
+                &[MotionState::rest(0.0), PLAN_CASES[1].0],
+                [2.0, PLAN_CASES[1].1],
+            ),
             _ => {
                 let r = self.points.joint(POINTS_TICK);
-                self.sink += r.q.x + r.qd.y + r.qdd.x;
+                r.q.x + r.qd.y + r.qdd.x
             }
-        }
+        };
     }
 
     /// Nothing but the sink: the call overhead a counter subtracts.
@@ -412,8 +451,8 @@ const PLAN_LIMITS: [Limits<f32>; 2] = [
     },
 ];
 
-/// [`Bench::trajectory`]'s cases 0 and 1: a start and a target.
-const PLAN_CASES: [(MotionState<f32>, f32); 2] = [
+/// [`Bench::trajectory`]'s cases 0, 1 and 4: a start and a target.
+const PLAN_CASES: [(MotionState<f32>, f32); 3] = [
     (
         MotionState {
             position: 0.0,
@@ -429,6 +468,14 @@ const PLAN_CASES: [(MotionState<f32>, f32); 2] = [
             acceleration: -2.0,
         },
         0.1,
+    ),
+    (
+        MotionState {
+            position: 0.0,
+            velocity: 0.3,
+            acceleration: 3.8,
+        },
+        0.4,
     ),
 ];
 

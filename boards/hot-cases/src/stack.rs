@@ -13,6 +13,7 @@
 use firmware_core::arm::Arm;
 use firmware_core::cogging::{CoggingTable, STACK_BINS};
 use firmware_core::design::{ArmDesign, Compensation};
+use firmware_core::filter::FilterConfig;
 use firmware_core::friction::lugre::LugreParams;
 use firmware_core::joint::Joint;
 use firmware_core::motor::MotorParams;
@@ -53,14 +54,36 @@ pub struct StackBench {
 
 /// The design the stack is built from: [`ArmDesign::spec_default`] on the seed circle with
 /// LuGre compensation on each joint's `stiff` friction, the encoders' zero at the circle's
-/// start.
-pub fn design(structure: Structure) -> Result<ArmDesign, u32> {
+/// start; `filtered`: also a notch (60 Hz), a low-pass (800 Hz) and a 10 Hz disturbance
+/// observer on each joint (the filters on the velocity loop's output in the cascade, on the
+/// current reference in computed torque), as [`StackBench::new`] counts it.
+pub fn design(structure: Structure, filtered: bool) -> Result<ArmDesign, u32> {
     let mut d = ArmDesign::spec_default();
     d.structure = structure;
     d.reference = ReferenceConfig::Circle(CircleParams::SEED);
     let inertia = d.joint_inertia().map_err(|_| 20u32)?;
+    // each structure with its filters and a 10 Hz disturbance observer on both joints (the
+    // costliest configuration): the cascade's on the velocity loops' output, computed
+    // torque's on the current reference
+    let notch = Some(FilterConfig::Notch {
+        frequency: 60.0,
+        width: 35.0,
+        depth: 20.0,
+    });
+    let low_pass = Some(FilterConfig::LowPass {
+        frequency: 800.0,
+        q: core::f32::consts::FRAC_1_SQRT_2,
+    });
     for (j, i) in d.joints.iter_mut().zip(inertia) {
         j.friction = Some(LugreParams::stiff_joint(i));
+        if !filtered {
+            continue;
+        }
+        match structure {
+            Structure::Cascade => j.filters = [notch, low_pass],
+            _ => j.current_filters = [notch, low_pass],
+        }
+        j.disturbance_observer = Some(core::f32::consts::TAU * 10.0);
     }
     d.compensation = Compensation::Lugre {
         observer_gain: 10.0,
@@ -75,10 +98,14 @@ pub fn design(structure: Structure) -> Result<ArmDesign, u32> {
 }
 
 impl StackBench {
-    /// Build the stack of `structure`, its plant at the reference's start, and run it
-    /// [`WARM_UP_TICKS`] ticks.
+    /// Build the stack of `structure` with its filters and observers ([`design`]), its plant
+    /// at the reference's start, and run it [`WARM_UP_TICKS`] ticks.
     pub fn new(structure: Structure) -> Result<Self, u32> {
-        let d = design(structure)?;
+        Self::of(&design(structure, true)?)
+    }
+
+    /// [`StackBench::new`] of the design `d`.
+    pub fn of(d: &ArmDesign) -> Result<Self, u32> {
         if d.position_divider != SCHEDULE_PERIOD || !WARM_UP_TICKS.is_multiple_of(SCHEDULE_PERIOD) {
             return Err(24);
         }
@@ -192,8 +219,8 @@ impl MotorIdStackBench {
     /// the Settle state's position hold first (the joint braked to a hold, the other held
     /// too).
     pub fn new(joint: Joint) -> Result<Self, u32> {
-        let stack = StackBench::new(Structure::Cascade)?;
-        let d = design(Structure::Cascade)?;
+        let d = design(Structure::Cascade, false)?;
+        let stack = StackBench::of(&d)?;
         let pose = [stack.q.x, stack.q.y];
         let commissioning = Commissioning::start(&d, joint, None, pose).map_err(|_| 26u32)?;
         Ok(Self {

@@ -28,11 +28,13 @@ const FUNCTIONS: [(&str, Call); 8] = [
 const MOTOR_ID_CASES: [&str; 4] = ["settle", "step", "window row", "end of Resistance"];
 
 /// The names of [`Bench::trajectory`]'s cases, in order.
-const TRAJECTORY_CASES: [&str; 4] = [
+const TRAJECTORY_CASES: [&str; 6] = [
     "plan with a cruise",
-    "plan from a moving start",
+    "plan from a braking start",
     "synchronised re-target",
     "points sample",
+    "plan with the peak's bisection",
+    "synchronised re-target from a braking start",
 ];
 
 #[inline(never)]
@@ -83,6 +85,16 @@ pub fn run() -> ! {
         });
         defmt::info!(
             "cascade_tick_filtered {=str}: {}..{} cycles",
+            name,
+            lo.saturating_sub(overhead),
+            hi.saturating_sub(overhead)
+        );
+        let (lo, hi) = min_max(|| {
+            b.reset_filtered();
+            timed(|| b.filtered_current_tick(case))
+        });
+        defmt::info!(
+            "cascade_tick_filtered_current_mode {=str}: {}..{} cycles",
             name,
             lo.saturating_sub(overhead),
             hi.saturating_sub(overhead)

@@ -83,11 +83,16 @@ pub enum Fault {
     /// current the axis drew heated its motor past what the winding is rated for. A fault reset
     /// waits until the estimate has cooled to the warning temperature.
     OverTemperature = 16,
+    /// The link-side encoder a position loop closes on and the motor encoder disagree by more
+    /// than [`LINK_TWIST_LIMIT`](crate::design::LINK_TWIST_LIMIT), `|q_link - θ_m / N| >
+    /// 0.02 rad`, or the link angle is not finite: a stuck, slipping or miswired link
+    /// encoder, a broken gearbox (raised by the stack in the tick it is seen).
+    LinkEncoder = 17,
 }
 
 impl Fault {
     /// Every fault, in code order.
-    pub const ALL: [Fault; 16] = [
+    pub const ALL: [Fault; 17] = [
         Fault::NonFiniteMeasurement,
         Fault::NonFiniteSetpoint,
         Fault::OverCurrent,
@@ -104,6 +109,7 @@ impl Fault {
         Fault::MotionResidual,
         Fault::TickOverrun,
         Fault::OverTemperature,
+        Fault::LinkEncoder,
     ];
 
     /// A stable one-byte code for links and logs: the explicit discriminant, `1 + ` the index
@@ -143,6 +149,7 @@ impl Fault {
             Fault::MotionResidual => "motion-residual",
             Fault::TickOverrun => "tick-overrun",
             Fault::OverTemperature => "over-temperature",
+            Fault::LinkEncoder => "link-encoder",
         }
     }
 
@@ -165,6 +172,7 @@ impl Fault {
             14 => Fault::MotionResidual,
             15 => Fault::TickOverrun,
             16 => Fault::OverTemperature,
+            17 => Fault::LinkEncoder,
             _ => return None,
         })
     }

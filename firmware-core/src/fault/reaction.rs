@@ -87,7 +87,8 @@ impl Fault {
             | Fault::Numeric
             | Fault::ArmatureResidual
             | Fault::CurrentTracking
-            | Fault::TickOverrun => Reaction::Brake,
+            | Fault::TickOverrun
+            | Fault::LinkEncoder => Reaction::Brake,
             Fault::OverCurrent => Reaction::Off,
             Fault::NonFiniteSetpoint | Fault::Watchdog => Reaction::QuickStopHold,
             Fault::SustainedOverCurrent
@@ -119,7 +120,7 @@ mod tests {
     /// would run on that feedback).
     #[test]
     fn coasting_only_where_braking_is_unsafe() {
-        let off: heapless::Vec<Fault, 16> = Fault::ALL
+        let off: heapless::Vec<Fault, 17> = Fault::ALL
             .into_iter()
             .filter(|f| f.reaction() == Reaction::Off)
             .collect();

@@ -39,7 +39,7 @@ use crate::arm::Arm;
 use crate::arm::computed_torque::{ComputedTorque, JointReference};
 use crate::cascade::{Cascade, CascadeConfig, Command, Measurement, Mode, Phase, Setpoint};
 use crate::cogging::{CoggingTable, STACK_BINS};
-use crate::design::LinkEncoderDesign;
+use crate::design::{LINK_TWIST_LIMIT, LinkEncoderDesign};
 use crate::drive_state::{Control, DriveState, Refused};
 use crate::error::{ConfigError, ErrorKind, check};
 use crate::estimate::{Encoder, EncoderConfig, LinkEncoder};
@@ -647,18 +647,28 @@ impl ArmServo {
             m.current = current;
         }
         let mut link_position = [None; 2];
-        for ((m, q), (link, raw)) in meas
+        let mut disagree = [false; 2];
+        for (((m, q), bad), (link, raw)) in meas
             .iter_mut()
             .zip(link_position.iter_mut())
+            .zip(disagree.iter_mut())
             .zip(self.link_encoders.iter().zip(x.link_encoder))
         {
             if let Some((e, closes)) = link {
                 let angle = e.angle(raw);
                 *q = Some(angle);
-                // dual loop: position on the link, speed from the motor encoder
+                // dual loop: position on the link, speed from the motor encoder; the two
+                // angles differ by the gearbox's twist only (a NaN compares false: a fault)
                 if *closes {
+                    *bad = !((angle - m.position).abs() <= LINK_TWIST_LIMIT);
                     m.position = angle;
                 }
+            }
+        }
+        for (j, bad) in Joint::ALL.into_iter().zip(disagree) {
+            if bad {
+                // this tick: the axis brakes, the other quick-stops, before either acts
+                self.trip_axis(j, Fault::LinkEncoder);
             }
         }
         self.power_up(x.bus_voltage);

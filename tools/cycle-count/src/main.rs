@@ -30,11 +30,13 @@ const SIZE: u64 = 4 << 20;
 const SENTINEL: u64 = 0x0300_0000;
 const CASES: [&str; 4] = ["rest", "sliding", "saturated", "faulted"];
 /// The trajectory generator's cases (boards/hot-cases `Bench::trajectory`).
-const TRAJECTORY_CASES: [&str; 4] = [
+const TRAJECTORY_CASES: [&str; 6] = [
     "plan_cruise",
-    "plan_bisection",
+    "plan_braking",
     "retarget_synchronised",
     "points_sample",
+    "plan_peak",
+    "retarget_braking",
 ];
 /// The arm-reference cases (boards/hot-cases `REFERENCE_CASES`: ticks since the motion started).
 const REFERENCE_CASES: [&str; 4] = ["ramp", "10s", "86400s", "1e6s"];
@@ -319,6 +321,12 @@ fn run(elf_path: &str, v6m: bool) -> Result<Value, String> {
             "cascade_tick_full_filters_dob",
             case,
             emu.call(sym("bench_filtered_tick")?, arg)?,
+            base,
+        );
+        push(
+            "cascade_tick_current_mode_filters_dob",
+            case,
+            emu.call(sym("bench_filtered_current_tick")?, arg)?,
             base,
         );
         push(

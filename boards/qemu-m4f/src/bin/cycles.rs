@@ -99,8 +99,11 @@ entries! {
     bench_cascade_tick => cascade_tick;
     /// The current loop alone.
     bench_current_loop => current_loop;
-    /// One tick of the axis with velocity-output filters and a disturbance observer.
+    /// One tick of the axis with velocity-output and current-reference filters and a
+    /// disturbance observer.
     bench_filtered_tick => filtered_tick;
+    /// The same axis in current mode (a computed-torque drive).
+    bench_filtered_current_tick => filtered_current_tick;
     /// One LuGre observer update.
     bench_lugre_observer => lugre_observer;
     /// One computed-torque evaluation.
@@ -269,6 +272,7 @@ fn main() -> ! {
         bench_current_loop(case);
         bench_reset_filtered();
         bench_filtered_tick(case);
+        bench_filtered_current_tick(case);
         bench_lugre_observer(case);
         bench_computed_torque(case);
         bench_fault_monitor(case);
@@ -280,6 +284,9 @@ fn main() -> ! {
         bench_motor_id_end(case);
         bench_trajectory(case);
         bench_empty(case);
+    }
+    for case in 4..6 {
+        bench_trajectory(case);
     }
     debug::exit(if ok { EXIT_SUCCESS } else { EXIT_FAILURE });
     #[allow(clippy::empty_loop)]
