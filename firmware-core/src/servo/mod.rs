@@ -660,7 +660,8 @@ impl ArmServo {
                 // dual loop: position on the link, speed from the motor encoder; the two
                 // angles differ by the gearbox's twist only (a NaN compares false: a fault)
                 if *closes {
-                    *bad = !((angle - m.position).abs() <= LINK_TWIST_LIMIT);
+                    let twist = (angle - m.position).abs();
+                    *bad = twist.is_nan() || twist > LINK_TWIST_LIMIT;
                     m.position = angle;
                 }
             }
