@@ -16,8 +16,10 @@ use std::time::{Duration, Instant};
 
 use servo_link::frame::{Decoder, Kind, MAX_FRAME, decode, encode};
 use servo_link::message::{
-    CommandFrame, MeasurementFrame, MotorIdReply, MotorIdRequest, MotorIdStatus, Setup, SetupReply,
+    CommandFrame, MeasurementFrame, MotorIdReply, MotorIdRequest, MotorIdStatus, Setup,
+    SetupRefused, SetupReply,
 };
+use servo_link::segment::{SetupChunk, SetupChunks, TransferError};
 
 use firmware_core::joint::Joint;
 
@@ -28,6 +30,24 @@ use crate::scenario::Scenario;
 pub const RETRY_AFTER: Duration = Duration::from_millis(250);
 /// Tries per tick before the link is declared broken (well past the firmware's 0.5 s watchdog).
 pub const TRIES: u32 = 8;
+/// Setup transfers sent before the setup is declared refused (a transfer the drive refused, or
+/// one it did not answer within [`SETUP_TIMEOUT`], is sent again from its first chunk).
+pub const SETUP_TRIES: u32 = 3;
+/// How long the host waits for the drive's answer to one setup transfer.
+pub const SETUP_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// The drive's answer to one setup transfer ([`QemuDrive::transfer`]).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SetupAnswer {
+    /// The stack was built.
+    Built,
+    /// The setup arrived whole and its design was refused: the field, as a message.
+    Design(String),
+    /// The transfer was refused before the setup was complete.
+    Transfer(TransferError),
+    /// No answer within [`SETUP_TIMEOUT`] (e.g. its first chunk was lost).
+    Silent,
+}
 
 /// The PIL firmware as `cargo build --release` leaves it in the board crate.
 pub fn default_firmware() -> PathBuf {
@@ -59,7 +79,7 @@ pub struct QemuDrive {
 
 impl QemuDrive {
     /// Start `qemu` (e.g. `qemu-system-arm`) on `firmware` and send it `setup` (a runner's
-    /// [`Runner::link_setup`]); fails with the
+    /// [`Runner::link_setup`]; [`QemuDrive::setup`]); fails with the
     /// drive's message if it refuses the setup (naming the field), or if QEMU does not connect
     /// within 10 s.
     pub fn start(qemu: &str, firmware: &Path, setup: &Setup) -> Result<Self, String> {
@@ -139,15 +159,52 @@ impl QemuDrive {
         me.stream
             .set_nonblocking(false)
             .map_err(|e| format!("socket: {e}"))?;
-        me.send(Kind::Setup, setup)?;
-        let payload = me
-            .receive(Kind::SetupReply, Duration::from_secs(5))?
-            .ok_or_else(|| format!("no answer to the setup: {}", me.log()))?;
+        me.setup(setup)?;
+        Ok(me)
+    }
+
+    /// Send `setup` as a segmented transfer ([`servo_link::segment`]) until the drive builds
+    /// it: a refused or unanswered transfer is sent again, up to [`SETUP_TRIES`] times; fails
+    /// with the drive's message if it refuses the design (naming the field), or with the last
+    /// transfer's refusal.
+    pub fn setup(&mut self, setup: &Setup) -> Result<(), String> {
+        let chunks = SetupChunks::new(setup).map_err(|e| format!("setup: {e:?}"))?;
+        let chunks: Vec<SetupChunk> = chunks.iter().collect();
+        let mut last = SetupAnswer::Silent;
+        for _ in 0..SETUP_TRIES {
+            last = self.transfer(&chunks)?;
+            match &last {
+                SetupAnswer::Built => return Ok(()),
+                SetupAnswer::Design(e) => return Err(format!("the drive refused the setup: {e}")),
+                SetupAnswer::Transfer(_) | SetupAnswer::Silent => {}
+            }
+        }
+        Err(match last {
+            SetupAnswer::Transfer(e) => format!(
+                "the drive refused the setup transfer {SETUP_TRIES} times ({}: {e:?}): {}",
+                e.describe(),
+                self.log()
+            ),
+            _ => format!("no answer to the setup: {}", self.log()),
+        })
+    }
+
+    /// Send `chunks` (one setup transfer, or any chunks for tests of the drive's reassembly),
+    /// each as a [`Kind::Setup`] frame, and wait up to [`SETUP_TIMEOUT`] for the drive's one
+    /// answer.
+    pub fn transfer(&mut self, chunks: &[SetupChunk<'_>]) -> Result<SetupAnswer, String> {
+        for c in chunks {
+            self.send(Kind::Setup, c)?;
+        }
+        let Some(payload) = self.receive(Kind::SetupReply, SETUP_TIMEOUT)? else {
+            return Ok(SetupAnswer::Silent);
+        };
         let reply: SetupReply = decode(&payload).map_err(|e| format!("setup reply: {e:?}"))?;
-        match reply.result {
-            Ok(()) => Ok(me),
-            Err(e) => Err(format!(
-                "the drive refused the setup: {}{:?}: {}{}{} {}",
+        Ok(match reply.result {
+            Ok(()) => SetupAnswer::Built,
+            Err(SetupRefused::Transfer(e)) => SetupAnswer::Transfer(e),
+            Err(SetupRefused::Design(e)) => SetupAnswer::Design(format!(
+                "{}{:?}: {}{}{} {}",
                 e.joint.map_or(String::new(), |j| format!("{j} ")),
                 e.part,
                 e.scope.unwrap_or(""),
@@ -155,7 +212,7 @@ impl QemuDrive {
                 e.field,
                 e.kind.requirement()
             )),
-        }
+        })
     }
 
     /// Send a motor-identification request and wait up to 5 s for the answer: the drive's

@@ -1,5 +1,5 @@
-//! The design the host sends a PIL drive: every shipped scenario's fits one frame and survives
-//! the wire unchanged; a design the drive must refuse is refused naming its field, on both
+//! The design the host sends a PIL drive: every shipped scenario's crosses the link as a
+//! segmented setup transfer (one chunk per frame) and survives the wire unchanged; a design the drive must refuse is refused naming its field, on both
 //! sides of the wire.
 
 use firmware_core::design::ArmDesign;
@@ -8,8 +8,9 @@ use firmware_core::error::ErrorKind;
 use firmware_core::joint::Joint;
 use host_sim::runner::Runner;
 use host_sim::scenario::Scenario;
-use servo_link::frame::{Decoder, Kind, MAX_FRAME, decode, encode};
+use servo_link::frame::{Decoder, Kind, MAX_FRAME, encode};
 use servo_link::message::{Setup, SetupError};
+use servo_link::segment::{SETUP_CHUNK, SetupAssembly, SetupChunks};
 
 fn scenarios() -> Vec<(String, Scenario)> {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
@@ -27,26 +28,36 @@ fn scenarios() -> Vec<(String, Scenario)> {
 /// The largest uptime a setup can carry (its varint is longest).
 const UPTIME: u64 = u64::MAX;
 
-/// `design` at [`UPTIME`] as a setup through the encoder and the streaming decoder: the
-/// design received, and the frame's length.
+/// `design` at [`UPTIME`] as a setup transfer through the chunk encoder, the frame encoder,
+/// the streaming decoder and the drive's reassembler: the design received, and the encoded
+/// setup's length.
 fn cross(design: &ArmDesign) -> (ArmDesign, usize) {
     let setup = Setup {
         design: *design,
         uptime: UPTIME,
     };
-    let mut buf = [0u8; MAX_FRAME];
-    let n = encode(Kind::Setup, &setup, &mut buf).expect("fits one frame");
+    let chunks = SetupChunks::new(&setup).expect("within MAX_SETUP");
+    assert_eq!(
+        usize::from(chunks.count()),
+        chunks.bytes().len().div_ceil(SETUP_CHUNK)
+    );
     let mut d = Decoder::new();
+    let mut drive = SetupAssembly::new();
     let mut got = None;
-    for &b in &buf[..n] {
-        if let Some((k, p)) = d.push(b) {
-            assert_eq!(k, Kind::Setup);
-            got = Some(decode::<Setup>(p).unwrap());
+    for c in chunks.iter() {
+        let mut buf = [0u8; MAX_FRAME];
+        let n = encode(Kind::Setup, &c, &mut buf).expect("a chunk fits one frame");
+        for &b in &buf[..n] {
+            if let Some((k, p)) = d.push(b) {
+                assert_eq!(k, Kind::Setup);
+                assert!(got.is_none(), "one setup per transfer");
+                got = drive.receive(p).unwrap();
+            }
         }
     }
-    let got = got.expect("one frame");
+    let got = got.expect("the last chunk completes the setup");
     assert_eq!(got.uptime, UPTIME);
-    (got.design, n)
+    (got.design, chunks.bytes().len())
 }
 
 #[test]
@@ -55,7 +66,7 @@ fn every_shipped_setup_crosses_the_link_intact() {
         let runner = Runner::new(&sc).unwrap();
         let (got, n) = cross(runner.design());
         assert_eq!(&got, runner.design(), "{name}");
-        println!("{name}: setup frame {n} bytes");
+        println!("{name}: setup {n} bytes");
     }
 }
 

@@ -8,11 +8,13 @@ use std::path::PathBuf;
 use firmware_core::fault::Fault;
 use firmware_core::joint::Joint;
 use host_sim::motor_id;
-use host_sim::pil::{self, QemuDrive};
+use host_sim::pil::{self, QemuDrive, SetupAnswer};
 use host_sim::runner::Runner;
 use host_sim::scenario::Scenario;
+use servo_link::drive::DriveEnd;
 use servo_link::frame::{Decoder, Kind, MAX_FRAME, SYNC, encode};
-use servo_link::message::MeasurementFrame;
+use servo_link::message::{MeasurementFrame, Setup};
+use servo_link::segment::{SETUP_CHUNK, SetupChunk, SetupChunks, TransferError};
 
 fn firmware() -> PathBuf {
     std::env::var_os("SERVO_PIL_FIRMWARE").map_or_else(pil::default_firmware, PathBuf::from)
@@ -312,4 +314,139 @@ fn motor_identification_runs_on_the_firmware() {
     assert_eq!(pil.truth, host.truth);
     assert!(log.contains("PIL stop: ticks"), "{log}");
     assert!(log.contains("late 0 malformed 0"), "{log}");
+}
+
+/// The short scenario's setup widened past one frame's payload: both filter chains of both
+/// joints full of notches, a disturbance observer, a thermal model and loop-gain overrides on
+/// every loop. The drive builds it.
+fn wide_setup() -> Setup {
+    let host = Runner::new(&short()).unwrap();
+    let mut setup = host.link_setup();
+    let notch = Some(firmware_core::filter::FilterConfig::Notch {
+        frequency: 300.0,
+        width: 100.0,
+        depth: 20.0,
+    });
+    let gains = |kp: f32| {
+        Some(firmware_core::design::IdealGains {
+            kp,
+            ti: Some(0.01),
+            td: 0.0,
+            setpoint_weight: Some(1.0),
+        })
+    };
+    for j in &mut setup.design.joints {
+        j.filters = [notch; 2];
+        j.current_filters = [notch; 2];
+        j.disturbance_observer = Some(200.0);
+        j.thermal = Some(firmware_core::thermal::ThermalConfig {
+            thermal_resistance: 1.5,
+            heat_capacity: 400.0,
+            ambient: 25.0,
+            reference_temperature: 25.0,
+            alpha: 0.00393,
+            warning: 110.0,
+            maximum: 130.0,
+            derated_fraction: 0.5,
+        });
+        j.gains.current = gains(5.0);
+        j.gains.velocity = gains(1.0);
+        j.gains.position = gains(20.0);
+    }
+    setup
+}
+
+/// The wide setup is valid and takes two chunks (so the PIL test below sends a real
+/// two-frame transfer).
+#[test]
+fn the_wide_setup_is_valid_and_takes_two_chunks() {
+    let setup = wide_setup();
+    if let Err(e) = DriveEnd::new(&setup) {
+        panic!("{e:?}");
+    }
+    let chunks = SetupChunks::new(&setup).unwrap();
+    println!("wide setup: {} bytes", chunks.bytes().len());
+    assert_eq!(chunks.bytes().len(), 606);
+    assert!(chunks.bytes().len() > SETUP_CHUNK);
+    assert_eq!(chunks.count(), 2);
+}
+
+/// A setup longer than a frame's payload crosses as a two-chunk transfer and is built; a
+/// transfer with a mismatched digest, a corrupted chunk, a chunk out of order or bytes that
+/// are no setup is refused naming why (the stack built before is kept and serves ticks), one
+/// whose first chunk is lost is not answered, and a clean transfer after each is built.
+#[test]
+#[ignore = "needs QEMU and the PIL firmware: scripts/pil-run"]
+fn the_drive_reassembles_a_segmented_setup_and_refuses_a_broken_one() {
+    let wide = wide_setup();
+    let chunks = SetupChunks::new(&wide).unwrap();
+    let all: Vec<SetupChunk> = chunks.iter().collect();
+    let (c0, c1) = (all[0], all[1]);
+    let mut drive = QemuDrive::start("qemu-system-arm", &firmware(), &wide).unwrap();
+    let mut flipped = c1.bytes.to_vec();
+    flipped[3] ^= 0x10;
+    let corrupted = SetupChunk {
+        bytes: &flipped,
+        ..c1
+    };
+    let mismatched = SetupChunk {
+        digest: c1.digest ^ 1,
+        ..c1
+    };
+    // three chunks of bytes that are no setup
+    let junk = SetupChunks::from_bytes(&[0xFF; 2 * SETUP_CHUNK + 10]).unwrap();
+    let j: Vec<SetupChunk> = junk.iter().collect();
+    let cases: Vec<(&str, Vec<SetupChunk>, SetupAnswer)> = vec![
+        (
+            "mismatched digest",
+            vec![c0, mismatched],
+            SetupAnswer::Transfer(TransferError::Mismatch),
+        ),
+        (
+            "corrupted chunk",
+            vec![c0, corrupted],
+            SetupAnswer::Transfer(TransferError::Digest),
+        ),
+        (
+            "out of order",
+            vec![j[0], j[2], j[1]],
+            SetupAnswer::Transfer(TransferError::OutOfOrder),
+        ),
+        (
+            "no setup",
+            j.clone(),
+            SetupAnswer::Transfer(TransferError::Malformed),
+        ),
+        ("first chunk lost", vec![c1], SetupAnswer::Silent),
+    ];
+    let first = (wide.uptime as u32).wrapping_add(1);
+    for (k, (name, sent, want)) in cases.into_iter().enumerate() {
+        assert_eq!(drive.transfer(&sent).unwrap(), want, "{name}");
+        // the stack built before still serves its next tick
+        let m = MeasurementFrame {
+            seq: first.wrapping_add(k as u32),
+            bus_voltage: 48.0,
+            ..MeasurementFrame::default()
+        };
+        let c = host_sim::runner::Drive::tick(&mut drive, &m).unwrap();
+        assert_eq!(c.seq, m.seq, "{name}");
+    }
+    // a clean transfer after them is built (and restarts the sequence)
+    assert_eq!(drive.transfer(&all).unwrap(), SetupAnswer::Built);
+    let m = MeasurementFrame {
+        seq: first,
+        bus_voltage: 48.0,
+        ..MeasurementFrame::default()
+    };
+    assert_eq!(
+        host_sim::runner::Drive::tick(&mut drive, &m).unwrap().seq,
+        first
+    );
+    let log = drive.stop().unwrap();
+    // transfers complete with their digest: the start, the no-setup bytes, the clean one;
+    // chunks refused: the four answered, the out-of-order transfer's last, the lost first's
+    assert!(
+        log.contains("PIL stop: setup_transfers 3 setup_refused 6"),
+        "{log}"
+    );
 }

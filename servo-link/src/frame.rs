@@ -28,6 +28,12 @@
 //! (given that later bytes arrive, or [`Decoder::flush`] is called when the line goes idle).
 //! [`Stats`] counts what it refused. Payloads are postcard-encoded messages
 //! ([`crate::message`]).
+//!
+//! **Longer than a frame.** A [`crate::message::Setup`] with every option set encodes to more
+//! than [`MAX_PAYLOAD`] bytes; rather than longer frames (which would give up distance 6 past
+//! 5243 data bits), it crosses as a segmented transfer of [`Kind::Setup`] frames, each
+//! carrying one [`crate::segment::SetupChunk`] within [`MAX_PAYLOAD`], the whole checked by
+//! its own CRC-32C digest ([`crate::segment`]).
 
 use crc::{CRC_8_SMBUS, CRC_32_ISCSI, Crc};
 use serde::{Deserialize, Serialize};
@@ -60,11 +66,22 @@ fn frame_crc(covered: &[u8]) -> u32 {
     CRC32.checksum(covered)
 }
 
+/// CRC-32C of `bytes` (the frame CRC's algorithm): the digest of a segmented setup
+/// ([`crate::segment::SetupChunk::digest`]).
+///
+/// ```
+/// assert_eq!(servo_link::frame::digest(b"123456789"), 0xE306_9283); // CRC-32C's check value
+/// ```
+pub fn digest(bytes: &[u8]) -> u32 {
+    CRC32.checksum(bytes)
+}
+
 /// What a frame carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
 pub enum Kind {
-    /// Host → drive: [`crate::message::Setup`].
+    /// Host → drive: one [`crate::segment::SetupChunk`] of a postcard-encoded
+    /// [`crate::message::Setup`] (a segmented transfer, [`crate::segment`]).
     Setup = 1,
     /// Drive → host: [`crate::message::SetupReply`].
     SetupReply = 2,

@@ -6,4 +6,5 @@
 pub mod drive;
 pub mod frame;
 pub mod message;
+pub mod segment;
 pub mod watchdog;

@@ -1,9 +1,14 @@
 //! The messages the frames carry.
 //!
 //! Session: the host sends one [`Setup`], firmware-core's [`ArmDesign`] as it is and the
-//! uptime to start at; the drive derives its configuration with [`ArmDesign::config`], builds
+//! uptime to start at, as a segmented transfer ([`crate::segment`]: postcard-encoded, cut into
+//! [`SetupChunk`](crate::segment::SetupChunk)s of at most
+//! [`SETUP_CHUNK`](crate::segment::SETUP_CHUNK) bytes, one per frame, checked by a CRC-32C
+//! digest of the whole; a setup that fits one chunk is one frame); the drive reassembles it,
+//! derives its configuration with [`ArmDesign::config`], builds
 //! [`ArmServo`](firmware_core::servo::ArmServo) at that uptime and answers a [`SetupReply`]
-//! naming the refused field, if any. Then, once per control tick, the host sends a
+//! naming the refused field, if any, or the transfer's refusal
+//! ([`SetupRefused::Transfer`]): one reply per transfer. Then, once per control tick, the host sends a
 //! [`MeasurementFrame`] with sequence number `k` (the drive's tick since power-up, mod 2^32:
 //! the first is `uptime + 1`) and the drive answers the [`CommandFrame`] of tick `k`. A
 //! measurement whose sequence is neither `k` (the next tick) nor `k − 1` (a retransmission:
@@ -33,6 +38,7 @@ use firmware_core::servo::{ArmServo, ServoInputs, ServoOutputs};
 use serde::{Deserialize, Serialize};
 
 use crate::frame::Stats;
+use crate::segment::TransferError;
 
 /// Everything the drive needs to build its two-joint stack: the drive's design, and its
 /// uptime (for a simulated drive that has been running before the session, e.g. a scenario's
@@ -73,12 +79,31 @@ impl From<DesignError> for SetupError<'static> {
     }
 }
 
-/// The drive's answer to a [`Setup`].
+/// Why the drive refused a setup. On the wire by variant position (`Design` 0, `Transfer` 1;
+/// pinned by the `codes` test): new variants go at the end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum SetupRefused<'a> {
+    /// The setup arrived whole and its design was refused: the field.
+    #[serde(borrow)]
+    Design(SetupError<'a>),
+    /// The segmented transfer was refused before a setup was complete
+    /// ([`crate::segment::SetupAssembly`]); the host may send it again.
+    Transfer(TransferError),
+}
+
+impl From<DesignError> for SetupRefused<'static> {
+    fn from(e: DesignError) -> Self {
+        Self::Design(e.into())
+    }
+}
+
+/// The drive's answer to a [`Setup`] transfer: once, after its last chunk, or at the chunk that
+/// refused the transfer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SetupReply<'a> {
-    /// `Ok` when the stack was built, else the refused field.
+    /// `Ok` when the stack was built, else the refused field or transfer.
     #[serde(borrow)]
-    pub result: Result<(), SetupError<'a>>,
+    pub result: Result<(), SetupRefused<'a>>,
 }
 
 /// One tick's samples, host → drive.

@@ -212,3 +212,38 @@ fn motor_id_codes_and_sizes() {
         assert!(encode(Kind::MotorIdReply, &r, &mut buf).is_ok());
     }
 }
+
+/// A setup transfer's refusals and the setup reply's variants keep their codes.
+#[test]
+fn setup_transfer_codes_are_pinned() {
+    use servo_link::message::{SetupError, SetupRefused};
+    use servo_link::segment::TransferError;
+    let all = [
+        TransferError::NotOpen,
+        TransferError::OutOfOrder,
+        TransferError::Mismatch,
+        TransferError::BadCount,
+        TransferError::TooLong,
+        TransferError::Digest,
+        TransferError::Malformed,
+    ];
+    for (i, e) in all.into_iter().enumerate() {
+        assert_eq!(bytes(&e), vec![i as u8], "{e:?}");
+        assert_eq!(e as u8, i as u8, "{e:?}");
+    }
+    assert_eq!(
+        bytes(&SetupRefused::Transfer(TransferError::Digest)),
+        vec![1, 5]
+    );
+    let design = SetupRefused::Design(SetupError {
+        joint: None,
+        part: Part::Motor,
+        kind: ErrorKind::NonFinite,
+        scope: None,
+        field: "",
+    });
+    assert_eq!(
+        bytes(&design),
+        vec![0, 0, 3, ErrorKind::NonFinite as u8, 0, 0]
+    );
+}

@@ -41,7 +41,7 @@
 //! | winding temperature | [`WindingTemperature`] `new`, `accumulate`, `tick`, `temperature`, `resistance`, `limit_scale`, `over_maximum`, `over_warning`; [`ThermalConfig::validate`]; [`Cascade::winding_temperature`] |
 //! | PWM | [`SamplingWindow`] `at_duty_limit`, `contains` |
 //! | small helpers | every function of [`firmware_core::math`]; [`MotorParams`] (all); [`Mode`], [`Joint`] helpers; [`ConfigError`] `new`, `within`; [`ErrorKind::requirement`] |
-//! | servo-link | [`Decoder`] `new`, `push` (clean, corrupted and noise bytes), `poll`, `flush`, `buffered`, `reset`, `stats`; [`encode`] and [`decode`] of every message (`Setup`, `SetupReply`, `MeasurementFrame`, `ControlFrame`, `CommandFrame`, `Stop`), `decode` of garbage; [`Kind`] `from_u8`, `max_len`; [`serve`], [`apply_control`], [`control_of`]; [`DriveEnd`] `new`, `answer` (and so `serve`), `motor_id` (any request, through `encode`/`decode`, its reply decoded), `motor_id_status`, `motor_id_phase`, `commissioning`, `servo`, `servo_mut`; `MotorIdStatus::phase`; [`LinkWatchdog`] `new`, `heard`, `disarm`, `elapse`, `tripped`, `trips`; [`CommandFrame`] `from_outputs`, `mode`, `bridge`, `state`, `fault`, `refusal_codes`; [`MeasurementFrame::command`]; `ServoInputs::from(&MeasurementFrame)`; `SetupError::from(DesignError)` |
+//! | servo-link | [`Decoder`] `new`, `push` (clean, corrupted and noise bytes), `poll`, `flush`, `buffered`, `reset`, `stats`; [`encode`] and [`decode`] of every message (`SetupChunk`, `Setup`, `SetupReply` with `SetupRefused`, `MeasurementFrame`, `ControlFrame`, `CommandFrame`, `Stop`), `decode` of garbage; [`Kind`] `from_u8`, `max_len`; [`serve`], [`apply_control`], [`control_of`]; [`DriveEnd`] `new`, `answer` (and so `serve`), `motor_id` (any request, through `encode`/`decode`, its reply decoded), `motor_id_status`, `motor_id_phase`, `commissioning`, `servo`, `servo_mut`; `MotorIdStatus::phase`; [`LinkWatchdog`] `new`, `heard`, `disarm`, `elapse`, `tripped`, `trips`; [`CommandFrame`] `from_outputs`, `mode`, `bridge`, `state`, `fault`, `refusal_codes`; [`MeasurementFrame::command`]; `ServoInputs::from(&MeasurementFrame)`; `SetupError::from(DesignError)`; [`SetupChunks`] `new`, `count`, `chunk`, `bytes` (opaque designs, chunks with opaque index, count, digest, length); [`SetupAssembly`] `receive` (every setup frame the drive takes), `push` and `receive` of arbitrary chunks and payloads, `refused`, `completed`, `is_open`, `received`; `TransferError::is_answered`, `describe` |
 //!
 //! Deliberately not covered:
 //!
@@ -111,8 +111,9 @@ use servo_link::drive::DriveEnd;
 use servo_link::frame::{Decoder, HEADER, Kind, MAX_FRAME, Stats, TRAILER, decode, encode};
 use servo_link::message::{
     CommandFrame, ControlFrame, MeasurementFrame, MotorIdReply, MotorIdRequest, Setup, SetupError,
-    SetupReply, apply_control, control_of, serve,
+    SetupRefused, SetupReply, apply_control, control_of, serve,
 };
+use servo_link::segment::{SetupAssembly, SetupChunk, SetupChunks};
 use servo_link::watchdog::LinkWatchdog;
 
 /// An opaque motor: near the SPEC motor, now and then any value.
@@ -637,6 +638,8 @@ pub struct Harness {
     /// The drive's receive side and the host's.
     drive_rx: Decoder,
     host_rx: Decoder,
+    /// The drive's setup reassembly.
+    assembly: SetupAssembly,
     seq: u32,
     pid: Option<(PidCoefficients, PidState)>,
     pll: Option<TrackingPll>,
@@ -692,6 +695,7 @@ impl Harness {
             axis: None,
             drive_rx: Decoder::new(),
             host_rx: Decoder::default(),
+            assembly: SetupAssembly::default(),
             seq: 0,
             pid: None,
             pll: None,
@@ -1028,6 +1032,7 @@ impl Harness {
             currents,
             drive_rx,
             host_rx,
+            assembly,
             seq,
             counts,
             ..
@@ -1043,11 +1048,38 @@ impl Harness {
                 encode(Kind::Control, &black_box(c), &mut buf)
             }
             0 => {
+                // one chunk of a setup transfer (all of one that fits a chunk), now and then
+                // with an opaque index, count, digest or length
                 let setup = Setup {
                     design: design(o),
                     uptime: o.u64(),
                 };
-                encode(Kind::Setup, &black_box(setup), &mut buf)
+                match SetupChunks::new(&black_box(setup)) {
+                    Ok(chunks) => {
+                        keep(chunks.bytes().len());
+                        let index = o.u8() % chunks.count().max(1);
+                        match chunks.chunk(index) {
+                            Some(mut c) => {
+                                if o.one_in(8) {
+                                    c.index = o.u8();
+                                }
+                                if o.one_in(8) {
+                                    c.count = o.u8();
+                                }
+                                if o.one_in(8) {
+                                    c.digest = o.u32();
+                                }
+                                if o.one_in(8) {
+                                    let cut = o.u32() as usize % (c.bytes.len() + 1);
+                                    c.bytes = c.bytes.get(..cut).unwrap_or(&[]);
+                                }
+                                encode(Kind::Setup, &black_box(c), &mut buf)
+                            }
+                            None => Ok(0),
+                        }
+                    }
+                    Err(e) => Err(e),
+                }
             }
             1 => encode(Kind::Stop, &(), &mut buf),
             _ => {
@@ -1086,12 +1118,21 @@ impl Harness {
             };
             let mut reply = [0u8; MAX_FRAME];
             let answer = match kind {
-                Kind::Setup => match decode::<Setup>(payload) {
-                    Ok(setup) => {
+                Kind::Setup => match assembly.receive(payload) {
+                    Ok(Some(setup)) => {
                         let built = setup.design.servo_at(setup.uptime);
-                        let result = built.as_ref().map(|_| ()).map_err(|e| SetupError::from(*e));
+                        let result = built
+                            .as_ref()
+                            .map(|_| ())
+                            .map_err(|e| SetupRefused::Design(SetupError::from(*e)));
                         *servo = built.ok();
                         *seq = (setup.uptime as u32).wrapping_add(1);
+                        encode(Kind::SetupReply, &SetupReply { result }, &mut reply).ok()
+                    }
+                    Ok(None) => None,
+                    Err(e) if e.is_answered() => {
+                        keep(e.describe());
+                        let result = Err(SetupRefused::Transfer(e));
                         encode(Kind::SetupReply, &SetupReply { result }, &mut reply).ok()
                     }
                     Err(e) => {
@@ -1170,8 +1211,12 @@ impl Harness {
                             }
                         }
                         Kind::SetupReply => keep(decode::<SetupReply>(payload).map(|r| {
-                            r.result
-                                .map_err(|e| (e.joint, e.part, e.kind, e.scope.map(str::len)))
+                            r.result.map_err(|e| match e {
+                                SetupRefused::Design(e) => {
+                                    Ok((e.joint, e.part, e.kind, e.scope.map(str::len)))
+                                }
+                                SetupRefused::Transfer(t) => Err(t as u8),
+                            })
                         })),
                         k => keep(k),
                     }
@@ -1200,6 +1245,21 @@ impl Harness {
         keep(decode::<ControlFrame>(junk));
         keep(decode::<Setup>(junk).map(|s| s.uptime));
         keep(decode::<SetupReply>(junk).map(|r| r.result.is_ok()));
+        keep(decode::<SetupChunk>(junk).map(|c| (c.index, c.count, c.digest, c.bytes.len())));
+        // the drive's reassembly fed arbitrary chunks and payloads directly
+        let chunk = SetupChunk {
+            index: o.u8() % 8,
+            count: if o.one_in(4) { o.u8() } else { o.u8() % 8 },
+            digest: o.u32(),
+            bytes: junk,
+        };
+        match assembly.push(&black_box(chunk)) {
+            Ok(Some(bytes)) => keep(bytes.len()),
+            Ok(None) => keep(assembly.received()),
+            Err(e) => keep(e.is_answered()),
+        }
+        keep(assembly.receive(junk).map(|s| s.map(|s| s.uptime)));
+        keep((assembly.refused(), assembly.completed(), assembly.is_open()));
         keep(decode::<()>(junk));
         let kind = Kind::from_u8(o.u8());
         keep(kind.map(Kind::max_len));

@@ -2,9 +2,14 @@
 //! emulated Cortex-M4F, fed by the host simulator over UART0 one frame per control tick
 //! (`servo-sim run --pil`).
 //!
-//! Protocol ([`servo_link`]): the host sends a `Setup`, the drive builds its stack at the
-//! uptime it names and answers a `SetupReply`; then for each tick `k` (the stack's tick since
-//! power-up, mod 2^32: from `uptime + 1`, wrapping from 2^32 − 1 to 0) the host sends
+//! Protocol ([`servo_link`]): the host sends a `Setup` as a segmented transfer of `Setup`
+//! frames (`servo_link::segment`: one `SetupChunk` per frame, reassembled in a fixed
+//! `MAX_SETUP`-byte buffer and checked by its CRC-32C digest), the drive builds its stack at the
+//! uptime it names and answers a `SetupReply` after the last chunk (or one naming the transfer's
+//! refusal at the chunk that refused it: out of order, mismatched, too long, bad digest; the
+//! transfer's later chunks are counted, not answered; a refused transfer keeps the stack); then
+//! for each tick `k` (the stack's tick since power-up, mod 2^32: from `uptime + 1`, wrapping
+//! from 2^32 − 1 to 0) the host sends
 //! `MeasurementFrame { seq: k }` and the drive runs one tick and answers
 //! `CommandFrame { seq: k }`. A retransmitted `k − 1` gets the
 //! stored answer again; any other sequence is counted late and refused; frames with bad
@@ -37,8 +42,9 @@ use report::{fault_name, line};
 use servo_link::drive::DriveEnd;
 use servo_link::frame::{Decoder, Kind, MAX_FRAME, decode, encode};
 use servo_link::message::{
-    CommandFrame, MeasurementFrame, MotorIdRequest, Setup, SetupError, SetupReply,
+    CommandFrame, MeasurementFrame, MotorIdRequest, SetupRefused, SetupReply,
 };
+use servo_link::segment::SetupAssembly;
 use servo_link::watchdog::LinkWatchdog;
 
 /// Core clock of the MPS2 AN386, Hz.
@@ -102,6 +108,8 @@ fn main() -> ! {
     // whether the last call delivered a frame (only then can the decoder hold another)
     let mut held = false;
     let mut out = [0u8; MAX_FRAME];
+    // the setup transfer being reassembled
+    let mut assembly = SetupAssembly::new();
     let mut s = Session {
         servo: None,
         uptime: 0,
@@ -138,9 +146,10 @@ fn main() -> ! {
             continue;
         };
         let reply = match kind {
-            Kind::Setup => match decode::<Setup>(payload) {
-                Ok(setup) => {
-                    let built = DriveEnd::new(&setup).map_err(SetupError::from);
+            Kind::Setup => match assembly.receive(payload) {
+                Ok(None) => None,
+                Ok(Some(setup)) => {
+                    let built = DriveEnd::new(&setup).map_err(SetupRefused::from);
                     let result = built.as_ref().map(|_| ()).map_err(|e| *e);
                     s.servo = built.ok();
                     s.uptime = setup.uptime;
@@ -150,10 +159,12 @@ fn main() -> ! {
                     s.watchdog.disarm();
                     encode(Kind::SetupReply, &SetupReply { result }, &mut out).ok()
                 }
-                Err(_) => {
-                    s.malformed = s.malformed.wrapping_add(1);
-                    None
+                // a refused transfer leaves the stack as it was; answered once
+                Err(e) if e.is_answered() => {
+                    let result = Err(SetupRefused::Transfer(e));
+                    encode(Kind::SetupReply, &SetupReply { result }, &mut out).ok()
                 }
+                Err(_) => None,
             },
             Kind::Measurement => match (decode::<MeasurementFrame>(payload), &mut s.servo) {
                 (Ok(m), Some(servo)) if m.seq == s.expected => {
@@ -224,6 +235,12 @@ fn main() -> ! {
                             .as_ref()
                             .and_then(|v| v.servo().drive(Joint::Elbow).fault()),
                     ))
+                    .emit();
+                line()
+                    .text("PIL stop: setup_transfers ")
+                    .int(assembly.completed().into())
+                    .text(" setup_refused ")
+                    .int(assembly.refused().into())
                     .emit();
                 debug::exit(EXIT_SUCCESS);
                 None
