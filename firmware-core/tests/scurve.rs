@@ -420,3 +420,44 @@ fn synchronisation_misses_are_rare() {
         "{misses} of {total}"
     );
 }
+
+/// Time is the tick count times the period: a move of several minutes in f32 at a drive's
+/// 50 µs tick follows the f64 profile sampled at `k h` within f32 rounding (the position
+/// within 2e-5 rad at every 100 000th tick; the time resolution at 300 s, 3e-5 s, moves it
+/// 3e-7 rad at 0.01 rad/s; measured 3.0e-7). A sum of `h` in f32 drifts instead: after the
+/// 6 million ticks of this 300.2 s move it reads 299.966 s, 0.23 s (0.078 %) behind, which
+/// at the cruise's 0.01 rad/s is 2.3e-3 rad, a hundred times the bound.
+#[test]
+fn a_long_f32_move_keeps_the_tick_clock() {
+    let (h, l) = (50e-6f32, Limits::new(0.01f32, 0.1, 1.0).unwrap());
+    let mut g = Online::new([l, l], [0.0, 0.0], false, h).unwrap();
+    g.retarget([3.0, -2.0]).unwrap();
+    let l64 = Limits::new(0.01f64, 0.1, 1.0).unwrap();
+    let p64 = [
+        Profile::plan(&MotionState::rest(0.0), 3.0, &l64).unwrap(),
+        Profile::plan(&MotionState::rest(0.0), -2.0, &l64).unwrap(),
+    ];
+    assert!(p64[0].duration() > 300.0, "{}", p64[0].duration());
+    let mut sum = 0.0f32;
+    let mut worst = 0.0f64;
+    let mut k = 0u64;
+    while !g.done() {
+        g.advance();
+        sum += h;
+        k += 1;
+        if k % 100_000 == 0 {
+            let t = k as f64 * f64::from(h);
+            for (s, p) in g.state().iter().zip(&p64) {
+                worst = worst.max((f64::from(s.position) - p.sample(t).position).abs());
+            }
+        }
+    }
+    println!(
+        "{k} ticks: worst {worst:.2e} rad against f64; an f32 sum of h reads {sum} s for {} s",
+        k as f64 * f64::from(h)
+    );
+    assert!(worst < 2e-5, "{worst}");
+    assert_eq!(g.reference().q.x, 3.0);
+    // the sum the generator no longer keeps would be this far off the tick clock
+    assert!((f64::from(sum) / (k as f64 * f64::from(h)) - 1.0).abs() > 5e-4);
+}

@@ -105,10 +105,11 @@ fn general_states_take_the_time_optimal_duration() {
         let plan = Profile::plan(&st, target, &l).unwrap().duration();
         let lp = shortest(&st, target, &l, plan);
         println!("({p}, {v}, {a}) -> {target}: planner {plan:.5} s, linear program {lp:.5} s");
-        // within the issue's 1 %; and not shorter than the grid's own optimum allows (the
-        // planner keeping a limit the program sees, but faster: the grid relaxes |v| <= V
-        // between its points only, by far less than 0.1 %)
-        assert!((lp / plan - 1.0).abs() < 0.01, "{lp} vs {plan}");
+        // within 0.1 % (the issue asks 1 %; measured 0.04 % at most, the bisection's resolution
+        // 0.05 %); and not shorter than the grid's own optimum allows (the planner keeping a
+        // limit the program sees, but faster: the grid relaxes |v| <= V between its points
+        // only, by far less than 0.1 %)
+        assert!((lp / plan - 1.0).abs() < 0.001, "{lp} vs {plan}");
         assert!(
             plan > lp * 0.999,
             "the planner is faster than the limits allow: {plan} vs {lp}"
@@ -124,7 +125,7 @@ proptest::proptest! {
 
     /// Random admissible states and targets under the limits above: no motion 0.5 % shorter
     /// than the planner's exists, and one 0.3 % longer does (the grid's own error is under
-    /// 0.04 %, the seven cases above). The planner's former gap (a braking start towards a
+    /// 0.05 %, the ten cases above). The planner's former gap (a braking start towards a
     /// target between its two stop points, up to 24 % slow) was 21 of 1500 such draws.
     #[test]
     fn random_states_take_the_time_optimal_duration(

@@ -106,7 +106,8 @@ impl<T: ArmScalar> Online<T> {
 
     /// Time into the present move, s: `k h`.
     pub fn elapsed(&self) -> T {
-        // u64 -> f64 is exact to 2^53 ticks (14 000 years at 50 µs)
+        // the count is exact; as a time it is rounded to T: in f32 to 2^-23 of itself (at
+        // 50 µs, 3e-5 s after 300 s), not drifting with k
         lit::<T>(self.ticks as f64) * self.period
     }
 

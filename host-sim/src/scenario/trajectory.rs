@@ -102,7 +102,7 @@ pub enum Trajectory {
         /// Task space: the inverse kinematics' branch.
         elbow: ElbowArg,
         /// Task space: each joint's rate limit along the lines, rad/s (default
-        /// firmware-core's `JointDesign::path_joint_speed`, 0.8 of the no-load speed); a line
+        /// firmware-core's `JointDesign::velocity_limit`, 0.8 of the no-load speed); a line
         /// that would turn a joint faster moves slower.
         #[serde(skip_serializing_if = "Option::is_none")]
         joint_velocity: Option<[f64; 2]>,
