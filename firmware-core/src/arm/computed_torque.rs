@@ -72,13 +72,24 @@ impl<T: ArmScalar> ComputedTorque<T> {
         r: &JointReference<T>,
         friction: &Vector2<T>,
     ) -> Vector2<T> {
+        let v = r.qdd + self.pd_acceleration(q, qd, r);
+        self.arm.inverse_dynamics(q, qd, &v) + friction
+    }
+
+    /// The PD law's acceleration, `-Kv edot - Kp e` (rad/s², per joint), `e = q - q_d`.
+    #[inline]
+    fn pd_acceleration(
+        &self,
+        q: &Vector2<T>,
+        qd: &Vector2<T>,
+        r: &JointReference<T>,
+    ) -> Vector2<T> {
         let e = q - r.q;
         let ed = qd - r.qd;
-        let v = Vector2::new(
-            r.qdd.x - self.kv[0] * ed.x - self.kp[0] * e.x,
-            r.qdd.y - self.kv[1] * ed.y - self.kp[1] * e.y,
-        );
-        self.arm.inverse_dynamics(q, qd, &v) + friction
+        Vector2::new(
+            -self.kv[0] * ed.x - self.kp[0] * e.x,
+            -self.kv[1] * ed.y - self.kp[1] * e.y,
+        )
     }
 
     /// [`ComputedTorque::torque`] and its PD part [`ComputedTorque::feedback`] together, N m,
@@ -107,12 +118,7 @@ impl<T: ArmScalar> ComputedTorque<T> {
         r: &JointReference<T>,
         friction: &Vector2<T>,
     ) -> (Vector2<T>, Vector2<T>) {
-        let e = q - r.q;
-        let ed = qd - r.qd;
-        let v = Vector2::new(
-            -self.kv[0] * ed.x - self.kp[0] * e.x,
-            -self.kv[1] * ed.y - self.kp[1] * e.y,
-        );
+        let v = self.pd_acceleration(q, qd, r);
         let t = Trig::of(q);
         let d = self.arm.inertia_at(&t);
         let pd = d * v;
@@ -136,13 +142,7 @@ impl<T: ArmScalar> ComputedTorque<T> {
     /// ```
     #[inline]
     pub fn feedback(&self, q: &Vector2<T>, qd: &Vector2<T>, r: &JointReference<T>) -> Vector2<T> {
-        let e = q - r.q;
-        let ed = qd - r.qd;
-        let v = Vector2::new(
-            -self.kv[0] * ed.x - self.kp[0] * e.x,
-            -self.kv[1] * ed.y - self.kp[1] * e.y,
-        );
-        self.arm.inertia(q) * v
+        self.arm.inertia(q) * self.pd_acceleration(q, qd, r)
     }
 
     /// Model feedforward on the reference, `D(q_d) qdd_d + C(q_d, qd_d) qd_d + g(q_d)`, N m.
