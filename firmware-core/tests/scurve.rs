@@ -445,7 +445,7 @@ fn a_long_f32_move_keeps_the_tick_clock() {
         g.advance();
         sum += h;
         k += 1;
-        if k % 100_000 == 0 {
+        if k.is_multiple_of(100_000) {
             let t = k as f64 * f64::from(h);
             for (s, p) in g.state().iter().zip(&p64) {
                 worst = worst.max((f64::from(s.position) - p.sample(t).position).abs());
