@@ -72,29 +72,36 @@ impl<T: ArmScalar> ComputedTorque<T> {
         r: &JointReference<T>,
         friction: &Vector2<T>,
     ) -> Vector2<T> {
-        let v = r.qdd + self.pd_acceleration(q, qd, r);
+        let (v, _) = self.accelerations(q, qd, r);
         self.arm.inverse_dynamics(q, qd, &v) + friction
     }
 
-    /// The PD law's acceleration, `-Kv edot - Kp e` (rad/s², per joint), `e = q - q_d`.
+    /// The control law's accelerations, rad/s² per joint, `e = q - q_d`: the commanded
+    /// `qdd_d - Kv edot - Kp e` and its PD part `-Kv edot - Kp e` (the commanded one
+    /// evaluated as written, left to right, so that the torque's rounding is the same
+    /// whichever method computes it).
     #[inline]
-    fn pd_acceleration(
+    fn accelerations(
         &self,
         q: &Vector2<T>,
         qd: &Vector2<T>,
         r: &JointReference<T>,
-    ) -> Vector2<T> {
+    ) -> (Vector2<T>, Vector2<T>) {
         let e = q - r.q;
         let ed = qd - r.qd;
-        Vector2::new(
-            -self.kv[0] * ed.x - self.kp[0] * e.x,
-            -self.kv[1] * ed.y - self.kp[1] * e.y,
+        let (kv, kp) = (self.kv, self.kp);
+        (
+            Vector2::new(
+                r.qdd.x - kv[0] * ed.x - kp[0] * e.x,
+                r.qdd.y - kv[1] * ed.y - kp[1] * e.y,
+            ),
+            Vector2::new(-kv[0] * ed.x - kp[0] * e.x, -kv[1] * ed.y - kp[1] * e.y),
         )
     }
 
     /// [`ComputedTorque::torque`] and its PD part [`ComputedTorque::feedback`] together, N m,
-    /// from one evaluation of the configuration's sines and cosines and of `D(q)`:
-    /// `pd = D(q)(-Kv edot - Kp e)`, `tau = D(q) qdd_d + pd + C(q, qd) qd + g(q) + F̂`.
+    /// from one evaluation of the configuration's sines and cosines:
+    /// `pd = D(q)(-Kv edot - Kp e)`, `tau` as [`ComputedTorque::torque`] (bit for bit).
     ///
     /// ```
     /// use firmware_core::arm::{Arm, computed_torque::{ComputedTorque, JointReference}};
@@ -107,7 +114,7 @@ impl<T: ArmScalar> ComputedTorque<T> {
     /// };
     /// let (q, qd, f) = (Vector2::new(0.31, 1.08), Vector2::new(0.45, -0.1), Vector2::new(0.3, -0.2));
     /// let (tau, pd) = ct.torque_and_feedback(&q, &qd, &r, &f);
-    /// assert!((tau - ct.torque(&q, &qd, &r, &f)).norm() < 1e-12);
+    /// assert_eq!(tau, ct.torque(&q, &qd, &r, &f));
     /// assert!((pd - ct.feedback(&q, &qd, &r)).norm() < 1e-12);
     /// ```
     #[inline]
@@ -118,12 +125,10 @@ impl<T: ArmScalar> ComputedTorque<T> {
         r: &JointReference<T>,
         friction: &Vector2<T>,
     ) -> (Vector2<T>, Vector2<T>) {
-        let v = self.pd_acceleration(q, qd, r);
+        let (v, v_pd) = self.accelerations(q, qd, r);
         let t = Trig::of(q);
-        let d = self.arm.inertia_at(&t);
-        let pd = d * v;
-        let tau = d * r.qdd + pd + self.arm.coriolis_torque_at(&t, qd) + self.arm.gravity_at(&t);
-        (tau + friction, pd)
+        let tau = self.arm.inverse_dynamics_at(&t, qd, &v) + friction;
+        (tau, self.arm.inertia_at(&t) * v_pd)
     }
 
     /// The PD part of [`ComputedTorque::torque`], `D(q)(-Kv edot - Kp e)`, N m: the torque
@@ -142,7 +147,7 @@ impl<T: ArmScalar> ComputedTorque<T> {
     /// ```
     #[inline]
     pub fn feedback(&self, q: &Vector2<T>, qd: &Vector2<T>, r: &JointReference<T>) -> Vector2<T> {
-        self.arm.inertia(q) * self.pd_acceleration(q, qd, r)
+        self.arm.inertia(q) * self.accelerations(q, qd, r).1
     }
 
     /// Model feedforward on the reference, `D(q_d) qdd_d + C(q_d, qd_d) qd_d + g(q_d)`, N m.
