@@ -209,9 +209,14 @@ fn plant_arm(m: &ArmModel) -> Result<Arm<f64>, String> {
 
 /// Each joint's velocity limit, rad/s ([`JointDesign::velocity_limit`] of its motor at the
 /// bus): a task-space line's joint-rate limit where the scenario gives none.
+///
+/// A motor that gives no usable limit (a negative gear ratio gives a negative one) is refused
+/// by the design's own checks, naming its field; the default here must not be what is
+/// refused first, so it is the limit's magnitude, and the largest f64 where that is not
+/// finite and > 0.
 fn velocity_limits(sc: &Scenario) -> [f64; 2] {
     Joint::ALL.map(|j| {
-        f64::from(
+        let limit = f64::from(
             JointDesign {
                 motor: sc.motor.params(j),
                 bus_voltage: sc.motor.bus_voltage as f32,
@@ -219,6 +224,12 @@ fn velocity_limits(sc: &Scenario) -> [f64; 2] {
             }
             .velocity_limit(),
         )
+        .abs();
+        if limit.is_finite() && limit > 0.0 {
+            limit
+        } else {
+            f64::MAX
+        }
     })
 }
 
