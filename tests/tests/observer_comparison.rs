@@ -11,14 +11,9 @@ use host_sim::runner::setup::Setup;
 use host_sim::runner::{Metrics, Runner};
 use host_sim::scenario::{CompensationKind, Scenario, Structure};
 
-fn scenario(file: &str) -> Scenario {
-    Scenario::load(
-        &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../host-sim/scenarios")
-            .join(file),
-    )
-    .unwrap()
-}
+mod common;
+
+use common::scenario;
 
 /// The run's metrics, printed; it must end without a fault.
 fn metrics(label: &str, sc: &Scenario) -> Metrics {
