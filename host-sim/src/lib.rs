@@ -13,6 +13,7 @@
 //! | [`runner`] | the whole arm's closed loop: plant, sensors, firmware stack, one-tick delay |
 //! | [`scenario`] | TOML scenarios, validated with the field and value named |
 //! | [`pil`] | processor in the loop: the stack in QEMU over the emulated UART |
+//! | [`pool`] | the worker pool for independent simulations (`--jobs`), with its speedup |
 //! | [`report`] | run outputs: trace CSV, summary JSON, PNG plots |
 //! | [`output`] | output committed as a whole, nothing partial left on failure or signal |
 //! | [`interrupt`] | SIGINT, SIGTERM, SIGHUP: wind down, remove partial output, exit 128 + N |
@@ -31,6 +32,7 @@ pub mod motor_id;
 pub mod output;
 pub mod pil;
 pub mod plant;
+pub mod pool;
 pub mod report;
 pub mod runner;
 pub mod scenario;

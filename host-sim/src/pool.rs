@@ -1,0 +1,154 @@
+//! The worker pool that runs independent simulations side by side: a sweep's cases, the
+//! central differences of a tuning gradient, the experiments of an identification.
+//!
+//! A [`Pool`] is a rayon thread pool of a fixed size (`--jobs`). [`Pool::map`] returns the
+//! results in the order of the inputs whatever the number of threads, and each task is a pure
+//! function of its input (every simulation carries its own seed), so a result does not depend
+//! on `--jobs`: bit for bit.
+//!
+//! [`Pool::map`] also measures its own speedup ([`Speedup`]): the sum of the tasks' own
+//! durations (what one thread would have taken, less scheduling) over the wall time.
+//!
+//! ```
+//! use host_sim::pool::Pool;
+//! let pool = Pool::new(Some(2)).unwrap();
+//! let (squares, speedup) = pool.map(&[1u64, 2, 3, 4], |i, x| (i, x * x));
+//! assert_eq!(squares, [(0, 1), (1, 4), (2, 9), (3, 16)]);
+//! assert_eq!(speedup.tasks, 4);
+//! assert!(speedup.wall_seconds >= 0.0 && speedup.busy_seconds >= 0.0);
+//! ```
+
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// A fixed number of worker threads.
+pub struct Pool {
+    inner: rayon::ThreadPool,
+    jobs: usize,
+}
+
+/// How much faster a [`Pool::map`] ran than its tasks one after another would have.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Speedup {
+    /// Worker threads.
+    pub jobs: usize,
+    /// Tasks run.
+    pub tasks: usize,
+    /// Wall time of the whole map, s.
+    pub wall_seconds: f64,
+    /// Sum of each task's own duration, s: the serial time, less scheduling.
+    pub busy_seconds: f64,
+}
+
+impl Speedup {
+    /// `busy / wall`: the speedup over running the tasks one after another (1 for one job,
+    /// at most `jobs`); 1 for an empty map.
+    pub fn factor(&self) -> f64 {
+        if self.wall_seconds > 0.0 {
+            self.busy_seconds / self.wall_seconds
+        } else {
+            1.0
+        }
+    }
+
+    /// `"N simulations on J threads in W s (speedup S over one thread)"`.
+    pub fn describe(&self, what: &str) -> String {
+        format!(
+            "{} {what} on {} thread{} in {:.2} s (speedup {:.2}x over one thread)",
+            self.tasks,
+            self.jobs,
+            if self.jobs == 1 { "" } else { "s" },
+            self.wall_seconds,
+            self.factor()
+        )
+    }
+
+    /// As JSON: jobs, tasks, wall and busy seconds, the factor.
+    pub fn json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "jobs": self.jobs,
+            "tasks": self.tasks,
+            "wall_seconds": self.wall_seconds,
+            "busy_seconds": self.busy_seconds,
+            "speedup": self.factor(),
+        })
+    }
+}
+
+impl Pool {
+    /// A pool of `jobs` threads; `None` for one per available core. Refuses 0 (`--jobs 0`).
+    pub fn new(jobs: Option<usize>) -> Result<Self, String> {
+        let jobs = match jobs {
+            Some(0) => return Err("--jobs 0: must be at least 1".to_string()),
+            Some(n) => n,
+            None => std::thread::available_parallelism().map_or(1, usize::from),
+        };
+        let inner = rayon::ThreadPoolBuilder::new()
+            .num_threads(jobs)
+            .thread_name(|i| format!("servo-sim-{i}"))
+            .build()
+            .map_err(|e| format!("--jobs {jobs}: cannot start the threads: {e}"))?;
+        Ok(Self { inner, jobs })
+    }
+
+    /// Worker threads.
+    pub const fn jobs(&self) -> usize {
+        self.jobs
+    }
+
+    /// `f(index, item)` for every item on the pool's threads; the results in the items' order
+    /// and the [`Speedup`] measured.
+    pub fn map<T, R, F>(&self, items: &[T], f: F) -> (Vec<R>, Speedup)
+    where
+        T: Sync,
+        R: Send,
+        F: Fn(usize, &T) -> R + Sync,
+    {
+        let t0 = Instant::now();
+        let timed: Vec<(R, f64)> = self.inner.install(|| {
+            items
+                .par_iter()
+                .enumerate()
+                .map(|(i, x)| {
+                    let t = Instant::now();
+                    let r = f(i, x);
+                    (r, t.elapsed().as_secs_f64())
+                })
+                .collect()
+        });
+        let wall_seconds = t0.elapsed().as_secs_f64();
+        let busy_seconds = timed.iter().map(|(_, s)| s).sum();
+        let speedup = Speedup {
+            jobs: self.jobs,
+            tasks: items.len(),
+            wall_seconds,
+            busy_seconds,
+        };
+        (timed.into_iter().map(|(r, _)| r).collect(), speedup)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The order of the results is the order of the items, on one thread or four.
+    #[test]
+    fn results_keep_the_items_order_whatever_the_threads() {
+        let items: Vec<u64> = (0..200).collect();
+        let work = |i: usize, x: &u64| (i as u64) * 1000 + x.wrapping_mul(2654435761) % 997;
+        let (one, s1) = Pool::new(Some(1)).unwrap().map(&items, work);
+        let (four, s4) = Pool::new(Some(4)).unwrap().map(&items, work);
+        assert_eq!(one, four);
+        assert_eq!(one[7], 7000 + (7u64 * 2654435761) % 997);
+        assert_eq!((s1.jobs, s4.jobs, s4.tasks), (1, 4, 200));
+    }
+
+    #[test]
+    fn zero_jobs_is_refused() {
+        assert_eq!(
+            Pool::new(Some(0)).err().as_deref(),
+            Some("--jobs 0: must be at least 1")
+        );
+    }
+}
