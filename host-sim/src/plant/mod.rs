@@ -3,6 +3,7 @@
 //! | module | what it is |
 //! |---|---|
 //! | [`arm_plant`] | the two-joint servo arm: motors, gearboxes, arm dynamics, RK4 |
+//! | [`deviation`] | the plant's departures from the drive's model: payload, link masses, friction levels |
 //! | [`dynamics`] | the arm's forward dynamics (`D⁻¹`, `qdd`) and the trigonometry advance, f64 |
 //! | `base` | the arm's trigonometry advanced from a tick's base configuration |
 //! | `lanes` | both joints' quantities side by side in `f64x2` |
@@ -13,6 +14,7 @@
 pub mod arm_plant;
 mod base;
 pub mod bridge;
+pub mod deviation;
 pub mod dynamics;
 pub mod friction;
 mod joint;

@@ -48,6 +48,7 @@ impl Setup {
     /// Translate and validate `sc` (the simulator's own fields are [`Scenario::validate`]'s).
     pub fn new(sc: &Scenario) -> Result<Self, String> {
         let arm = plant_arm(&sc.arm)?;
+        sc.plant.validate()?;
         let motors = Joint::ALL.map(|j| sc.motor.params(j));
         let reference64 = reference_config(sc);
         let tau = std::f64::consts::TAU;
@@ -130,7 +131,10 @@ impl Setup {
         let inertia = design
             .joint_inertia()
             .map_err(|error| describe(&at(Part::Arm, error), sc))?;
-        let truth = Joint::ALL.map(|j| friction_params(sc.friction.plant, *j.of(&inertia)));
+        let truth = Joint::ALL.map(|j| {
+            sc.plant
+                .friction(j, friction_params(sc.friction.plant, *j.of(&inertia)))
+        });
         let model_set = sc.friction.model.unwrap_or(match sc.friction.plant {
             FrictionSet::None => FrictionSet::Stiff,
             s => s,
@@ -159,6 +163,8 @@ impl Setup {
         let r0 = reference.joint(0.0);
         design.origin = [r0.q.x as f32, r0.q.y as f32];
         let config = design.config().map_err(|e| describe(&e, sc))?;
+        // the true arm: the drive's with the plant's departures
+        let arm = sc.plant.arm(&sc.arm)?;
         Ok(Self {
             design,
             config,

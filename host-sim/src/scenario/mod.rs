@@ -31,6 +31,7 @@ pub use protection::ThermalProtection;
 pub use trajectory::{ElbowArg, PointArg, SpaceArg, Trajectory};
 
 use crate::friction_lab::num;
+pub use crate::plant::deviation::Deviation;
 use crate::sensors::SensorConfig;
 
 /// The embedded default scenario's text.
@@ -78,6 +79,10 @@ pub struct Scenario {
     /// joints by default.
     #[serde(default)]
     pub compliance: GearCompliance,
+    /// How the plant departs from what the drive models (`[plant]`: payload, link-mass and
+    /// friction factors, [`Deviation`]); none by default.
+    #[serde(default, skip_serializing_if = "Deviation::is_none")]
+    pub plant: Deviation,
     /// The drives' anticogging tables (`servo-sim calibrate-cogging`); none by default.
     #[serde(default, skip_serializing_if = "Anticogging::is_empty")]
     pub anticogging: Anticogging,
