@@ -11,6 +11,7 @@
 //! | [`joint`] | one joint's closed loop: cascade, one-tick computation delay, sensors, plant |
 //! | [`metrics`] | step-response figures (overshoot, rise, settling) |
 //! | [`runner`] | the whole arm's closed loop: plant, sensors, firmware stack, one-tick delay |
+//! | [`sweep`] | grid and Monte Carlo sweeps over scenario fields, sharded and merged |
 //! | [`scenario`] | TOML scenarios, validated with the field and value named |
 //! | [`pil`] | processor in the loop: the stack in QEMU over the emulated UART |
 //! | [`pool`] | the worker pool for independent simulations (`--jobs`), with its speedup |
@@ -37,4 +38,5 @@ pub mod report;
 pub mod runner;
 pub mod scenario;
 pub mod sensors;
+pub mod sweep;
 pub mod tuning;

@@ -178,6 +178,8 @@ pub struct Staging {
 /// replaced.
 fn is_output_name(name: &str) -> bool {
     name.ends_with(".png")
+        || (name.starts_with("worst-") && name.ends_with(".toml"))
+        || (name.starts_with("trace-case-") && name.ends_with(".csv"))
         || [
             "trace.csv",
             "summary.json",
@@ -189,6 +191,9 @@ fn is_output_name(name: &str) -> bool {
             "anticogging.json",
             "motor.toml",
             "motor.json",
+            "cases.csv",
+            "sweep.toml",
+            "run.json",
         ]
         .contains(&name)
 }

@@ -184,7 +184,7 @@ pub fn case_json(
     })
 }
 
-fn font() {
+pub(crate) fn font() {
     // registering twice is harmless; the first call wins
     let _ =
         plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular());

@@ -51,6 +51,24 @@ pub(super) fn progress(seconds: f64, quiet: bool, label: &str) -> ProgressBar {
     pb
 }
 
+/// A progress bar over `cases` cases with the time left (hidden with --quiet or when stderr
+/// is not a terminal).
+pub(super) fn progress_cases(cases: u64, quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(cases);
+    pb.set_style(
+        ProgressStyle::with_template(
+            "{prefix:>8} [{bar:40}] {pos}/{len} cases, {elapsed} elapsed, {eta} left",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    pb.set_prefix("sweep");
+    pb
+}
+
 /// Simulate one scenario, its rows streamed into the CSV file `trace` if given; returns the
 /// rows kept for the plots ([`PlotRows`]: at most 20 001 whatever the run's length), the
 /// metrics (with [`Metrics::diverged`] if the run diverged) and the wall time.

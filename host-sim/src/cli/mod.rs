@@ -13,6 +13,7 @@
 //! | [`step`] | step response of one joint |
 //! | [`frequency_response`] | a chirp through one joint's drive: open loop, plant, resonance |
 //! | [`friction`] | the classic LuGre experiments on a unit mass |
+//! | [`sweep`] | a scenario over a grid or Monte Carlo draws of its fields; shards merged |
 
 use std::ffi::OsString;
 use std::process::ExitCode;
@@ -30,6 +31,7 @@ pub mod identify;
 mod motor_id;
 pub mod run;
 pub mod step;
+pub mod sweep;
 pub mod tune;
 
 pub use cogging::CalibrateCoggingArgs;
@@ -39,6 +41,7 @@ pub use friction::FrictionArgs;
 pub use identify::IdentifyArgs;
 pub use run::RunArgs;
 pub use step::StepArgs;
+pub use sweep::{MergeArgs, SweepArgs};
 pub use tune::TuneArgs;
 
 /// The parsed command line.
@@ -73,6 +76,11 @@ pub enum Command {
     /// drive measures them, the resonance of a compliant joint; DIR/frequency_response.csv,
     /// .json and .png.
     FrequencyResponse(FrequencyResponseArgs),
+    /// Run a scenario over a grid or Monte Carlo draws of its fields on every core:
+    /// DIR/cases.csv, summary.json, plots and the worst cases as scenario files.
+    Sweep(SweepArgs),
+    /// Join sweep shards' directories (`sweep --shard I/N`) into what one run would write.
+    Merge(MergeArgs),
     /// The classic LuGre experiments (1995 paper) on a unit mass with firmware-core's discrete
     /// friction model.
     Friction(FrictionArgs),
@@ -181,6 +189,8 @@ pub fn dispatch(cli: Cli) -> Result<(), Failure> {
         Some(Command::Step(a)) => step::step(&a).map(drop).map_err(Failure::from),
         Some(Command::FrequencyResponse(a)) => frequency_response::frequency_response(&a).map(drop),
         Some(Command::Friction(a)) => friction::friction(&a).map(drop),
+        Some(Command::Sweep(a)) => sweep::sweep(&a),
+        Some(Command::Merge(a)) => sweep::merge(&a),
         None => compare::compare(&CompareArgs::default()),
     }
 }

@@ -27,13 +27,13 @@
 //! use host_sim::scenario::PerJoint;
 //! use host_sim::scenario::ArmModel;
 //! let dev = Deviation { payload: 2.0, ..Deviation::default() };
-//! let arm = dev.arm(&ArmModel::Paper {}).unwrap();
+//! let arm = dev.arm(&ArmModel::Paper {}, 0.0).unwrap();
 //! // 2 kg at the tip of the 1 m links: 2 * 9.8 * 2 N m more at the shoulder held out level
 //! let g = arm.gravity_coefficients();
 //! assert!((g[0] - (74.48 + 19.6)).abs() < 1e-12 && (g[1] - (6.174 + 19.6)).abs() < 1e-12);
 //! // the shoulder link 20 % heavier: its share of g1, 74.48 - 1.26 * 9.8 = 62.13 N m, up by a fifth
 //! let heavy = Deviation { link_mass_scale: PerJoint::Each([1.2, 1.0]), ..Deviation::default() };
-//! let g1 = heavy.arm(&ArmModel::Paper {}).unwrap().gravity_coefficients()[0];
+//! let g1 = heavy.arm(&ArmModel::Paper {}, 0.0).unwrap().gravity_coefficients()[0];
 //! assert!((g1 - (74.48 + 0.2 * (74.48 - 1.26 * 9.8))).abs() < 1e-9);
 //! ```
 
@@ -47,6 +47,14 @@ use firmware_core::arm::PhysicalParams;
 
 /// The paper arm's gravity, m/s^2 (SPEC section 2).
 pub const PAPER_GRAVITY: f64 = 9.8;
+
+/// The gravity of the scenario's arm, m/s^2.
+pub const fn gravity(model: &ArmModel) -> f64 {
+    match *model {
+        ArmModel::Paper {} => PAPER_GRAVITY,
+        ArmModel::Physical { gravity, .. } => gravity,
+    }
+}
 
 /// The paper arm's link 2 as a uniform link: its mass `m2 = 2 g2 / (g a2)` = 1.26 kg (from
 /// `g2 = m2 lc2 g` with `lc2 = a2 / 2`).
@@ -155,10 +163,10 @@ impl Deviation {
     }
 
     /// The true arm (links only): the scenario's `model` with each link's mass scaled and the
-    /// payload added (module docs).
-    pub fn arm(&self, model: &ArmModel) -> Result<Arm<f64>, String> {
+    /// payloads added, `known` (kg, the one the drive is told of) and this one (module docs).
+    pub fn arm(&self, model: &ArmModel, known: f64) -> Result<Arm<f64>, String> {
         let [s1, s2] = Joint::ALL.map(|j| self.link_mass_scale.get(j));
-        let (scaled, g) = match *model {
+        let scaled = match *model {
             ArmModel::Physical {
                 mass,
                 length,
@@ -173,12 +181,11 @@ impl Deviation {
                     inertia: [inertia[0] * s1, inertia[1] * s2],
                     gravity,
                 };
-                let arm = Arm::from_physical(&pp).map_err(|e| format!("arm.{}: {e}", e.field))?;
-                (arm, gravity)
+                Arm::from_physical(&pp).map_err(|e| format!("arm.{}: {e}", e.field))?
             }
-            ArmModel::Paper {} => (paper_scaled(s1, s2)?, PAPER_GRAVITY),
+            ArmModel::Paper {} => paper_scaled(s1, s2)?,
         };
-        with_payload(&scaled, self.payload, g)
+        with_payload(&scaled, known + self.payload, gravity(model))
     }
 
     /// Joint `j`'s true friction: `nominal` with every force scaled (module docs).
@@ -213,14 +220,16 @@ mod tests {
     }
 
     fn physical(mass: [f64; 2], inertia: [f64; 2]) -> Arm<f64> {
-        Deviation::default().arm(&model(mass, inertia)).unwrap()
+        Deviation::default()
+            .arm(&model(mass, inertia), 0.0)
+            .unwrap()
     }
 
     /// The paper arm's link split is that of a physical arm whose link 2 is uniform: a
     /// physical arm with the paper's link 2 (m2 = 1.26 kg, lc2 = 0.5 m, I2 = p4 - m2 lc2^2)
-    /// scaled by its masses gives the same change of p1, p4, g1 and g2, independently of link
-    /// 1. The paper's p2 and p3 (0.51, 0.76) are not this rigid link's (0.63, 0.62): they
-    /// scale by the factor.
+    /// scaled by its masses gives the same change of p1, p4, g1 and g2, independently of the
+    /// first link. The paper's p2 and p3 (0.51, 0.76) are not this rigid link's (0.63, 0.62):
+    /// they scale by the factor.
     #[test]
     fn the_paper_split_is_a_uniform_link_2() {
         let m2 = PAPER_LINK2_MASS;
@@ -240,7 +249,7 @@ mod tests {
                 link_mass_scale: PerJoint::Each([1.0, s]),
                 ..Deviation::default()
             }
-            .arm(&ArmModel::Paper {})
+            .arm(&ArmModel::Paper {}, 0.0)
             .unwrap()
         };
         let d = |a: Arm<f64>, b: Arm<f64>| {
@@ -266,7 +275,7 @@ mod tests {
             link_mass_scale: PerJoint::Each([0.8, 1.2]),
             ..Deviation::default()
         };
-        let got = dev.arm(&model([4.0, 2.5], [0.2, 0.08])).unwrap();
+        let got = dev.arm(&model([4.0, 2.5], [0.2, 0.08]), 0.0).unwrap();
         let want = physical([3.2, 3.0], [0.16, 0.096]);
         for (a, b) in got.coefficients().iter().zip(want.coefficients()) {
             assert!((a - b).abs() < 1e-12, "{a} {b}");

@@ -22,6 +22,7 @@ use nalgebra::Vector2;
 use serde::Serialize;
 
 use crate::plant::arm_plant::JointPlant;
+use crate::plant::deviation::{MAX_PAYLOAD, gravity, with_payload};
 use crate::scenario::{
     ArmModel, CompensationKind, ElbowArg, FrictionSet, LoopKind, Placement, PositionFeedback,
     Scenario, SpaceArg, Structure as Sc, Trajectory,
@@ -47,8 +48,15 @@ pub struct Setup {
 impl Setup {
     /// Translate and validate `sc` (the simulator's own fields are [`Scenario::validate`]'s).
     pub fn new(sc: &Scenario) -> Result<Self, String> {
-        let arm = plant_arm(&sc.arm)?;
         sc.plant.validate()?;
+        let payload = sc.control.payload;
+        if !(payload.is_finite() && (0.0..=MAX_PAYLOAD).contains(&payload)) {
+            return Err(format!(
+                "control.payload = {payload}: must be in [0, {MAX_PAYLOAD}] kg"
+            ));
+        }
+        // the drive's arm: the scenario's with the payload it is told of
+        let arm = with_payload(&plant_arm(&sc.arm)?, payload, gravity(&sc.arm))?;
         let motors = Joint::ALL.map(|j| sc.motor.params(j));
         let reference64 = reference_config(sc);
         let tau = std::f64::consts::TAU;
@@ -164,7 +172,7 @@ impl Setup {
         design.origin = [r0.q.x as f32, r0.q.y as f32];
         let config = design.config().map_err(|e| describe(&e, sc))?;
         // the true arm: the drive's with the plant's departures
-        let arm = sc.plant.arm(&sc.arm)?;
+        let arm = sc.plant.arm(&sc.arm, payload)?;
         Ok(Self {
             design,
             config,

@@ -295,6 +295,10 @@ pub struct Control {
     /// the motor encoder), once for both joints or `[shoulder, elbow]`.
     #[serde(default = "motor_feedback")]
     pub position_feedback: PerJoint<PositionFeedback>,
+    /// The payload the arm carries and the drive is told of (a point mass at the end of link
+    /// 2, in the computed-torque model and in the plant), kg, in [0, 100]; 0 by default. One
+    /// the drive is not told of is `plant.payload`.
+    pub payload: f64,
 }
 
 /// The encoder a joint's position loop closes on.
@@ -335,6 +339,7 @@ impl Default for Control {
             thermal: None,
             disturbance_observer_hz: None,
             position_feedback: motor_feedback(),
+            payload: 0.0,
         }
     }
 }

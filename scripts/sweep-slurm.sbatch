@@ -1,0 +1,27 @@
+#!/bin/bash
+# A servo-sim sweep as a Slurm job array: task I of N runs every N-th case from I
+# (`servo-sim sweep --shard I/N`) on the cores Slurm gives it, into its own directory; a
+# dependent job merges the shards into what one run on one machine would have written.
+#
+#   sbatch --array=0-15 scripts/sweep-slurm.sbatch host-sim/sweeps/tolerance.toml out/tolerance
+#   # once the array is done (or submit it with --dependency=afterok:<array job id>):
+#   servo-sim merge out/tolerance.shard-* --out out/tolerance
+#
+# Any batch engine that can start N copies of one command with an index does the same: run
+# `servo-sim sweep SWEEP --shard $INDEX/$COUNT --out DIR.shard-$INDEX` N times, then merge.
+#
+#SBATCH --job-name=servo-sweep
+#SBATCH --cpus-per-task=8
+#SBATCH --time=01:00:00
+#SBATCH --output=servo-sweep-%A_%a.log
+set -euo pipefail
+
+sweep=${1:?usage: sbatch --array=0-(N-1) $0 SWEEP.toml OUT_PREFIX}
+out=${2:?usage: sbatch --array=0-(N-1) $0 SWEEP.toml OUT_PREFIX}
+index=${SLURM_ARRAY_TASK_ID:?run under sbatch --array}
+count=${SLURM_ARRAY_TASK_COUNT:?run under sbatch --array}
+# servo-sim from PATH, or the workspace's release build
+sim=$(command -v servo-sim || echo "${SERVO_SIM:-target/release/servo-sim}")
+
+exec "$sim" sweep "$sweep" --shard "$index/$count" --jobs "${SLURM_CPUS_PER_TASK:-1}" \
+    --out "$out.shard-$index" --quiet
