@@ -121,7 +121,10 @@ fn report(sw: &Sweep, s: &serde_json::Value) {
         println!("  first faults: {}", kinds.join(", "));
     }
     if let Some(vars) = s["variables"].as_array() {
-        println!("  rank correlation of each variable with {k} (clean cases) and with faulting:");
+        println!(
+            "  rank correlations of each variable: with {k} (clean cases), with faulting, and of \
+             its distance from its median with faulting:"
+        );
         for v in vars
             .iter()
             .filter(|v| v.get("fault_rank_correlation").is_some())
@@ -132,10 +135,11 @@ fn report(sw: &Sweep, s: &serde_json::Value) {
                     .map_or("-".to_string(), |x| format!("{x:+.3}"))
             };
             println!(
-                "    {:<28} {:>7} {:>7}",
+                "    {:<28} {:>7} {:>7} {:>7}",
                 v["field"].as_str().unwrap_or(""),
                 c("rank_correlation"),
-                c("fault_rank_correlation")
+                c("fault_rank_correlation"),
+                c("fault_deviation_rank_correlation")
             );
         }
     }

@@ -263,6 +263,14 @@ fn ranks(x: &[f64]) -> Vec<f64> {
     r
 }
 
+/// `|x - median(x)|`: a value's distance from the middle, for effects that go both ways.
+fn deviation(x: &[f64]) -> Vec<f64> {
+    let mut sorted = x.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let m = quantile(&sorted, 0.5);
+    x.iter().map(|v| (v - m).abs()).collect()
+}
+
 /// A number for JSON: null if not finite.
 fn num(x: f64) -> Value {
     if x.is_finite() { json!(x) } else { Value::Null }
@@ -286,8 +294,9 @@ pub fn ranked(rows: &[CaseRecord], rank_by: Metric) -> Vec<&CaseRecord> {
 /// divergence: a faulted arm stops, and its tracking error is not the tuning's) the mean,
 /// standard deviation, percentiles 5/50/95, extremes and the worst case; per numeric variable
 /// its range, its correlation (Pearson, and Spearman's on ranks) with `rank_by` over the clean
-/// cases, and its rank correlation with faulting (1 for a faulted case, 0 else) over those
-/// that did not diverge; the faulted and diverged counts and the first faults by kind; the
+/// cases, and the rank correlations with faulting (1 for a faulted case, 0 else) over those
+/// that did not diverge of its value and of its distance from its median (an effect that goes
+/// both ways, a resistance off either way); the faulted and diverged counts and the first faults by kind; the
 /// worst `worst` cases.
 pub fn summary(
     name: &str,
@@ -351,6 +360,7 @@ pub fn summary(
                     "correlation": num(pearson(&x, &y)),
                     "rank_correlation": num(pearson(&ranks(&x), &ranks(&y))),
                     "fault_rank_correlation": num(pearson(&ranks(&all), &ranks(&faulted))),
+                    "fault_deviation_rank_correlation": num(pearson(&ranks(&deviation(&all)), &ranks(&faulted))),
                 })
             }
             _ => json!({ "field": f }),

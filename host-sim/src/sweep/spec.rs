@@ -354,7 +354,11 @@ impl Sweep {
             .iter()
             .try_fold(samples, |acc, &n| acc.checked_mul(n))
             .filter(|&n| n <= MAX_CASES)
-            .ok_or_else(|| format!("more than {MAX_CASES} cases"))?;
+            .ok_or_else(|| {
+                format!(
+                    "samples = {samples} times the grids' sizes {grid:?}: more than {MAX_CASES} cases"
+                )
+            })?;
         file.scenario = None;
         file.overrides = None;
         file.base = base.as_table().cloned();

@@ -256,3 +256,131 @@ pub fn cli(seed: u64, n: u64) -> Outcome {
         violations,
     }
 }
+
+/// The shipped sweeps' texts.
+fn shipped_sweeps() -> Vec<(String, String)> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../host-sim/sweeps");
+    let mut out: Vec<_> = std::fs::read_dir(&dir)
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .filter_map(|p| {
+            let name = p.file_name()?.to_string_lossy().into_owned();
+            Some((name, std::fs::read_to_string(&p).ok()?))
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+/// Field paths a sweep variable may name: real ones, indexed past their ends, misspelt, and
+/// malformed.
+const FIELDS: [&str; 12] = [
+    "plant.payload",
+    "plant.link_mass_scale[0]",
+    "motor.resistance[1]",
+    "motor.resistance[7]",
+    "motor.bus_voltage",
+    "sensors.adc_noise",
+    "control.payload",
+    "friction.compensation",
+    "simulation.seed",
+    "simulation.duration",
+    "motor.resistnce",
+    "a..b[",
+];
+
+/// `n` sweep files, each a shipped one with one change: a value replaced by an adversarial
+/// one (a variable's field by a path from [`FIELDS`] in a third of them), a key dropped, or an
+/// unknown key added. A refused one must name the key it changed, its table or the case it
+/// refused; an accepted one's first, middle and last cases must build and run 100 ticks with
+/// every duty finite and within ±1.
+pub fn sweeps(seed: u64, n: u64) -> Outcome {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5e57_0007);
+    let files = shipped_sweeps();
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../host-sim/sweeps");
+    let mut violations = Vec::new();
+    if files.is_empty() {
+        violations.push("no shipped sweep found".into());
+        return Outcome {
+            inputs: 0,
+            violations,
+        };
+    }
+    for k in 0..n {
+        let (name, text) = &files[rng.random_range(0..files.len())];
+        let lines: Vec<&str> = text.lines().collect();
+        let keys = assignments(text);
+        let Some((at, section, key)) = keys.get(rng.random_range(0..keys.len().max(1))).cloned()
+        else {
+            continue;
+        };
+        let value = if key == "field" && rng.random_range(0..3) == 0 {
+            format!("\"{}\"", FIELDS[rng.random_range(0..FIELDS.len())])
+        } else {
+            toml_value(&mut rng)
+        };
+        let (change, names) = match rng.random_range(0..10) {
+            0 => (None, vec![key.clone(), section.clone()]),
+            1 => (
+                Some(format!("{}\nfuzz_unknown_key = 1.0", lines[at])),
+                vec!["fuzz_unknown_key".into()],
+            ),
+            _ => (
+                Some(format!("{key} = {value}")),
+                vec![key.clone(), value.trim_matches('"').to_string()],
+            ),
+        };
+        let mut edited: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+        match &change {
+            Some(c) => edited[at] = c.clone(),
+            None => {
+                edited.remove(at);
+            }
+        }
+        let edited = edited.join("\n");
+        let what = format!(
+            "{name}: [{section}] {}",
+            change.as_deref().unwrap_or(&format!("{key} removed"))
+        );
+        let r = catch_unwind(AssertUnwindSafe(|| -> Result<Option<String>, String> {
+            let file: host_sim::sweep::spec::SweepFile =
+                toml::from_str(&edited).map_err(|e| e.to_string())?;
+            let sweep = host_sim::sweep::Sweep::new(file, &dir)?;
+            let last = sweep.cases() - 1;
+            for c in [0, last / 2, last] {
+                let case = sweep.case(c)?;
+                let mut runner = Runner::new(&case.scenario)?;
+                for _ in 0..100u32.min(case.scenario.ticks() as u32) {
+                    runner.step();
+                    let d = runner.last_duty();
+                    if d.iter().any(|d| !d.is_finite() || d.abs() > 1.0) {
+                        return Ok(Some(format!("case {c}: duty {d:?}")));
+                    }
+                }
+            }
+            Ok(None)
+        }));
+        match r {
+            Err(_) => violations.push(format!("input {k}: panic: {what}")),
+            Ok(Ok(Some(v))) => violations.push(format!("input {k}: {v}: {what}")),
+            Ok(Ok(None)) => {}
+            Ok(Err(msg)) => {
+                let named = names
+                    .iter()
+                    .any(|n| !n.is_empty() && msg.contains(n.as_str()))
+                    || msg.contains("case ");
+                if !named {
+                    violations.push(format!(
+                        "input {k}: refused without naming {names:?}: {what}: {msg}"
+                    ));
+                }
+            }
+        }
+    }
+    Outcome {
+        inputs: n,
+        violations,
+    }
+}

@@ -6,6 +6,7 @@
 //! | `cascade` | `Cascade` ticks in every mode with adversarial measurements and setpoints | the same |
 //! | `decoder` | servo-link byte streams: valid frames corrupted (bit flips, bursts, drops, insertions) and random bytes | no panic; a delivered frame has a kind, a length within the kind's limit, and re-encodes to the bytes received |
 //! | `scenario` | the shipped scenarios with one field set to an adversarial value, a key dropped or an unknown key added | no panic; a refused file's message names the field changed; an accepted one runs 100 ticks with finite plant and drive outputs, or reports its divergence |
+//! | `sweep` | the shipped sweep files with one value set to an adversarial one (a variable's field to a real, misspelt or malformed path), a key dropped or an unknown key added | no panic; a refused file's message names the key changed or the case refused; an accepted one's first, middle and last cases run 100 ticks with finite duties |
 //! | `params` | friction parameter files with adversarial values | no panic; refused naming the field, or accepted with finite values |
 //! | `cli` | `servo-sim` command lines from the real vocabulary with adversarial values | no panic in parsing |
 //!
@@ -58,7 +59,7 @@ fn main() -> ExitCode {
     }
     let n = move |base: u64| ((base as f64 * scale).ceil() as u64).max(1);
     let t0 = std::time::Instant::now();
-    let targets: [Target; 6] = [
+    let targets: [Target; 7] = [
         ("servo", Box::new(move || drive::servo(seed, n(600), 1000))),
         (
             "cascade",
@@ -69,6 +70,7 @@ fn main() -> ExitCode {
             "scenario",
             Box::new(move || inputs::scenarios(seed, n(4_000))),
         ),
+        ("sweep", Box::new(move || inputs::sweeps(seed, n(2_000)))),
         ("params", Box::new(move || inputs::params(seed, n(20_000)))),
         ("cli", Box::new(move || inputs::cli(seed, n(100_000)))),
     ];
