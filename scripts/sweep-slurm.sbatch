@@ -20,8 +20,8 @@ sweep=${1:?usage: sbatch --array=0-(N-1) $0 SWEEP.toml OUT_PREFIX}
 out=${2:?usage: sbatch --array=0-(N-1) $0 SWEEP.toml OUT_PREFIX}
 index=${SLURM_ARRAY_TASK_ID:?run under sbatch --array}
 count=${SLURM_ARRAY_TASK_COUNT:?run under sbatch --array}
-# servo-sim from PATH, or the workspace's release build
-sim=$(command -v servo-sim || echo "${SERVO_SIM:-target/release/servo-sim}")
+# $SERVO_SIM, else servo-sim from PATH, else the workspace's release build
+sim=${SERVO_SIM:-$(command -v servo-sim || echo target/release/servo-sim)}
 
 exec "$sim" sweep "$sweep" --shard "$index/$count" --jobs "${SLURM_CPUS_PER_TASK:-1}" \
     --out "$out.shard-$index" --quiet

@@ -184,17 +184,20 @@ pub fn write(
     Ok(summary)
 }
 
-/// `rms_histogram.png` (the ranking metric's histogram over the cases that did not diverge)
-/// and `rms_vs_variables.png` (the metric against each numeric variable).
+/// `rms_histogram.png` (the ranking metric's histogram over the clean cases: no fault, no
+/// divergence) and `rms_vs_variables.png` (the metric of the clean cases against each numeric
+/// variable, blue; the faulted cases' values as red crosses along the top edge).
 fn plots(staging: &mut Staging, sweep: &Sweep, rows: &[CaseRecord]) -> Result<(), String> {
     let k = sweep.rank_by();
+    let clean = |r: &&CaseRecord| !r.is_diverged() && r.faults == 0;
     let ys: Vec<f64> = rows
         .iter()
-        .filter(|r| !r.is_diverged())
+        .filter(clean)
         .map(|r| r.metric(k))
         .filter(|y| y.is_finite())
         .collect();
-    histogram(&staging.path("rms_histogram.png"), k.name(), &ys)?;
+    let left_out = rows.len() - ys.len();
+    histogram(&staging.path("rms_histogram.png"), k.name(), &ys, left_out)?;
     let fields = sweep.fields();
     let numeric: Vec<(usize, &String)> = fields
         .iter()
@@ -211,27 +214,22 @@ fn plots(staging: &mut Staging, sweep: &Sweep, rows: &[CaseRecord]) -> Result<()
     let root =
         BitMapBackend::new(&path, (420 * cols as u32, 320 * lines as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let value =
+        |r: &CaseRecord, i: usize| r.values[i].parse::<f64>().ok().filter(|x| x.is_finite());
     for (area, (i, f)) in root.split_evenly((lines, cols)).iter().zip(&numeric) {
         let pts: Vec<(f64, f64)> = rows
             .iter()
-            .filter(|r| !r.is_diverged())
-            .filter_map(|r| Some((r.values[*i].parse::<f64>().ok()?, r.metric(k))))
-            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .filter(clean)
+            .filter_map(|r| Some((value(r, *i)?, r.metric(k))))
+            .filter(|(_, y)| y.is_finite())
             .collect();
-        let span = |v: &mut dyn Iterator<Item = f64>| {
-            let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-                (a.min(x), b.max(x))
-            });
-            if lo > hi {
-                (0.0, 1.0)
-            } else if lo == hi {
-                (lo - 0.5 * lo.abs().max(1e-9), hi + 0.5 * hi.abs().max(1e-9))
-            } else {
-                (lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
-            }
-        };
-        let (x0, x1) = span(&mut pts.iter().map(|p| p.0));
-        let (y0, y1) = span(&mut pts.iter().map(|p| p.1));
+        let faulted: Vec<f64> = rows
+            .iter()
+            .filter(|r| !clean(r))
+            .filter_map(|r| value(r, *i))
+            .collect();
+        let (x0, x1) = span(pts.iter().map(|p| p.0).chain(faulted.iter().copied()));
+        let (y0, y1) = span(pts.iter().map(|p| p.1));
         let mut chart = ChartBuilder::on(area)
             .caption(f.as_str(), ("sans-serif", 16))
             .margin(10)
@@ -247,27 +245,35 @@ fn plots(staging: &mut Staging, sweep: &Sweep, rows: &[CaseRecord]) -> Result<()
         chart
             .draw_series(pts.iter().map(|&p| Circle::new(p, 2, BLUE.filled())))
             .map_err(|e| e.to_string())?;
+        let top = y1 - 0.02 * (y1 - y0);
+        chart
+            .draw_series(faulted.iter().map(|&x| Cross::new((x, top), 3, RED)))
+            .map_err(|e| e.to_string())?;
     }
     root.present().map_err(|e| e.to_string())
 }
 
-/// A histogram of `ys` in 30 bins.
-fn histogram(path: &Path, name: &str, ys: &[f64]) -> Result<(), String> {
+/// The range of `v` padded 5 %; `(0, 1)` for none, a span about a single value.
+fn span(v: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
+    if lo > hi {
+        (0.0, 1.0)
+    } else if lo == hi {
+        let d = 0.5 * lo.abs().max(1e-9);
+        (lo - d, hi + d)
+    } else {
+        (lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
+    }
+}
+
+/// A histogram of `ys` in 30 bins; `left_out` cases (faulted, diverged) named in the title.
+fn histogram(path: &Path, name: &str, ys: &[f64], left_out: usize) -> Result<(), String> {
     crate::report::font();
     let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let (lo, hi) = ys
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &y| {
-            (a.min(y), b.max(y))
-        });
-    let (lo, hi) = if lo > hi {
-        (0.0, 1.0)
-    } else if lo == hi {
-        (lo - 0.5 * lo.abs().max(1e-9), hi + 0.5 * hi.abs().max(1e-9))
-    } else {
-        (lo, hi)
-    };
+    let (lo, hi) = span(ys.iter().copied());
     const BINS: usize = 30;
     let width = (hi - lo) / BINS as f64;
     let mut counts = [0u32; BINS];
@@ -278,7 +284,10 @@ fn histogram(path: &Path, name: &str, ys: &[f64]) -> Result<(), String> {
     let top = counts.iter().copied().max().unwrap_or(0).max(1);
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            format!("{name} over {} cases", ys.len()),
+            format!(
+                "{name} over {} clean cases ({left_out} faulted or diverged left out)",
+                ys.len()
+            ),
             ("sans-serif", 20),
         )
         .margin(12)
