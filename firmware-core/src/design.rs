@@ -301,6 +301,19 @@ pub struct LinkEncoderDesign {
     pub closes_position_loop: bool,
 }
 
+/// A joint's velocity limit for `motor` at the bus `bus_voltage` (V),
+/// `VELOCITY_LIMIT_RATIO V_bus / (Ke N)`, rad/s ([`JointDesign::velocity_limit`] of a joint with
+/// them; what a task-space line's joint-rate limit defaults to).
+///
+/// ```
+/// use firmware_core::design::{JointDesign, velocity_limit};
+/// let spec = JointDesign::SPEC_DEFAULT;
+/// assert_eq!(velocity_limit(&spec.motor, 24.0), 0.5 * spec.velocity_limit());
+/// ```
+pub fn velocity_limit(motor: &MotorParams, bus_voltage: f32) -> f32 {
+    VELOCITY_LIMIT_RATIO * motor.no_load_speed(bus_voltage)
+}
+
 impl JointDesign {
     /// The SPEC joint: SPEC motor (N = 100), 48 V, 20 A, ωc = 2π 1 kHz, ωv = 2π 50 Hz,
     /// ωp = 2π 10 Hz, following error 0.2 rad, ±10 rad, 16384 counts, no friction model.
@@ -344,7 +357,7 @@ impl JointDesign {
     /// assert!((JointDesign::SPEC_DEFAULT.velocity_limit() - 6.857_143).abs() < 1e-5);
     /// ```
     pub fn velocity_limit(&self) -> f32 {
-        VELOCITY_LIMIT_RATIO * self.top_speed()
+        velocity_limit(&self.motor, self.bus_voltage)
     }
 
     /// The instant over-current trip level, `CURRENT_TRIP_RATIO I_max`, A.

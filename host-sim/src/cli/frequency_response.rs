@@ -113,6 +113,13 @@ pub fn frequency_response(a: &FrequencyResponseArgs) -> Result<Response, Failure
          points",
         sc.name, a.joint, chirp.from, chirp.to, chirp.duration, chirp.amplitude, chirp.points
     );
+    if sc.control.structure == crate::scenario::Structure::ComputedTorque {
+        println!(
+            "  note: the scenario runs computed torque, whose drives run in current mode; this \
+             measures the joint's own cascade (its velocity loop, as the cascade structure runs \
+             it), not the computed-torque loop"
+        );
+    }
     let r = frf::measure(&sc, &chirp)?;
     crate::interrupt::check().map_err(Failure::Interrupted)?;
     let f = &r.frequency;

@@ -6,7 +6,7 @@
 use firmware_core::arm::{Arm, PhysicalParams};
 use firmware_core::design::{
     ArmDesign, Bandwidths, CIRCLE_MARGIN, Compensation, DesignError, IdealGains, JointDesign,
-    LinkEncoderDesign, Loop, LoopGains, Part,
+    LinkEncoderDesign, Loop, LoopGains, Part, velocity_limit,
 };
 use firmware_core::error::ErrorKind;
 use firmware_core::estimate::{TrackingPll, resolved_angle, ulp};
@@ -221,8 +221,8 @@ fn plant_arm(m: &ArmModel) -> Result<Arm<f64>, String> {
     }
 }
 
-/// Each joint's velocity limit, rad/s ([`JointDesign::velocity_limit`] of its motor at the
-/// bus): a task-space line's joint-rate limit where the scenario gives none.
+/// Each joint's velocity limit, rad/s (firmware-core's [`velocity_limit`] of the drive's motor
+/// at the bus): a task-space line's joint-rate limit where the scenario gives none.
 ///
 /// A motor that gives no usable limit (a negative gear ratio gives a negative one) is refused
 /// by the design's own checks, naming its field; the default here must not be what is
@@ -230,14 +230,10 @@ fn plant_arm(m: &ArmModel) -> Result<Arm<f64>, String> {
 /// finite and > 0.
 fn velocity_limits(sc: &Scenario) -> [f64; 2] {
     Joint::ALL.map(|j| {
-        let limit = f64::from(
-            JointDesign {
-                motor: sc.motor.params(j),
-                bus_voltage: sc.motor.bus_voltage as f32,
-                ..JointDesign::SPEC_DEFAULT
-            }
-            .velocity_limit(),
-        )
+        let limit = f64::from(velocity_limit(
+            &sc.motor.drive_params(j),
+            sc.motor.bus_voltage as f32,
+        ))
         .abs();
         if limit.is_finite() && limit > 0.0 {
             limit
