@@ -41,6 +41,16 @@ pub struct Speedup {
 }
 
 impl Speedup {
+    /// No task run yet on `jobs` threads: the start of a sum of several maps' speedups.
+    pub const fn none(jobs: usize) -> Self {
+        Self {
+            jobs,
+            tasks: 0,
+            wall_seconds: 0.0,
+            busy_seconds: 0.0,
+        }
+    }
+
     /// `busy / wall`: the speedup over running the tasks one after another (1 for one job,
     /// at most `jobs`); 1 for an empty map.
     pub fn factor(&self) -> f64 {
@@ -72,6 +82,27 @@ impl Speedup {
             "busy_seconds": self.busy_seconds,
             "speedup": self.factor(),
         })
+    }
+}
+
+/// Several maps run one after another as one: their tasks, wall and busy times summed (the
+/// larger thread count kept).
+impl std::ops::Add for Speedup {
+    type Output = Self;
+
+    fn add(self, other: Self) -> Self {
+        Self {
+            jobs: self.jobs.max(other.jobs),
+            tasks: self.tasks + other.tasks,
+            wall_seconds: self.wall_seconds + other.wall_seconds,
+            busy_seconds: self.busy_seconds + other.busy_seconds,
+        }
+    }
+}
+
+impl std::ops::AddAssign for Speedup {
+    fn add_assign(&mut self, other: Self) {
+        *self = *self + other;
     }
 }
 
@@ -142,6 +173,21 @@ mod tests {
         assert_eq!(one, four);
         assert_eq!(one[7], 7000 + (7u64 * 2654435761) % 997);
         assert_eq!((s1.jobs, s4.jobs, s4.tasks), (1, 4, 200));
+    }
+
+    /// Two maps in turn add up as one: tasks, wall and busy times summed, the factor theirs.
+    #[test]
+    fn speedups_of_maps_in_turn_add_up() {
+        let pool = Pool::new(Some(2)).unwrap();
+        let mut sum = Speedup::none(pool.jobs());
+        assert_eq!((sum.tasks, sum.factor()), (0, 1.0));
+        let (_, a) = pool.map(&[1u64, 2, 3], |_, x| x + 1);
+        let (_, b) = pool.map(&[4u64; 5], |_, x| x * 2);
+        sum += a;
+        sum += b;
+        assert_eq!((sum.jobs, sum.tasks), (2, 8));
+        assert_eq!(sum.wall_seconds, a.wall_seconds + b.wall_seconds);
+        assert_eq!(sum.busy_seconds, a.busy_seconds + b.busy_seconds);
     }
 
     #[test]

@@ -20,10 +20,17 @@
 //! line search fails. It stops after 20 iterations, when neither finds a lower cost, or when the
 //! cost improves by less than 0.1 % twice in a row. Every simulation
 //! uses the scenario's seed, so the whole search is deterministic.
+//!
+//! The simulations that do not depend on one another run on a [`Pool`]: the 6 of each
+//! gradient, and the final evaluations of the start and of the result. The line search and the
+//! compass search stay sequential (each trial is run only if the one before failed), and the
+//! gradient is formed from the costs in their order afterwards, so the search, its gains,
+//! costs and simulation count do not depend on the number of threads.
 
 use firmware_core::joint::Joint;
 
 use crate::metrics::step_figures;
+use crate::pool::{Pool, Speedup};
 use crate::runner::{Divergence, Runner, StepExperiment};
 use crate::scenario::{GainOverride, LoopKind, Scenario};
 
@@ -214,21 +221,25 @@ fn gains_of(theta: [f64; 3]) -> LoopGains {
     }
 }
 
-/// Gradient descent from `start` on the experiment of `loop_kind` at `joint`.
+/// Gradient descent from `start` on the experiment of `loop_kind` at `joint`, the independent
+/// simulations on `pool`; the result and the pool's [`Speedup`] over its maps (a timing, not
+/// part of the result: the result is the same bit for bit whatever the pool's size).
 pub fn tune(
     sc: &Scenario,
     joint: Joint,
     loop_kind: LoopKind,
     start: LoopGains,
+    pool: &Pool,
     mut log: impl FnMut(&Iteration),
-) -> Result<Tuned, String> {
+) -> Result<(Tuned, Speedup), String> {
     let (e, window) = experiment(joint, loop_kind);
-    let mut sims = 0usize;
-    let mut cost = |theta: [f64; 3]| -> Result<f64, String> {
-        sims += 1;
+    let cost = |theta: [f64; 3]| -> Result<f64, String> {
         Ok(evaluate(sc, &e, window, &gains_of(theta))?.0.cost)
     };
+    let mut sims = 0usize;
+    let mut speedup = Speedup::none(pool.jobs());
     let mut theta = [start.kp.ln(), start.ti.ln(), start.td.max(1e-9).ln()];
+    sims += 1;
     let mut j = cost(theta)?;
     let mut iterations = vec![Iteration {
         k: 0,
@@ -239,13 +250,21 @@ pub fn tune(
     log(&iterations[0]);
     let (delta, mut small) = (0.05, 0);
     for k in 1..=20 {
-        let mut g = [0.0; 3];
-        for i in 0..3 {
-            let (mut a, mut b) = (theta, theta);
-            a[i] += delta;
-            b[i] -= delta;
-            g[i] = (cost(a)? - cost(b)?) / (2.0 * delta);
-        }
+        // the central differences: theta + delta e_i and theta - delta e_i for each i, in
+        // that order, side by side; the first failure in that order is the search's
+        let probes: Vec<[f64; 3]> = (0..6)
+            .map(|p| {
+                let mut t = theta;
+                t[p / 2] += if p % 2 == 0 { delta } else { -delta };
+                t
+            })
+            .collect();
+        let (costs, s) = pool.map(&probes, |_, t| cost(*t));
+        speedup += s;
+        sims += probes.len();
+        let costs = costs.into_iter().collect::<Result<Vec<f64>, String>>()?;
+        let g: [f64; 3] =
+            std::array::from_fn(|i| (costs[2 * i] - costs[2 * i + 1]) / (2.0 * delta));
         let norm = g.iter().map(|x| x * x).sum::<f64>().sqrt();
         if !(norm.is_finite() && norm > 1e-12) {
             break;
@@ -255,6 +274,7 @@ pub fn tune(
         let mut accepted = None;
         for _ in 0..8 {
             let trial = [0, 1, 2].map(|i| theta[i] + alpha * d[i]);
+            sims += 1;
             let jt = cost(trial)?;
             if jt <= j - 1e-4 * alpha * norm {
                 accepted = Some((trial, jt));
@@ -271,6 +291,7 @@ pub fn tune(
                     for sign in [1.0, -1.0] {
                         let mut trial = theta;
                         trial[i] += sign * step;
+                        sims += 1;
                         let jt = cost(trial)?;
                         if jt < j * (1.0 - 1e-4) {
                             accepted = Some((trial, jt));
@@ -298,15 +319,23 @@ pub fn tune(
             break;
         }
     }
-    let (ind0, r0) = evaluate(sc, &e, window, &start)?;
     let best = gains_of(theta);
-    let (ind1, r1) = evaluate(sc, &e, window, &best)?;
-    Ok(Tuned {
-        iterations,
-        initial: (start, ind0, r0),
-        tuned: (best, ind1, r1),
-        simulations: sims + 2,
-    })
+    let (ends, s) = pool.map(&[start, best], |_, g| evaluate(sc, &e, window, g));
+    speedup += s;
+    let mut ends = ends.into_iter();
+    let (Some(initial), Some(tuned)) = (ends.next(), ends.next()) else {
+        unreachable!("two evaluations, two results")
+    };
+    let ((ind0, r0), (ind1, r1)) = (initial?, tuned?);
+    Ok((
+        Tuned {
+            iterations,
+            initial: (start, ind0, r0),
+            tuned: (best, ind1, r1),
+            simulations: sims + 2,
+        },
+        speedup,
+    ))
 }
 
 /// The gains joint `joint`'s `loop_kind` loop has in `sc` (bandwidth design or override), in

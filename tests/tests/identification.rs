@@ -4,6 +4,7 @@
 
 use firmware_core::friction::lugre::LugreParams;
 use host_sim::identify::identify;
+use host_sim::pool::Pool;
 use host_sim::runner::Runner;
 use host_sim::scenario::{IdentifiedFriction, Scenario};
 
@@ -23,10 +24,11 @@ fn identification_recovers_the_stiff_set_and_compensates_as_well() {
     let sc = Scenario::default_scenario();
     let runner = Runner::new(&sc).unwrap();
     let mut with = sc.clone();
+    let pool = Pool::new(None).unwrap();
     for joint in firmware_core::joint::Joint::ALL {
         let j = joint.index();
         let truth: LugreParams = runner.true_friction(joint).unwrap();
-        let full = identify(&sc, joint, |_, _| {}).unwrap();
+        let (full, _) = identify(&sc, joint, &pool, |_, _| {}).unwrap();
         let (id, b) = (full.params, full.bristle);
         let (c, t) = (id.curve, truth.curve);
         println!(

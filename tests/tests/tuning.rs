@@ -2,6 +2,7 @@
 //! measurements.
 
 use firmware_core::joint::Joint;
+use host_sim::pool::Pool;
 use host_sim::scenario::{LoopKind, Scenario};
 use host_sim::tuning::{LoopGains, scenario_gains, toml_block, tune};
 
@@ -29,7 +30,16 @@ fn tuning_the_position_loop_from_a_poor_start() {
         ti: ti / 0.3,
         td: 1e-4 * ti,
     };
-    let t = tune(&sc, Joint::Shoulder, LoopKind::Position, start, |_| {}).unwrap();
+    let pool = Pool::new(None).unwrap();
+    let (t, _) = tune(
+        &sc,
+        Joint::Shoulder,
+        LoopKind::Position,
+        start,
+        &pool,
+        |_| {},
+    )
+    .unwrap();
     let (c0, c1) = (t.initial.1.cost, t.tuned.1.cost);
     assert!(c1 < 0.25 * c0, "cost {c0} -> {c1}");
     assert!(
@@ -54,9 +64,11 @@ fn tuning_the_position_loop_from_a_poor_start() {
 
 /// The current loop from kp x0.3 / Ti x3.3: cost down to under 11 % of the start (measured
 /// 8.8 %: 1.036 -> 0.0912, with the adaptive substeps and with 4 fixed ones alike), and the
-/// search is deterministic: the same scenario and seed give the same gains to the bit.
+/// search is deterministic: the same scenario and seed give the same search to the bit, on
+/// one thread and on two (every iteration's gains and cost, the indicators, the responses and
+/// the simulation count).
 #[test]
-fn tuning_the_current_loop_is_deterministic_and_its_block_loads() {
+fn tuning_the_current_loop_is_deterministic_whatever_the_jobs_and_its_block_loads() {
     let sc = step_scenario();
     let design = scenario_gains(&sc, Joint::Elbow, LoopKind::Current).unwrap();
     let start = LoopGains {
@@ -64,10 +76,30 @@ fn tuning_the_current_loop_is_deterministic_and_its_block_loads() {
         ti: design.ti.unwrap() / 0.3,
         td: 1e-4 * design.ti.unwrap(),
     };
-    let a = tune(&sc, Joint::Elbow, LoopKind::Current, start, |_| {}).unwrap();
-    let b = tune(&sc, Joint::Elbow, LoopKind::Current, start, |_| {}).unwrap();
-    assert_eq!(a.tuned.0, b.tuned.0);
-    assert_eq!(a.iterations.len(), b.iterations.len());
+    let run = |jobs| {
+        let pool = Pool::new(Some(jobs)).unwrap();
+        let (t, speedup) =
+            tune(&sc, Joint::Elbow, LoopKind::Current, start, &pool, |_| {}).unwrap();
+        assert_eq!(speedup.jobs, jobs);
+        t
+    };
+    let (a, b) = (run(1), run(2));
+    // `==` on the f64s: -0.0 and NaN aside, bit for bit (the bits compared below as well)
+    assert_eq!(a.iterations, b.iterations);
+    let bits = |t: &host_sim::tuning::Tuned| {
+        t.iterations
+            .iter()
+            .flat_map(|it| [it.gains.kp, it.gains.ti, it.gains.td, it.cost, it.step])
+            .chain([t.tuned.0.kp, t.tuned.0.ti, t.tuned.0.td, t.tuned.1.cost])
+            .chain([t.initial.1.cost, t.initial.1.itae, t.tuned.1.itae])
+            .map(f64::to_bits)
+            .collect::<Vec<u64>>()
+    };
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!((a.tuned.0, a.tuned.1), (b.tuned.0, b.tuned.1));
+    assert_eq!((a.initial.1, &a.initial.2), (b.initial.1, &b.initial.2));
+    assert_eq!(a.tuned.2, b.tuned.2);
+    assert_eq!(a.simulations, b.simulations);
     assert!(
         a.tuned.1.cost < 0.11 * a.initial.1.cost,
         "{} -> {}",

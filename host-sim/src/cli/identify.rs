@@ -1,6 +1,9 @@
 //! `servo-sim identify`: identify a joint's LuGre friction (Stribeck curve, sigma0, sigma1)
 //! through the drive, print it against the plant's truth and write DIR/identified.toml,
-//! DIR/identify.json and DIR/stribeck.png.
+//! DIR/identify.json and DIR/stribeck.png. The independent runs (the Stribeck speeds, the two
+//! joints' presliding experiments, the model draws) go on `--jobs` threads ([`crate::pool`]);
+//! the speedup is printed and written as `"parallel"` in identify.json, the one field that
+//! depends on `--jobs`.
 
 use std::path::PathBuf;
 
@@ -41,6 +44,10 @@ pub struct IdentifyArgs {
     /// The QEMU executable.
     #[arg(long, default_value = "qemu-system-arm", requires = "pil")]
     pub(super) qemu: String,
+    /// Threads for the friction identification's independent runs [default: one per core];
+    /// the result is the same whatever their number. Not with --motor (one run).
+    #[arg(long)]
+    pub(super) jobs: Option<usize>,
 }
 
 /// Run `servo-sim identify`: the friction identified, identified.toml, identify.json and
@@ -57,6 +64,11 @@ pub fn identify(a: &IdentifyArgs) -> Result<(), Failure> {
         )));
     };
     if a.motor {
+        if let Some(n) = a.jobs {
+            return Err(Failure::Refused(format!(
+                "--jobs {n}: only without --motor (the motor identification is one run)"
+            )));
+        }
         let firmware = a
             .firmware
             .clone()
@@ -69,6 +81,7 @@ pub fn identify(a: &IdentifyArgs) -> Result<(), Failure> {
             "--current-bandwidth-hz {b}: only with --motor"
         )));
     }
+    let pool = crate::pool::Pool::new(a.jobs)?;
     let truth = Runner::new(&sc)?.true_friction(joint);
     let mut staging = Staging::new(&a.out)?;
     println!(
@@ -77,7 +90,9 @@ pub fn identify(a: &IdentifyArgs) -> Result<(), Failure> {
         a.joint,
         set_name(sc.friction.plant)
     );
-    let id = identify::identify(&sc, joint, |k, n| eprint!("\r  experiment {}/{n}", k + 1))?;
+    let (id, speedup) = identify::identify(&sc, joint, &pool, |k, n| {
+        eprint!("\r  experiment {}/{n}", k + 1);
+    })?;
     eprintln!();
     let p = id.params;
     let rows = [
@@ -151,6 +166,7 @@ pub fn identify(a: &IdentifyArgs) -> Result<(), Failure> {
         b.count,
         b.duration
     );
+    println!("  parallel: {}", speedup.describe("independent runs"));
     write_file(
         &mut staging,
         "identified.toml",
@@ -159,7 +175,8 @@ pub fn identify(a: &IdentifyArgs) -> Result<(), Failure> {
     let json = serde_json::json!({"joint": a.joint, "points": id.points, "fit_rms": id.fit_rms,
         "presliding": id.bristle, "bound": "1-sigma",
         "identified": {"sigma0": p.sigma0, "sigma1": p.sigma1, "sigma2": p.sigma2, "coulomb": p.curve.coulomb,
-            "stiction": p.curve.stiction, "stribeck_velocity": p.curve.stribeck_velocity}});
+            "stiction": p.curve.stiction, "stribeck_velocity": p.curve.stribeck_velocity},
+        "parallel": speedup.json()});
     write_json(&mut staging, "identify.json", &json)?;
     // measured points against the fitted curve, log speed axis as ln(v)
     let pts: Vec<(f64, f64)> = id
@@ -217,6 +234,95 @@ mod tests {
         assert!((s2 / 0.3 - 1.0).abs() < 0.05, "sigma2 {s2}");
         assert!(v["points"].as_array().unwrap().len() > 10);
         assert!(out.join("identified.toml").exists() && is_png(&out.join("stribeck.png")));
+    }
+
+    /// The identification is the same bit for bit on one thread and on two: identify.json
+    /// (every float as its shortest round-trip decimal, so to the bit: the curve points, the
+    /// presliding lines and bounds, the identified set) and the gain block; only `"parallel"`
+    /// differs. (The step scenario at a 200 us tick, to keep it short: the two runs take about
+    /// 10 s in the test profile.)
+    #[test]
+    fn identify_is_bit_identical_on_one_and_two_threads() {
+        let d = tmpdir("identify-jobs");
+        let text = std::fs::read_to_string(STEP_SCENARIO).unwrap();
+        assert!(text.contains("\ntick = 50e-6\n"));
+        let sc = d.join("step-200us.toml");
+        std::fs::write(&sc, text.replace("\ntick = 50e-6\n", "\ntick = 200e-6\n")).unwrap();
+        let run = |jobs: &str| {
+            let args = [
+                "identify",
+                sc.to_str().unwrap(),
+                "--joint",
+                "0",
+                "--jobs",
+                jobs,
+            ];
+            let (Command::Identify(a), out) = parse_out(&d.join(jobs), &args) else {
+                panic!("not identify");
+            };
+            identify(&a).unwrap();
+            let mut v = read_json(&out.join("identify.json"));
+            let parallel = v.as_object_mut().unwrap().remove("parallel").unwrap();
+            let block = std::fs::read_to_string(out.join("identified.toml")).unwrap();
+            (v, parallel, block)
+        };
+        let (one, p1, block1) = run("1");
+        let (two, p2, block2) = run("2");
+        assert_eq!(one, two);
+        assert_eq!(block1, block2);
+        let bits = |v: &serde_json::Value| {
+            let p = &v["identified"];
+            let curve = v["points"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|c| &c["friction"]);
+            [
+                "sigma0",
+                "sigma1",
+                "sigma2",
+                "coulomb",
+                "stiction",
+                "stribeck_velocity",
+            ]
+            .iter()
+            .map(|k| &p[*k])
+            .chain(curve)
+            .chain([&v["presliding"]["sigma0_sd"], &v["fit_rms"]])
+            .map(|x| x.as_f64().unwrap().to_bits())
+            .collect::<Vec<u64>>()
+        };
+        assert_eq!(bits(&one), bits(&two));
+        // 14 speeds, 2 presliding experiments, 2 x 6 model draws
+        assert_eq!(
+            (p1["jobs"].as_u64(), p2["jobs"].as_u64()),
+            (Some(1), Some(2))
+        );
+        assert_eq!(
+            (p1["tasks"].as_u64(), p2["tasks"].as_u64()),
+            (Some(28), Some(28))
+        );
+    }
+
+    /// `--jobs 0` is refused (exit 2), and so is `--jobs` with `--motor`, before anything is
+    /// written.
+    #[test]
+    fn bad_jobs_are_refused() {
+        let d = tmpdir("identify-jobs0");
+        for (extra, message) in [
+            (&[][..], "--jobs 0: must be at least 1"),
+            (
+                &["--motor"][..],
+                "--jobs 0: only without --motor (the motor identification is one run)",
+            ),
+        ] {
+            let args = [&["identify", "--joint", "1", "--jobs", "0"][..], extra].concat();
+            let (Command::Identify(a), out) = parse_out(&d, &args) else {
+                panic!("not identify");
+            };
+            assert_eq!(identify(&a), Err(Failure::Refused(message.to_string())));
+            assert!(!out.exists());
+        }
     }
 
     /// `--pil` runs only the motor identification, and a PIL firmware that is not there is

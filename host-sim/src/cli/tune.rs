@@ -1,5 +1,8 @@
 //! `servo-sim tune`: tune one loop's `(kp, Ti, Td)` by gradient descent on a step-response
 //! cost, printing the iterations and writing DIR/tuned.toml, DIR/tune.json and DIR/tune.png.
+//! The independent simulations (each gradient's, the final two) run on `--jobs` threads
+//! ([`crate::pool`]); the speedup is printed and written as `"parallel"` in tune.json, the one
+//! field that depends on `--jobs`.
 
 use std::path::PathBuf;
 
@@ -29,6 +32,10 @@ pub struct TuneArgs {
     /// the default 0.3 is a deliberately poor start.
     #[arg(long, default_value_t = 0.3)]
     start_scale: f64,
+    /// Threads for the independent simulations [default: one per core]; the result is the
+    /// same whatever their number.
+    #[arg(long)]
+    jobs: Option<usize>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -62,6 +69,7 @@ pub fn tune(a: &TuneArgs) -> Result<(), Failure> {
         LoopArg::Velocity => LoopKind::Velocity,
         LoopArg::Position => LoopKind::Position,
     };
+    let pool = crate::pool::Pool::new(a.jobs)?;
     let design = tuning::scenario_gains(&sc, joint, lk)?;
     // a P-only loop gets an integral time to tune too: 10 time constants of its bandwidth
     let ti = design.ti.unwrap_or(10.0 / design.kp);
@@ -79,7 +87,7 @@ pub fn tune(a: &TuneArgs) -> Result<(), Failure> {
         "  {:>4} {:>12} {:>12} {:>12} {:>10} {:>8}",
         "iter", "kp", "Ti [s]", "Td [s]", "cost", "step"
     );
-    let t = tuning::tune(&sc, joint, lk, start, |it| {
+    let (t, speedup) = tuning::tune(&sc, joint, lk, start, &pool, |it| {
         println!(
             "  {:>4} {:>12.5e} {:>12.5e} {:>12.5e} {:>10.5} {:>8.4}",
             it.k, it.gains.kp, it.gains.ti, it.gains.td, it.cost, it.step
@@ -114,6 +122,8 @@ pub fn tune(a: &TuneArgs) -> Result<(), Failure> {
         100.0 * (1.0 - t.tuned.1.cost / t.initial.1.cost),
         t.simulations
     );
+    let parallel = format!("of the {} simulations", t.simulations);
+    println!("  parallel: {}", speedup.describe(&parallel));
     write_file(
         &mut staging,
         "tuned.toml",
@@ -121,7 +131,8 @@ pub fn tune(a: &TuneArgs) -> Result<(), Failure> {
     )?;
     let summary = serde_json::json!({"joint": a.joint, "loop": format!("{lk:?}").to_lowercase(),
         "iterations": t.iterations, "initial": {"gains": t.initial.0, "indicators": t.initial.1},
-        "tuned": {"gains": t.tuned.0, "indicators": t.tuned.1}, "simulations": t.simulations});
+        "tuned": {"gains": t.tuned.0, "indicators": t.tuned.1}, "simulations": t.simulations,
+        "parallel": speedup.json()});
     write_json(&mut staging, "tune.json", &summary)?;
     let (e, _) = tuning::experiment(joint, lk);
     let reference: Vec<(f64, f64)> = t
@@ -179,6 +190,80 @@ mod tests {
         let text = std::fs::read_to_string(STEP_SCENARIO).unwrap() + "\n" + &block;
         Scenario::from_toml(&text).unwrap();
         assert!(is_png(&out.join("tune.png")));
+    }
+
+    /// The search is the same bit for bit on one thread and on two: the gains, costs,
+    /// indicators and simulation count in tune.json (every float, as the JSON's shortest
+    /// round-trip decimal, so to the bit) and the gain block; only `"parallel"` differs. (The
+    /// current loop of joint 1, as above: 11 ms steps.)
+    #[test]
+    fn tune_is_bit_identical_on_one_and_two_threads() {
+        let d = tmpdir("tune-jobs");
+        let run = |jobs: &str| {
+            let args = [
+                "tune",
+                STEP_SCENARIO,
+                "--loop",
+                "current",
+                "--joint",
+                "1",
+                "--jobs",
+                jobs,
+            ];
+            let (Command::Tune(a), out) = parse_out(&d.join(jobs), &args) else {
+                panic!("not tune");
+            };
+            tune(&a).unwrap();
+            let mut v = read_json(&out.join("tune.json"));
+            let parallel = v.as_object_mut().unwrap().remove("parallel").unwrap();
+            let block = std::fs::read_to_string(out.join("tuned.toml")).unwrap();
+            (v, parallel, block)
+        };
+        let (one, p1, block1) = run("1");
+        let (two, p2, block2) = run("2");
+        assert_eq!(one, two);
+        assert_eq!(block1, block2);
+        let bits = |v: &serde_json::Value| {
+            v["iterations"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .flat_map(|it| {
+                    ["kp", "ti", "td"]
+                        .map(|k| it["gains"][k].as_f64().unwrap().to_bits())
+                        .into_iter()
+                        .chain([it["cost"].as_f64().unwrap().to_bits()])
+                })
+                .collect::<Vec<u64>>()
+        };
+        assert_eq!(bits(&one), bits(&two));
+        assert!(bits(&one).len() > 4, "{one}");
+        // 6 simulations a gradient and the final two, on the threads asked for
+        let tasks = p1["tasks"].as_u64().unwrap();
+        assert_eq!(
+            (p1["jobs"].as_u64(), p2["jobs"].as_u64()),
+            (Some(1), Some(2))
+        );
+        assert_eq!(p2["tasks"].as_u64(), Some(tasks));
+        assert!(
+            tasks % 6 == 2 && tasks < one["simulations"].as_u64().unwrap(),
+            "{p1}"
+        );
+    }
+
+    /// `--jobs 0` is refused (exit 2) before anything is written.
+    #[test]
+    fn zero_jobs_is_refused() {
+        let d = tmpdir("tune-jobs0");
+        let args = ["tune", "--loop", "current", "--joint", "1", "--jobs", "0"];
+        let (Command::Tune(a), out) = parse_out(&d, &args) else {
+            panic!("not tune");
+        };
+        assert_eq!(
+            tune(&a),
+            Err(Failure::Refused("--jobs 0: must be at least 1".to_string()))
+        );
+        assert!(!out.exists());
     }
 
     /// A joint that does not exist is refused before anything is written.

@@ -14,6 +14,12 @@
 //!    removed; the 1-sigma bounds from the Fisher information and the model's scatter.
 //!
 //! [`stribeck`] holds the first experiment and its fit.
+//!
+//! The runs that do not depend on one another go on a [`Pool`]: the Stribeck curve's speeds,
+//! the two joints' presliding experiments (the pilot and the main run of each stay in turn),
+//! and each correction iteration's model draws ([`presliding`]). Every run carries the
+//! scenario's seed and the fits read the results in their order afterwards, so the identified
+//! parameters do not depend on the number of threads, bit for bit.
 
 use firmware_core::friction::Stribeck;
 use firmware_core::friction::lugre::LugreParams;
@@ -25,6 +31,7 @@ pub mod stribeck;
 pub use presliding::{Bristle, ResponsePoint, Statics, bristles};
 
 use crate::cli::Failure;
+use crate::pool::{Pool, Speedup};
 use crate::runner::{Excitation, Runner, TraceRow};
 
 use crate::scenario::{LoopKind, Scenario};
@@ -75,12 +82,16 @@ pub(crate) fn run(
     Ok((rows, r))
 }
 
-/// Run both experiments on `joint` and fit.
+/// Run both experiments on `joint` and fit, the independent runs on `pool`; the result and the
+/// pool's [`Speedup`] over its maps (a timing, not part of the result, which is the same bit
+/// for bit whatever the pool's size). `progress(k, n)` as experiment `k` of `n` starts (from
+/// the pool's threads: the speeds start in their order on one thread, not on several).
 pub fn identify(
     sc: &Scenario,
     joint: Joint,
-    mut progress: impl FnMut(usize, usize),
-) -> Result<Identified, Failure> {
+    pool: &Pool,
+    progress: impl Fn(usize, usize) + Sync,
+) -> Result<(Identified, Speedup), Failure> {
     // 6e-4 .. 1 rad/s, dense through the Stribeck region: below ~6e-4 rad/s the friction's
     // negative slope makes the velocity loop hunt (measured: 5 % low at 4e-4, 13 % at 3e-4),
     // so those averages do not lie on the steady-state curve
@@ -88,11 +99,14 @@ pub fn identify(
         .map(|k| 6e-4 * 5f64.powf(k as f64 / 7.0))
         .chain((1..=6).map(|k| 3e-3 * 333f64.powf(k as f64 / 6.0)))
         .collect();
-    let mut points = Vec::new();
-    for (k, &v) in speeds.iter().enumerate() {
+    let started = std::sync::atomic::AtomicUsize::new(0);
+    let (points, mut speedup) = pool.map(&speeds, |_, &v| {
+        let k = started.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         progress(k, speeds.len() + 1);
-        points.push(stribeck::curve_point(sc, joint, v)?);
-    }
+        stribeck::curve_point(sc, joint, v)
+    });
+    // the first failure in the speeds' order, as one after another would have stopped on
+    let points = points.into_iter().collect::<Result<Vec<_>, _>>()?;
     let (p, fit_rms) = stribeck::fit(&points);
     progress(speeds.len(), speeds.len() + 1);
     // both joints' presliding runs (the fit needs the other joint's bristle for the coupling),
@@ -103,7 +117,9 @@ pub fn identify(
         vs: p[2].exp(),
         sigma2: p[3],
     };
-    let bristle = bristles(sc, [statics; 2])?[joint.index()].clone();
+    let (both, s) = bristles(sc, [statics; 2], pool)?;
+    speedup += s;
+    let bristle = both[joint.index()].clone();
     let params = LugreParams {
         sigma0: bristle.sigma0 as f32,
         sigma1: (bristle.damping - p[3]).max(0.0) as f32,
@@ -119,12 +135,15 @@ pub fn identify(
     params
         .validate()
         .map_err(|e| format!("identified parameters rejected: {e}"))?;
-    Ok(Identified {
-        params,
-        points,
-        fit_rms,
-        bristle,
-    })
+    Ok((
+        Identified {
+            params,
+            points,
+            fit_rms,
+            bristle,
+        },
+        speedup,
+    ))
 }
 
 /// The identified set as a scenario block (`[[friction.identified]]`, per joint).

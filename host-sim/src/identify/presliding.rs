@@ -46,6 +46,7 @@ pub use model::Statics;
 
 use super::run;
 use crate::cli::Failure;
+use crate::pool::{Pool, Speedup};
 use crate::runner::Runner;
 use crate::scenario::{LoopKind, Scenario};
 
@@ -475,16 +476,28 @@ fn experiment(sc: &Scenario, joint: Joint, fs: f64) -> Result<Record, Failure> {
     Ok(main)
 }
 
-/// Both joints' bristles (each run in turn, fitted together: the coupling through the arm's
-/// inertia brings in the other joint's); `statics`: each joint's static friction from the
-/// Stribeck fit (Fs is the pilot's scale and the deflection ratio's reference).
-pub fn bristles(sc: &Scenario, statics: [Statics; 2]) -> Result<[Bristle; 2], Failure> {
-    let recs = [
-        experiment(sc, Joint::Shoulder, statics[0].fs)?,
-        experiment(sc, Joint::Elbow, statics[1].fs)?,
-    ];
+/// Both joints' bristles (each joint's experiment independent of the other's, side by side on
+/// `pool`; fitted together: the coupling through the arm's inertia brings in the other
+/// joint's); `statics`: each joint's static friction from the Stribeck fit (Fs is the pilot's
+/// scale and the deflection ratio's reference). With the pool's [`Speedup`] over its maps
+/// (the experiments', the model draws').
+pub fn bristles(
+    sc: &Scenario,
+    statics: [Statics; 2],
+    pool: &Pool,
+) -> Result<([Bristle; 2], Speedup), Failure> {
+    let (recs, mut speedup) = pool.map(&Joint::ALL, |_, &joint| {
+        experiment(sc, joint, statics[joint.index()].fs)
+    });
+    let mut recs = recs.into_iter();
+    let (Some(shoulder), Some(elbow)) = (recs.next(), recs.next()) else {
+        unreachable!("two joints, two records")
+    };
+    // the shoulder's failure first, as in turn
+    let recs = [shoulder?, elbow?];
     let lin = linear::fit(&recs, [&recs[0].lines, &recs[1].lines])?;
-    let cor = model::correct(&recs, &statics, &lin.theta)?;
+    let (cor, s) = model::correct(&recs, &statics, &lin.theta, pool)?;
+    speedup += s;
     // the Cramér-Rao 1-sigma from the lines' window scatter and the estimator's scatter under
     // the model in quadrature, the bias's own (its mean over DRAWS) added, scaled by the model's
     // chi^2 where the model does not explain the measured lines
@@ -517,5 +530,5 @@ pub fn bristles(sc: &Scenario, statics: [Statics; 2]) -> Result<[Bristle; 2], Fa
     let [a, b]: [Bristle; 2] = out
         .try_into()
         .map_err(|_| Failure::Refused("presliding fit: two joints expected".into()))?;
-    Ok([a, b])
+    Ok(([a, b], speedup))
 }

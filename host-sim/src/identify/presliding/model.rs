@@ -22,12 +22,17 @@
 //! bias varies slowly with theta). The draws' spread is the linear estimate's scatter under
 //! the model (the unknown sub-count start and the process noise through the quantiser), the
 //! part of the measurement's uncertainty the window scatter does not see.
+//!
+//! An iteration's draws are independent of one another (each its own start and seed) and run
+//! side by side on the [`Pool`]; their estimates are averaged in the draws' order afterwards,
+//! so the correction is the same bit for bit whatever the number of threads.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use super::{C, Record, demodulate, mean_of};
+use crate::pool::{Pool, Speedup};
 
 /// A joint's static friction from the Stribeck fit (N m, N m, rad/s, N m s/rad).
 #[derive(Debug, Clone, Copy)]
@@ -139,12 +144,15 @@ const ITERATIONS: usize = 2;
 /// The bias correction (indirect inference): the model of both runs with the parameters
 /// `theta`, driven by the measured torques, read through the encoder and fitted by the same
 /// linear fit, gives the estimator's mean `E[theta_hat](theta)` over the unknown sub-count
-/// start and the process noise; `theta <- theta_meas - (E[theta_hat](theta) - theta)`.
+/// start and the process noise; `theta <- theta_meas - (E[theta_hat](theta) - theta)`. The
+/// draws on `pool`, with its [`Speedup`] over the iterations' maps.
 pub(super) fn correct(
     recs: &[Record; 2],
     statics: &[Statics; 2],
     measured: &[f64; 4],
-) -> Result<Corrected, crate::cli::Failure> {
+    pool: &Pool,
+) -> Result<(Corrected, Speedup), crate::cli::Failure> {
+    let mut speedup = Speedup::none(pool.jobs());
     let mut theta = *measured;
     let mut bias = [0.0; 4];
     let mut spread = [0.0; 4];
@@ -157,9 +165,9 @@ pub(super) fn correct(
             theta[2],
             (theta[3] - statics[1].sigma2).max(0.0),
         ];
-        let mut est = Vec::new();
-        xs.clear();
-        for k in 0..DRAWS {
+        // per draw: the linear fit's estimate and the model's lines (per record, per line)
+        let draws: Vec<usize> = (0..DRAWS).collect();
+        let (out, s) = pool.map(&draws, |_, &k| {
             let u = (k as f64 + 0.5) / DRAWS as f64;
             let lines: Vec<Vec<Vec<[C; 3]>>> = recs
                 .iter()
@@ -173,13 +181,20 @@ pub(super) fn correct(
                 })
                 .collect();
             let fit = super::linear::fit(recs, [&lines[0], &lines[1]])?;
-            xs.push(
-                recs.iter()
-                    .zip(&lines)
-                    .map(|(rec, l)| (0..rec.f.len()).map(|k| mean_of(l, k)[0]).collect())
-                    .collect(),
-            );
-            est.push(fit.theta);
+            let x: Vec<Vec<C>> = recs
+                .iter()
+                .zip(&lines)
+                .map(|(rec, l)| (0..rec.f.len()).map(|k| mean_of(l, k)[0]).collect())
+                .collect();
+            Ok::<_, crate::cli::Failure>((fit.theta, x))
+        });
+        speedup += s;
+        let mut est = Vec::new();
+        xs.clear();
+        for draw in out {
+            let (theta_hat, x) = draw?;
+            est.push(theta_hat);
+            xs.push(x);
         }
         let n = est.len() as f64;
         for i in 0..4 {
@@ -201,10 +216,13 @@ pub(super) fn correct(
             lines += 1.0;
         }
     }
-    Ok(Corrected {
-        theta,
-        bias,
-        spread,
-        chi2_dof: chi2 / (2.0 * lines - 4.0).max(1.0),
-    })
+    Ok((
+        Corrected {
+            theta,
+            bias,
+            spread,
+            chi2_dof: chi2 / (2.0 * lines - 4.0).max(1.0),
+        },
+        speedup,
+    ))
 }
