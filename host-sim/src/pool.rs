@@ -137,8 +137,11 @@ impl Pool {
     {
         let t0 = Instant::now();
         let timed: Vec<(R, f64)> = self.inner.install(|| {
+            // one item a job: the tasks are whole simulations of unequal lengths, so an idle
+            // thread takes the next one rather than waiting on a chunk another thread holds
             items
                 .par_iter()
+                .with_max_len(1)
                 .enumerate()
                 .map(|(i, x)| {
                     let t = Instant::now();
