@@ -6,7 +6,9 @@ use core::ffi::{CStr, c_char};
 use firmware_core::ConfigError;
 use firmware_core::ErrorKind;
 use firmware_core::bridge::Bridge;
-use firmware_core::cascade::{Cascade, CascadeConfig, Command, Measurement, Mode, Setpoint, Tuning};
+use firmware_core::cascade::{
+    Cascade, CascadeConfig, Command, Measurement, Mode, Setpoint, Tuning,
+};
 use firmware_core::estimate::{Encoder, EncoderConfig, EncoderEstimate};
 use firmware_core::fault::{Fault, FaultConfig, ResidualConfig};
 use firmware_core::friction::Stribeck;
@@ -400,7 +402,12 @@ mod tests {
         assert_eq!(fault_name(0), c"none");
         assert_eq!(fault_name(18), c"unknown");
         assert_eq!(fault_name(u32::MAX), c"unknown");
-        for m in [Mode::Disabled, Mode::Current, Mode::Velocity, Mode::Position] {
+        for m in [
+            Mode::Disabled,
+            Mode::Current,
+            Mode::Velocity,
+            Mode::Position,
+        ] {
             assert_eq!(mode(m) as u32, u32::from(m.code()));
             assert_eq!(mode_from_code(u32::from(m.code())), Some(m));
         }
@@ -427,7 +434,10 @@ mod tests {
         let f = field_name(&["motor", "resistance"]);
         let s = unsafe_free_cstr(&f);
         assert_eq!(s, "motor.resistance");
-        assert_eq!(unsafe_free_cstr(&field_name(&["", "tick_period"])), "tick_period");
+        assert_eq!(
+            unsafe_free_cstr(&field_name(&["", "tick_period"])),
+            "tick_period"
+        );
         assert_eq!(unsafe_free_cstr(&field_name(&[])), "");
         let long = "x".repeat(100);
         let t = field_name(&["a", &long]);

@@ -589,7 +589,9 @@ pub unsafe extern "C" fn servo_cascade_tick(
         let (m, sp) = unsafe { (ptr::read_unaligned(m), ptr::read_unaligned(sp)) };
         // SAFETY: `storage` as the caller guarantees; the borrow ends in this block.
         match unsafe { cascade(storage) } {
-            Ok(axis) => convert::output(&axis.tick(&convert::measurement(&m), &convert::setpoint(&sp))),
+            Ok(axis) => {
+                convert::output(&axis.tick(&convert::measurement(&m), &convert::setpoint(&sp)))
+            }
             Err(_) => ServoOutput::REFUSED,
         }
     };
