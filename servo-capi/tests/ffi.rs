@@ -96,6 +96,14 @@ fn refusals_name_the_field_and_leave_no_cascade() {
             ServoStatus::NonFinite as i32
         );
         assert_eq!(field(&e), "friction.sigma0");
+        // a current-loop crossover below R/L: the design's setpoint weight goes negative
+        let mut d = spec();
+        d.tuning.current_bandwidth = 100.0;
+        assert_eq!(
+            servo_cascade_init(&d, &mut *s, &mut e),
+            ServoStatus::OutOfRange as i32
+        );
+        assert_eq!(field(&e), "current_loop.setpoint_weight");
         let mut d = spec();
         d.velocity_divider = 0;
         assert_eq!(
