@@ -18,8 +18,15 @@ set -euo pipefail
 
 sweep=${1:?usage: sbatch --array=0-(N-1) $0 SWEEP.toml OUT_PREFIX}
 out=${2:?usage: sbatch --array=0-(N-1) $0 SWEEP.toml OUT_PREFIX}
-index=${SLURM_ARRAY_TASK_ID:?run under sbatch --array}
+# the shard from the task's place in the array, whatever the array's first index
+id=${SLURM_ARRAY_TASK_ID:?run under sbatch --array}
 count=${SLURM_ARRAY_TASK_COUNT:?run under sbatch --array}
+min=${SLURM_ARRAY_TASK_MIN:-0}
+if [ "${SLURM_ARRAY_TASK_STEP:-1}" != 1 ]; then
+    echo "sweep-slurm: an array with a step (${SLURM_ARRAY_TASK_STEP}) does not make shards; use --array=A-B" >&2
+    exit 2
+fi
+index=$((id - min))
 # $SERVO_SIM, else servo-sim from PATH, else the workspace's release build
 sim=${SERVO_SIM:-$(command -v servo-sim || echo target/release/servo-sim)}
 

@@ -178,7 +178,7 @@ pub struct Staging {
 /// replaced.
 fn is_output_name(name: &str) -> bool {
     name.ends_with(".png")
-        || (name.starts_with("worst-") && name.ends_with(".toml"))
+        || ((name.starts_with("worst-") || name.starts_with("fault-")) && name.ends_with(".toml"))
         || (name.starts_with("trace-case-") && name.ends_with(".csv"))
         || [
             "trace.csv",

@@ -6,8 +6,11 @@
 //! function of its input (every simulation carries its own seed), so a result does not depend
 //! on `--jobs`: bit for bit.
 //!
-//! [`Pool::map`] also measures its own speedup ([`Speedup`]): the sum of the tasks' own
-//! durations (what one thread would have taken, less scheduling) over the wall time.
+//! [`Pool::map`] also measures how parallel it ran ([`Speedup`]): the process's CPU time over
+//! the wall time, the cores it kept busy (from `/proc/self/stat` on Linux; elsewhere the sum of
+//! the tasks' own durations over the wall time, which overstates it when the machine is
+//! shared). It is not a speedup over one thread: tasks that slow each other down keep the
+//! cores busy for longer. The speedup is the wall time of `--jobs 1` over that of `--jobs N`.
 //!
 //! ```
 //! use host_sim::pool::Pool;
@@ -15,7 +18,7 @@
 //! let (squares, speedup) = pool.map(&[1u64, 2, 3, 4], |i, x| (i, x * x));
 //! assert_eq!(squares, [(0, 1), (1, 4), (2, 9), (3, 16)]);
 //! assert_eq!(speedup.tasks, 4);
-//! assert!(speedup.wall_seconds >= 0.0 && speedup.busy_seconds >= 0.0);
+//! assert!(speedup.cores_busy() <= 2.0 + 0.5, "{speedup:?}");
 //! ```
 
 use rayon::prelude::*;
@@ -27,7 +30,7 @@ pub struct Pool {
     jobs: usize,
 }
 
-/// How much faster a [`Pool::map`] ran than its tasks one after another would have.
+/// How parallel a [`Pool::map`] ran (module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Speedup {
     /// Worker threads.
@@ -36,8 +39,23 @@ pub struct Speedup {
     pub tasks: usize,
     /// Wall time of the whole map, s.
     pub wall_seconds: f64,
-    /// Sum of each task's own duration, s: the serial time, less scheduling.
+    /// Sum of each task's own wall duration, s.
     pub busy_seconds: f64,
+    /// The process's CPU time (user and system, every thread) over the map, s, where the
+    /// system tells it.
+    pub cpu_seconds: Option<f64>,
+}
+
+/// The process's CPU time so far, s: `utime + stime` of `/proc/self/stat` (clock ticks of
+/// 1/100 s, Linux's USER_HZ); `None` where there is no such file.
+fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // the fields after the command name, which is in parentheses and may hold anything
+    let rest = &stat[stat.rfind(')')? + 1..];
+    let mut f = rest.split_whitespace().skip(11);
+    let utime: u64 = f.next()?.parse().ok()?;
+    let stime: u64 = f.next()?.parse().ok()?;
+    Some((utime + stime) as f64 / 100.0)
 }
 
 impl Speedup {
@@ -48,39 +66,44 @@ impl Speedup {
             tasks: 0,
             wall_seconds: 0.0,
             busy_seconds: 0.0,
+            cpu_seconds: Some(0.0),
         }
     }
 
-    /// `busy / wall`: the speedup over running the tasks one after another (1 for one job,
-    /// at most `jobs`); 1 for an empty map.
-    pub fn factor(&self) -> f64 {
+    /// The cores kept busy: CPU time over wall time (the tasks' summed durations over it where
+    /// the CPU time is not known); 0 for an empty map.
+    pub fn cores_busy(&self) -> f64 {
         if self.wall_seconds > 0.0 {
-            self.busy_seconds / self.wall_seconds
+            self.cpu_seconds.unwrap_or(self.busy_seconds) / self.wall_seconds
         } else {
-            1.0
+            0.0
         }
     }
 
-    /// `"N simulations on J threads in W s (speedup S over one thread)"`.
+    /// `"N simulations on J threads in W s, C s of CPU (B cores busy)"`.
     pub fn describe(&self, what: &str) -> String {
+        let cpu = self
+            .cpu_seconds
+            .map_or(String::new(), |c| format!(", {c:.2} s of CPU"));
         format!(
-            "{} {what} on {} thread{} in {:.2} s (speedup {:.2}x over one thread)",
+            "{} {what} on {} thread{} in {:.2} s{cpu} ({:.2} cores busy)",
             self.tasks,
             self.jobs,
             if self.jobs == 1 { "" } else { "s" },
             self.wall_seconds,
-            self.factor()
+            self.cores_busy()
         )
     }
 
-    /// As JSON: jobs, tasks, wall and busy seconds, the factor.
+    /// As JSON: jobs, tasks, wall, busy and CPU seconds, the cores busy.
     pub fn json(&self) -> serde_json::Value {
         serde_json::json!({
             "jobs": self.jobs,
             "tasks": self.tasks,
             "wall_seconds": self.wall_seconds,
             "busy_seconds": self.busy_seconds,
-            "speedup": self.factor(),
+            "cpu_seconds": self.cpu_seconds,
+            "cores_busy": self.cores_busy(),
         })
     }
 }
@@ -96,6 +119,7 @@ impl std::ops::Add for Speedup {
             tasks: self.tasks + other.tasks,
             wall_seconds: self.wall_seconds + other.wall_seconds,
             busy_seconds: self.busy_seconds + other.busy_seconds,
+            cpu_seconds: self.cpu_seconds.zip(other.cpu_seconds).map(|(a, b)| a + b),
         }
     }
 }
@@ -136,6 +160,7 @@ impl Pool {
         F: Fn(usize, &T) -> R + Sync,
     {
         let t0 = Instant::now();
+        let cpu0 = process_cpu_seconds();
         let timed: Vec<(R, f64)> = self.inner.install(|| {
             // one item a job: the tasks are whole simulations of unequal lengths, so an idle
             // thread takes the next one rather than waiting on a chunk another thread holds
@@ -151,12 +176,16 @@ impl Pool {
                 .collect()
         });
         let wall_seconds = t0.elapsed().as_secs_f64();
-        let busy_seconds = timed.iter().map(|(_, s)| s).sum();
+        let cpu_seconds = process_cpu_seconds()
+            .zip(cpu0)
+            .map(|(b, a)| (b - a).max(0.0));
+        let busy_seconds = timed.iter().fold(0.0, |acc, (_, s)| acc + s);
         let speedup = Speedup {
             jobs: self.jobs,
             tasks: items.len(),
             wall_seconds,
             busy_seconds,
+            cpu_seconds,
         };
         (timed.into_iter().map(|(r, _)| r).collect(), speedup)
     }
@@ -183,7 +212,7 @@ mod tests {
     fn speedups_of_maps_in_turn_add_up() {
         let pool = Pool::new(Some(2)).unwrap();
         let mut sum = Speedup::none(pool.jobs());
-        assert_eq!((sum.tasks, sum.factor()), (0, 1.0));
+        assert_eq!((sum.tasks, sum.cores_busy()), (0, 0.0));
         let (_, a) = pool.map(&[1u64, 2, 3], |_, x| x + 1);
         let (_, b) = pool.map(&[4u64; 5], |_, x| x * 2);
         sum += a;
@@ -191,6 +220,22 @@ mod tests {
         assert_eq!((sum.jobs, sum.tasks), (2, 8));
         assert_eq!(sum.wall_seconds, a.wall_seconds + b.wall_seconds);
         assert_eq!(sum.busy_seconds, a.busy_seconds + b.busy_seconds);
+    }
+
+    /// The process's CPU time is read where Linux keeps it and counts a busy thread: 0.3 s
+    /// of spinning adds at least 0.05 s (the clock ticks are 0.01 s; a machine that gave this
+    /// thread less than a sixth of a core would fail it).
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn the_cpu_time_counts_a_spinning_thread() {
+        let before = process_cpu_seconds().unwrap();
+        let t = Instant::now();
+        let mut x = 1u64;
+        while t.elapsed().as_secs_f64() < 0.3 {
+            x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+        }
+        let after = process_cpu_seconds().unwrap();
+        assert!(after - before >= 0.05, "{before} -> {after}");
     }
 
     #[test]

@@ -70,7 +70,7 @@ pub fn sweep(a: &SweepArgs) -> Result<(), Failure> {
     });
     let summary = sweep::write(&mut staging, &sw, &outcome.rows, &run)?;
     let files = staging.commit()?;
-    report(&sw, &summary);
+    report("sweep", &sw, &summary);
     println!("  {}", s.describe("cases"));
     print_written(&files);
     diverged(&summary)
@@ -87,17 +87,17 @@ pub fn merge(a: &MergeArgs) -> Result<(), Failure> {
     });
     let summary = sweep::write(&mut staging, &sw, &rows, &run)?;
     let files = staging.commit()?;
-    report(&sw, &summary);
+    report("merge", &sw, &summary);
     print_written(&files);
     diverged(&summary)
 }
 
 /// The summary's headline: the ranking metric's percentiles and the worst cases.
-fn report(sw: &Sweep, s: &serde_json::Value) {
+fn report(command: &str, sw: &Sweep, s: &serde_json::Value) {
     let k = sw.rank_by().name();
     let m = &s["metrics"][k];
     println!(
-        "servo-sim sweep: {}: {} of {} cases, {} faulted, {} diverged",
+        "servo-sim {command}: {}: {} of {} cases, {} faulted, {} diverged",
         sw.name(),
         s["cases_run"],
         s["cases"],

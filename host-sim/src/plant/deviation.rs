@@ -7,7 +7,7 @@
 //! gyration) has `s` times its mass and inertia. For an arm built from physical parameters
 //! that is exact. The paper arm gives coefficients only, and they do not tell link 2's mass
 //! from its centre of mass (`p2 = m2 a1 lc2`, `g2 = m2 lc2 g` fix `m2 lc2` only), so link 2 is
-//! taken as uniform, `lc2 = a2 / 2`: `m2 = 2 g2 / (g a2)` = 1.26 kg ([`PAPER_LINK2_MASS`]).
+//! taken as uniform, `lc2 = a2 / 2`: `m2 = 2 g2 / (g a2)` = 1.26 kg ([`paper_link2_mass`]).
 //! Link 2's share of the coefficients is then
 //!
 //! `p1: m2 a1^2 + p4`, `p2`, `p3`, `p4`, `g1: m2 a1 g`, `g2`
@@ -57,8 +57,11 @@ pub const fn gravity(model: &ArmModel) -> f64 {
 }
 
 /// The paper arm's link 2 as a uniform link: its mass `m2 = 2 g2 / (g a2)` = 1.26 kg (from
-/// `g2 = m2 lc2 g` with `lc2 = a2 / 2`).
-pub const PAPER_LINK2_MASS: f64 = 2.0 * 6.174 / (PAPER_GRAVITY * 1.0);
+/// `g2 = m2 lc2 g` with `lc2 = a2 / 2`), kg.
+pub fn paper_link2_mass() -> f64 {
+    let paper = Arm::<f64>::paper();
+    2.0 * paper.gravity_coefficients()[1] / (PAPER_GRAVITY * paper.lengths()[1])
+}
 
 /// The paper arm with link 1's share scaled by `s1` and link 2's by `s2` (module docs).
 fn paper_scaled(s1: f64, s2: f64) -> Result<Arm<f64>, String> {
@@ -66,8 +69,9 @@ fn paper_scaled(s1: f64, s2: f64) -> Result<Arm<f64>, String> {
     let [p1, p2, p3, p4] = paper.coefficients();
     let [g1, g2] = paper.gravity_coefficients();
     let [a1, _] = paper.lengths();
-    let link2_p1 = PAPER_LINK2_MASS * a1 * a1 + p4;
-    let link2_g1 = PAPER_LINK2_MASS * a1 * PAPER_GRAVITY;
+    let m2 = paper_link2_mass();
+    let link2_p1 = m2 * a1 * a1 + p4;
+    let link2_g1 = m2 * a1 * PAPER_GRAVITY;
     let p = [
         s1 * (p1 - link2_p1) + s2 * link2_p1,
         s2 * p2,
@@ -111,7 +115,9 @@ pub struct Deviation {
     /// Each link's true mass over its modelled one (one factor or `[shoulder, elbow]`, in
     /// (0, [`MAX_SCALE`]]).
     pub link_mass_scale: PerJoint,
-    /// Each joint's true friction forces over its LuGre set's (in [0, [`MAX_SCALE`]]).
+    /// Each joint's true friction forces over its LuGre set's (in (0, [`MAX_SCALE`]], and not
+    /// below what f32 holds: a zero bristle stiffness and Stribeck force make the bristle
+    /// equation 0/0; a friction-free joint is `friction.plant = "none"`).
     pub friction_scale: PerJoint,
 }
 
@@ -153,9 +159,10 @@ impl Deviation {
                 ));
             }
             let s = self.friction_scale.get(j);
-            if !(s.is_finite() && (0.0..=MAX_SCALE).contains(&s)) {
+            if !(s.is_finite() && s <= MAX_SCALE && s as f32 >= f32::MIN_POSITIVE) {
                 return Err(format!(
-                    "plant.friction_scale ({j}) = {s}: must be in [0, {MAX_SCALE}]"
+                    "plant.friction_scale ({j}) = {s}: must be in (0, {MAX_SCALE}] (for no \
+                     friction, friction.plant = \"none\")"
                 ));
             }
         }
@@ -232,7 +239,8 @@ mod tests {
     /// they scale by the factor.
     #[test]
     fn the_paper_split_is_a_uniform_link_2() {
-        let m2 = PAPER_LINK2_MASS;
+        let m2 = paper_link2_mass();
+        assert!((m2 - 1.26).abs() < 1e-12);
         let i2 = 0.62 - m2 * 0.25;
         let phys = |s: f64| {
             Arm::from_physical(&PhysicalParams {
@@ -355,7 +363,20 @@ mod tests {
                 friction_scale: PerJoint::Both(f64::NAN),
                 ..d
             }),
-            "plant.friction_scale (shoulder) = NaN: must be in [0, 10]"
+            "plant.friction_scale (shoulder) = NaN: must be in (0, 10] (for no friction, \
+             friction.plant = \"none\")"
         );
+        for tiny in [0.0, 1e-50] {
+            let e = bad(Deviation {
+                friction_scale: PerJoint::Each([1.0, tiny]),
+                ..d
+            });
+            assert!(
+                e.starts_with(&format!(
+                    "plant.friction_scale (elbow) = {tiny}: must be in (0, 10]"
+                )),
+                "{e}"
+            );
+        }
     }
 }

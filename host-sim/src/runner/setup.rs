@@ -695,6 +695,42 @@ fn describe(e: &DesignError, sc: &Scenario) -> String {
 mod tests {
     use crate::scenario::{DEFAULT_TOML, Scenario};
 
+    /// `control.payload` is in the drive's model and in the plant; `plant.payload` in the
+    /// plant only. 2 kg at the tip of the paper arm's 1 m links add 2 * 9.8 * 1 N m to each
+    /// gravity term (SPEC section 2: g1 = 74.48, g2 = 6.174 N m).
+    #[test]
+    fn a_told_payload_is_in_the_drive_and_the_plant_an_untold_one_in_the_plant_only() {
+        let mut sc = Scenario::default_scenario();
+        sc.control.payload = 2.0;
+        let told = super::Setup::new(&sc).unwrap();
+        sc.control.payload = 0.0;
+        sc.plant.payload = 2.0;
+        let untold = super::Setup::new(&sc).unwrap();
+        let plant = |s: &super::Setup| s.arm.gravity_coefficients();
+        let drive = |s: &super::Setup| s.design.arm.gravity_coefficients().map(f64::from);
+        let loaded = [74.48 + 19.6, 6.174 + 19.6];
+        for k in 0..2 {
+            assert!(
+                (plant(&told)[k] - loaded[k]).abs() < 1e-9,
+                "{:?}",
+                plant(&told)
+            );
+            assert!(
+                (drive(&told)[k] - loaded[k]).abs() < 1e-4,
+                "{:?}",
+                drive(&told)
+            );
+            assert!(
+                (plant(&untold)[k] - loaded[k]).abs() < 1e-9,
+                "{:?}",
+                plant(&untold)
+            );
+        }
+        assert!(
+            (drive(&untold)[0] - 74.48).abs() < 1e-4 && (drive(&untold)[1] - 6.174).abs() < 1e-4
+        );
+    }
+
     /// The default scenario with `from` replaced by `to`, refused with exactly `message`.
     fn refused(from: &str, to: &str, message: &str) {
         assert!(DEFAULT_TOML.contains(from), "{from}");

@@ -78,6 +78,13 @@ impl FieldPath {
         })
     }
 
+    /// Whether setting one of the two paths sets (part of) the other: one is the other or
+    /// leads into it (`motor.resistance` and `motor.resistance[0]`).
+    pub fn overlaps(&self, other: &Self) -> bool {
+        let n = self.steps.len().min(other.steps.len());
+        self.steps[..n] == other.steps[..n]
+    }
+
     /// The value at the path, if there is one (a scalar indexed as a pair reads as itself).
     pub fn get<'a>(&self, doc: &'a toml::Value) -> Option<&'a toml::Value> {
         let mut v = doc;
@@ -176,6 +183,16 @@ mod tests {
                 "{bad}: {e}"
             );
         }
+    }
+
+    #[test]
+    fn paths_overlap_when_one_leads_into_the_other() {
+        let p = |t: &str| FieldPath::parse(t).unwrap();
+        assert!(p("motor.resistance").overlaps(&p("motor.resistance[0]")));
+        assert!(p("motor.resistance[0]").overlaps(&p("motor.resistance")));
+        assert!(p("plant.payload").overlaps(&p("plant.payload")));
+        assert!(!p("motor.resistance[0]").overlaps(&p("motor.resistance[1]")));
+        assert!(!p("motor.resistance").overlaps(&p("motor.resistances")));
     }
 
     #[test]

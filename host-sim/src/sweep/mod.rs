@@ -11,7 +11,8 @@
 //! simulation) and [`write`] writes what a sweep directory holds: `cases.csv`,
 //! `summary.json`, `sweep.toml` (the sweep, base inline), `run.json` (the shard, threads and
 //! timing: the only file that differs between runs), `rms_histogram.png`,
-//! `rms_vs_variables.png` and the worst cases as scenario files `worst-K-case-N.toml`.
+//! `rms_vs_variables.png`, the worst clean cases as scenario files `worst-K-case-N.toml`
+//! and the earliest to fault or diverge as `fault-K-case-N.toml`.
 //! Shards' directories merged ([`merge`]) write the same files one unsharded run would,
 //! byte for byte but `run.json`.
 
@@ -69,10 +70,12 @@ pub struct Outcome {
     pub speedup: Speedup,
 }
 
-/// Build and check every case of `shard` (on the pool), then run them; `done` is called with
-/// the number of cases finished after each. Traces are written as `trace-case-N.csv` into
-/// `traces` if given. A case that fails to build is refused (naming it and its values) before
-/// any case runs.
+/// Check every case of the sweep (on the pool; each built and dropped, so that a bad case in
+/// another shard is found before this one runs), then run the cases of `shard`, each built
+/// again in its worker (a case's memory is that of its simulation, whatever the count); `done`
+/// is called with the number of cases finished after each. Traces are written as
+/// `trace-case-N.csv` into `traces` if given. A case that fails to build is refused (naming it
+/// and its values) before any case runs.
 pub fn run(
     sweep: &Sweep,
     shard: Shard,
@@ -80,17 +83,19 @@ pub fn run(
     traces: Option<&mut Staging>,
     done: impl Fn(u64) + Sync,
 ) -> Result<Outcome, String> {
+    let all: Vec<u64> = (0..sweep.cases()).collect();
+    let (checked, _) = pool.map(&all, |_, &c| sweep.case(c).map(drop));
+    checked.into_iter().collect::<Result<Vec<()>, String>>()?;
     let indices = shard.indices(sweep.cases());
-    let (cases, _) = pool.map(&indices, |_, &c| sweep.case(c));
-    let cases = cases.into_iter().collect::<Result<Vec<Case>, String>>()?;
     let trace_paths: Option<Vec<PathBuf>> = traces.map(|st| {
-        cases
+        indices
             .iter()
-            .map(|c| st.path(&format!("trace-case-{}.csv", c.index)))
+            .map(|c| st.path(&format!("trace-case-{c}.csv")))
             .collect()
     });
     let finished = AtomicU64::new(0);
-    let (rows, speedup) = pool.map(&cases, |k, case| -> Result<CaseRecord, String> {
+    let (rows, speedup) = pool.map(&indices, |k, &c| -> Result<CaseRecord, String> {
+        let case = sweep.case(c)?;
         let mut runner = Runner::new(&case.scenario)?;
         let m = match &trace_paths {
             Some(paths) => {
@@ -143,45 +148,76 @@ pub fn write(
     file(staging, "sweep.toml", sweep.resolved_toml()?)?;
     record::write_csv(&staging.path("cases.csv"), &fields, rows)?;
     plots(staging, sweep, rows)?;
-    for (k, r) in record::ranked(rows, sweep.rank_by())
-        .into_iter()
+    let k = sweep.rank_by().name();
+    let clean = record::ranked_clean(rows, sweep.rank_by());
+    let faulted = record::ranked_faulted(rows);
+    let files = clean
+        .iter()
         .take(sweep.worst())
         .enumerate()
-    {
-        let case = sweep.case(r.index)?;
-        let header = format!(
-            "# {}: worst case {} of {} by {} ({} = {}{}{}), rerun with `servo-sim run FILE`\n# {}\n",
-            sweep.name(),
-            k + 1,
-            rows.len(),
-            sweep.rank_by().name(),
-            sweep.rank_by().name(),
-            r.metric(sweep.rank_by()),
-            if r.faults > 0 {
-                format!(", {} faults, first {}", r.faults, r.first_fault)
-            } else {
-                String::new()
-            },
-            if r.is_diverged() {
-                format!(", diverged: {}", r.diverged)
-            } else {
-                String::new()
-            },
-            fields
+        .map(|(n, r)| ("worst", n, r, format!("worst clean case {} by {k}", n + 1)))
+        .chain(
+            faulted
                 .iter()
-                .zip(&r.values)
-                .map(|(f, v)| format!("{f} = {v}"))
-                .collect::<Vec<_>>()
-                .join(", "),
+                .take(sweep.worst())
+                .enumerate()
+                .map(|(n, r)| {
+                    (
+                        "fault",
+                        n,
+                        r,
+                        format!("case {} to fault or diverge", ordinal(n + 1)),
+                    )
+                }),
+        );
+    for (prefix, n, r, what) in files {
+        let case = sweep.case(r.index)?;
+        let outcome = if r.is_diverged() {
+            format!("diverged: {}", r.diverged)
+        } else if let Some(t) = r.first_fault_s {
+            let plural = if r.faults == 1 { "" } else { "s" };
+            format!(
+                "{} fault{plural}, the first {} at {t} s",
+                r.faults, r.first_fault
+            )
+        } else {
+            format!("{k} = {}", r.metric(sweep.rank_by()))
+        };
+        // values as TOML writes them: quoted strings, so that none breaks the comment
+        let values: Vec<String> = fields
+            .iter()
+            .zip(&r.values)
+            .map(|(f, v)| match v.parse::<f64>() {
+                Ok(_) => format!("{f} = {v}"),
+                Err(_) => format!("{f} = {}", toml::Value::String(v.clone())),
+            })
+            .collect();
+        let header = format!(
+            "# {}: the {what} of {} ({outcome}); rerun with `servo-sim run FILE`\n# {}\n",
+            sweep.name(),
+            rows.len(),
+            values.join(", "),
         );
         let body = toml::to_string(&case.scenario).map_err(|e| format!("case {}: {e}", r.index))?;
         file(
             staging,
-            &format!("worst-{}-case-{}.toml", k + 1, r.index),
+            &format!("{prefix}-{}-case-{}.toml", n + 1, r.index),
             header + &body,
         )?;
     }
     Ok(summary)
+}
+
+/// "1st", "2nd", "3rd", "4th", ...
+fn ordinal(n: usize) -> String {
+    let suffix = match (n % 10, n % 100) {
+        (1, 11) | (2, 12) | (3, 13) => "th",
+        (1, _) => "st",
+        (2, _) => "nd",
+        (3, _) => "rd",
+        _ => "th",
+    };
+    format!("{n}{suffix}")
 }
 
 /// `rms_histogram.png` (the ranking metric's histogram over the clean cases: no fault, no
@@ -196,7 +232,7 @@ fn plots(staging: &mut Staging, sweep: &Sweep, rows: &[CaseRecord]) -> Result<()
         .map(|r| r.metric(k))
         .filter(|y| y.is_finite())
         .collect();
-    let left_out = rows.len() - ys.len();
+    let left_out = rows.iter().filter(|r| !clean(r)).count();
     histogram(&staging.path("rms_histogram.png"), k.name(), &ys, left_out)?;
     let fields = sweep.fields();
     let numeric: Vec<(usize, &String)> = fields
@@ -349,6 +385,18 @@ pub fn merge(dirs: &[PathBuf]) -> Result<(Sweep, Vec<CaseRecord>), String> {
             r.index,
             sweep.cases()
         ));
+    }
+    // each row's seed is this build's for its case: a shard of another version, whose cases
+    // are drawn differently, is not merged
+    for r in &rows {
+        let seed = sweep.case(r.index)?.seed;
+        if seed != r.seed {
+            return Err(format!(
+                "merge: case {} has seed {} in its cases.csv, but this servo-sim draws seed \
+                 {seed} for it: the shard was run by another version",
+                r.index, r.seed
+            ));
+        }
     }
     if rows.len() as u64 != sweep.cases() {
         let missing = (0..sweep.cases())

@@ -82,8 +82,10 @@ pub struct CaseRecord {
     pub metrics: [f64; 6],
     /// Faults the drives latched.
     pub faults: usize,
-    /// The first: `"<joint> <fault> at <t> s"`, empty if none.
+    /// The first: `"<joint> <fault>"`, empty if none.
     pub first_fault: String,
+    /// When it latched, s from the start (to the microsecond).
+    pub first_fault_s: Option<f64>,
     /// What diverged, empty if the run did not.
     pub diverged: String,
 }
@@ -111,8 +113,9 @@ impl CaseRecord {
             first_fault: m
                 .faults
                 .first()
-                .map(|f| format!("{} {:?} at {} s", f.joint, f.fault, f.t))
+                .map(|f| format!("{} {:?}", f.joint, f.fault))
                 .unwrap_or_default(),
+            first_fault_s: m.faults.first().map(|f| (f.t * 1e6).round() / 1e6),
             diverged: m
                 .diverged
                 .as_ref()
@@ -137,7 +140,7 @@ pub fn header(fields: &[String]) -> Vec<String> {
     let mut h = vec!["case".to_string(), "seed".to_string()];
     h.extend(fields.iter().cloned());
     h.extend(Metric::ALL.iter().map(|m| m.name().to_string()));
-    h.extend(["faults", "first_fault", "diverged"].map(String::from));
+    h.extend(["faults", "first_fault", "first_fault_s", "diverged"].map(String::from));
     h
 }
 
@@ -157,6 +160,7 @@ pub fn write_csv(
         rec.extend([
             r.faults.to_string(),
             r.first_fault.clone(),
+            r.first_fault_s.map(|t| format!("{t}")).unwrap_or_default(),
             r.diverged.clone(),
         ]);
         w.write_record(rec).map_err(shown)?;
@@ -207,7 +211,11 @@ pub fn read_csv(path: &std::path::Path, fields: &[String]) -> Result<Vec<CaseRec
             metrics,
             faults: int(8 + n)? as usize,
             first_fault: rec[9 + n].to_string(),
-            diverged: rec[10 + n].to_string(),
+            first_fault_s: match &rec[10 + n] {
+                "" => None,
+                t => Some(t.parse().map_err(|_| at(10 + n, "a time"))?),
+            },
+            diverged: rec[11 + n].to_string(),
         });
     }
     Ok(rows)
@@ -225,12 +233,12 @@ fn quantile(sorted: &[f64], p: f64) -> f64 {
     sorted[lo] + frac * (sorted[hi] - sorted[lo])
 }
 
-/// Mean and sample standard deviation (`n - 1`), summed in order.
+/// Mean and sample standard deviation (`n - 1`; NaN for one value), summed in order.
 fn mean_std(xs: &[f64]) -> (f64, f64) {
     let n = xs.len() as f64;
     let mean = xs.iter().sum::<f64>() / n;
-    let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0).max(1.0);
-    (mean, var.sqrt())
+    let var = xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0);
+    (mean, if xs.len() > 1 { var.sqrt() } else { f64::NAN })
 }
 
 /// Pearson correlation of two equal-length series; NaN if either is constant.
@@ -276,15 +284,36 @@ fn num(x: f64) -> Value {
     if x.is_finite() { json!(x) } else { Value::Null }
 }
 
-/// The cases ranked worst first: diverged, then faulted, then by `rank_by` (largest first),
+/// The clean cases (no fault, no divergence) ranked worst first by `rank_by` (largest first),
 /// ties by index.
-pub fn ranked(rows: &[CaseRecord], rank_by: Metric) -> Vec<&CaseRecord> {
-    let mut r: Vec<&CaseRecord> = rows.iter().collect();
+pub fn ranked_clean(rows: &[CaseRecord], rank_by: Metric) -> Vec<&CaseRecord> {
+    let mut r: Vec<&CaseRecord> = rows
+        .iter()
+        .filter(|r| r.faults == 0 && !r.is_diverged())
+        .collect();
+    r.sort_by(|a, b| {
+        b.metric(rank_by)
+            .total_cmp(&a.metric(rank_by))
+            .then(a.index.cmp(&b.index))
+    });
+    r
+}
+
+/// The other cases: the diverged ones, then the faulted ones by the time of their first
+/// fault (earliest first), ties by index.
+pub fn ranked_faulted(rows: &[CaseRecord]) -> Vec<&CaseRecord> {
+    let mut r: Vec<&CaseRecord> = rows
+        .iter()
+        .filter(|r| r.faults > 0 || r.is_diverged())
+        .collect();
     r.sort_by(|a, b| {
         b.is_diverged()
             .cmp(&a.is_diverged())
-            .then((b.faults > 0).cmp(&(a.faults > 0)))
-            .then(b.metric(rank_by).total_cmp(&a.metric(rank_by)))
+            .then(
+                a.first_fault_s
+                    .unwrap_or(f64::INFINITY)
+                    .total_cmp(&b.first_fault_s.unwrap_or(f64::INFINITY)),
+            )
             .then(a.index.cmp(&b.index))
     });
     r
@@ -296,8 +325,8 @@ pub fn ranked(rows: &[CaseRecord], rank_by: Metric) -> Vec<&CaseRecord> {
 /// its range, its correlation (Pearson, and Spearman's on ranks) with `rank_by` over the clean
 /// cases, and the rank correlations with faulting (1 for a faulted case, 0 else) over those
 /// that did not diverge of its value and of its distance from its median (an effect that goes
-/// both ways, a resistance off either way); the faulted and diverged counts and the first faults by kind; the
-/// worst `worst` cases.
+/// both ways, a resistance off either way); the faulted and diverged counts and the first
+/// faults by kind; the worst `worst` clean cases and the `worst` earliest to fault or diverge.
 pub fn summary(
     name: &str,
     cases: u64,
@@ -367,30 +396,36 @@ pub fn summary(
         };
         variables.push(entry);
     }
-    let worst_cases: Vec<Value> = ranked(rows, rank_by)
+    let case_json = |r: &CaseRecord| {
+        let values: serde_json::Map<String, Value> = fields
+            .iter()
+            .zip(&r.values)
+            .map(|(f, v)| (f.clone(), json!(v)))
+            .collect();
+        json!({
+            "case": r.index,
+            "values": values,
+            rank_by.name(): num(r.metric(rank_by)),
+            "faults": r.faults,
+            "first_fault": r.first_fault,
+            "first_fault_s": r.first_fault_s,
+            "diverged": r.diverged,
+        })
+    };
+    let worst_cases: Vec<Value> = ranked_clean(rows, rank_by)
         .into_iter()
         .take(worst)
-        .map(|r| {
-            let values: serde_json::Map<String, Value> = fields
-                .iter()
-                .zip(&r.values)
-                .map(|(f, v)| (f.clone(), json!(v)))
-                .collect();
-            json!({
-                "case": r.index,
-                "values": values,
-                rank_by.name(): num(r.metric(rank_by)),
-                "faults": r.faults,
-                "first_fault": r.first_fault,
-                "diverged": r.diverged,
-            })
-        })
+        .map(case_json)
+        .collect();
+    let earliest_faults: Vec<Value> = ranked_faulted(rows)
+        .into_iter()
+        .take(worst)
+        .map(case_json)
         .collect();
     // the cases' first faults by joint and kind
     let mut first_faults = std::collections::BTreeMap::<String, usize>::new();
     for r in rows.iter().filter(|r| r.faults > 0) {
-        let kind = r.first_fault.split(" at ").next().unwrap_or_default();
-        *first_faults.entry(kind.to_string()).or_default() += 1;
+        *first_faults.entry(r.first_fault.clone()).or_default() += 1;
     }
     json!({
         "sweep": name,
@@ -404,6 +439,7 @@ pub fn summary(
         "metrics": metrics,
         "variables": variables,
         "worst_cases": worst_cases,
+        "earliest_faults": earliest_faults,
     })
 }
 
@@ -439,9 +475,14 @@ mod tests {
             index,
             seed: index * 7,
             values: vec![format!("{}", 0.1 * index as f64)],
-            metrics: [rms, 2.0 * rms, 0.0, 0.0, 1.0, 1.0],
+            metrics: [rms, 2.0 * rms, f64::NAN, f64::INFINITY, 1.0, 1.0],
             faults,
-            first_fault: String::new(),
+            first_fault: if faults > 0 {
+                "elbow MotionResidual".into()
+            } else {
+                String::new()
+            },
+            first_fault_s: (faults > 0).then_some(0.3 - 0.1 * index as f64),
             diverged: diverged.to_string(),
         }
     }
@@ -465,7 +506,20 @@ mod tests {
             .collect();
         write_csv(&path, &fields, &rows).unwrap();
         let back = read_csv(&path, &fields).unwrap();
-        assert_eq!(back, rows);
+        // NaN is not equal to itself: compare the bits
+        let bits = |r: &[CaseRecord]| -> Vec<(Vec<String>, Vec<u64>, Option<u64>)> {
+            r.iter()
+                .map(|r| {
+                    (
+                        r.values.clone(),
+                        r.metrics.map(f64::to_bits).to_vec(),
+                        r.first_fault_s.map(f64::to_bits),
+                    )
+                })
+                .collect()
+        };
+        assert_eq!(bits(&back), bits(&rows));
+        assert_eq!(back[9].first_fault, "elbow MotionResidual");
         let s =
             |r: &[CaseRecord]| summary("t", 50, &fields, r, Metric::RmsTaskErrorMm, 3).to_string();
         assert_eq!(s(&back), s(&rows));
@@ -475,28 +529,35 @@ mod tests {
     }
 
     #[test]
-    fn the_worst_are_diverged_then_faulted_then_largest() {
+    fn the_worst_clean_by_metric_the_faulted_by_time() {
         let rows = [
             row(0, 0.5, 0, ""),
             row(1, 0.1, 1, ""),
             row(2, 0.2, 0, "q1 at 1 s"),
             row(3, 0.9, 0, ""),
+            row(4, 0.3, 2, ""),
         ];
-        let order: Vec<u64> = ranked(&rows, Metric::RmsTaskErrorMm)
-            .iter()
-            .map(|r| r.index)
-            .collect();
-        assert_eq!(order, [2, 1, 3, 0]);
-        let s = summary("t", 4, &["x".into()], &rows, Metric::RmsTaskErrorMm, 2);
+        let idx = |r: Vec<&CaseRecord>| r.iter().map(|r| r.index).collect::<Vec<_>>();
+        assert_eq!(idx(ranked_clean(&rows, Metric::RmsTaskErrorMm)), [3, 0]);
+        // diverged first, then by fault time: case 4 at -0.1 s before case 1 at 0.2 s
+        assert_eq!(idx(ranked_faulted(&rows)), [2, 4, 1]);
+        let s = summary("t", 5, &["x".into()], &rows, Metric::RmsTaskErrorMm, 2);
         assert_eq!(s["diverged_cases"], 1);
-        assert_eq!(s["faulted_cases"], 1);
+        assert_eq!(s["faulted_cases"], 2);
         // statistics over the two clean ones
         let m = &s["metrics"]["rms_task_error_mm"];
         assert_eq!(m["max"], 0.9);
         assert_eq!(m["worst_case"], 3);
         assert!((m["mean"].as_f64().unwrap() - 0.7).abs() < 1e-12);
         assert_eq!(s["clean_cases"], 2);
-        assert_eq!(s["first_faults"], serde_json::json!({"": 1}));
+        assert_eq!(
+            s["first_faults"],
+            serde_json::json!({"elbow MotionResidual": 2})
+        );
+        assert_eq!(s["earliest_faults"][0]["case"], 2);
+        // one value: no standard deviation
+        let one = summary("t", 1, &["x".into()], &rows[..1], Metric::RmsTaskErrorMm, 1);
+        assert!(one["metrics"]["rms_task_error_mm"]["std"].is_null());
         assert_eq!(s["worst_cases"].as_array().unwrap().len(), 2);
     }
 }

@@ -46,7 +46,7 @@ use super::record::Metric;
 use crate::scenario::Scenario;
 
 /// Most cases a sweep may have.
-pub const MAX_CASES: u64 = 10_000_000;
+pub const MAX_CASES: u64 = 1_000_000;
 /// Draws a bounded distribution may take for one value before the sweep is refused.
 pub const MAX_DRAWS: u32 = 10_000;
 
@@ -333,6 +333,20 @@ impl Sweep {
                 check_variable(v, &base).map_err(|e| format!("variables[{i}] ({}): {e}", v.field))
             })
             .collect::<Result<Vec<_>, _>>()?;
+        // every field set by one variable only: two would record values that never ran
+        let paths: Vec<(usize, &FieldPath)> = variables
+            .iter()
+            .enumerate()
+            .flat_map(|(i, v)| std::iter::once(&v.path).chain(&v.also).map(move |p| (i, p)))
+            .collect();
+        for (k, (i, p)) in paths.iter().enumerate() {
+            if let Some((j, q)) = paths[k + 1..].iter().find(|(_, q)| p.overlaps(q)) {
+                return Err(format!(
+                    "variables[{j}] ({q}): sets what variables[{i}] ({p}) sets; give each field \
+                     one variable"
+                ));
+            }
+        }
         let random = variables.iter().any(|v| v.grid_len().is_none());
         let samples = match (file.samples, random) {
             (Some(0), _) => return Err("samples = 0: must be at least 1".into()),
@@ -680,6 +694,11 @@ mod tests {
         refused(
             "[[variables]]\nfield = \"plant.payload\"\nvalues = [1.0]\nscales = [1.0]",
             "give exactly one of values, scales, value, scale",
+        );
+        refused(
+            "[[variables]]\nfield = \"motor.resistance\"\nvalues = [0.5]\n\
+             [[variables]]\nfield = \"motor.inductance\"\nalso = [\"motor.resistance[1]\"]\nvalues = [1e-3]",
+            "variables[1] (motor.resistance[1]): sets what variables[0] (motor.resistance) sets",
         );
     }
 }
