@@ -107,11 +107,22 @@ pub const fn staggered(nv: u32, np: u32) -> [LoopPhases; 2] {
     ]
 }
 
+/// Most ticks [`position_before`] searches.
+const SEARCH_LIMIT: u32 = 1 << 16;
+
 /// The first tick `n` in `1..np`, `n != taken`, with `(n + 1) mod nv == next` and `n mod nv`
-/// neither `v0` nor `v1` (searched within `2 nv + 1` ticks); else the first `n` in `1..np`
+/// neither `v0` nor `v1` (searched within `min(2 nv + 1, 65 535)` ticks); else the first `n` in `1..np`
 /// other than `taken` (within 3 ticks); else 0.
 const fn position_before(next: u32, v0: u32, v1: u32, nv: u32, np: u32, taken: u32) -> u32 {
-    let limit = if np < 2 * nv + 2 { np } else { 2 * nv + 2 };
+    // saturating, and bounded: a divider near u32::MAX must neither overflow nor make a
+    // search of billions of ticks (any u32 is an input here)
+    let span = nv.saturating_mul(2).saturating_add(2);
+    let span = if span < SEARCH_LIMIT {
+        span
+    } else {
+        SEARCH_LIMIT
+    };
+    let limit = if np < span { np } else { span };
     let mut n = 1;
     while n < limit {
         let r = n % nv;
@@ -168,7 +179,19 @@ mod tests {
     /// Dividers without room still give valid phases (some tasks share a tick).
     #[test]
     fn small_dividers_give_valid_phases() {
-        for (nv, np) in [(1, 1), (1, 20), (2, 20), (3, 3), (4, 4), (0, 0), (20, 4)] {
+        let huge = u32::MAX;
+        for (nv, np) in [
+            (1, 1),
+            (1, 20),
+            (2, 20),
+            (3, 3),
+            (4, 4),
+            (0, 0),
+            (20, 4),
+            (huge, 20),
+            (huge, huge),
+            (4, huge),
+        ] {
             for a in staggered(nv, np) {
                 assert!(
                     a.velocity < nv.max(1) && a.position < np.max(1),
