@@ -48,6 +48,27 @@ use firmware_core::arm::PhysicalParams;
 /// The paper arm's gravity, m/s^2 (SPEC section 2).
 pub const PAPER_GRAVITY: f64 = 9.8;
 
+/// The scenario's arm in f64 (links only): the paper's, or built from its physical parameters.
+pub fn model_arm(m: &ArmModel) -> Result<Arm<f64>, String> {
+    match *m {
+        ArmModel::Paper {} => Ok(Arm::<f64>::paper()),
+        ArmModel::Physical {
+            mass,
+            length,
+            com,
+            inertia,
+            gravity,
+        } => Arm::from_physical(&PhysicalParams {
+            mass,
+            length,
+            com,
+            inertia,
+            gravity,
+        })
+        .map_err(|e| format!("arm.{}: {e}", e.field)),
+    }
+}
+
 /// The gravity of the scenario's arm, m/s^2.
 pub const fn gravity(model: &ArmModel) -> f64 {
     match *model {
@@ -180,16 +201,13 @@ impl Deviation {
                 com,
                 inertia,
                 gravity,
-            } => {
-                let pp = PhysicalParams {
-                    mass: [mass[0] * s1, mass[1] * s2],
-                    length,
-                    com,
-                    inertia: [inertia[0] * s1, inertia[1] * s2],
-                    gravity,
-                };
-                Arm::from_physical(&pp).map_err(|e| format!("arm.{}: {e}", e.field))?
-            }
+            } => model_arm(&ArmModel::Physical {
+                mass: [mass[0] * s1, mass[1] * s2],
+                length,
+                com,
+                inertia: [inertia[0] * s1, inertia[1] * s2],
+                gravity,
+            })?,
             ArmModel::Paper {} => paper_scaled(s1, s2)?,
         };
         with_payload(&scaled, known + self.payload, gravity(model))
@@ -223,6 +241,17 @@ mod tests {
             com: [0.35, 0.25],
             inertia,
             gravity: 9.81,
+        }
+    }
+
+    /// Every coefficient of `got` within 1e-12 of `want`'s.
+    fn assert_same(got: &Arm<f64>, want: &Arm<f64>) {
+        let all = |a: &Arm<f64>| {
+            let (p, g) = (a.coefficients(), a.gravity_coefficients());
+            [p[0], p[1], p[2], p[3], g[0], g[1]]
+        };
+        for (a, b) in all(got).iter().zip(all(want)) {
+            assert!((a - b).abs() < 1e-12, "{:?} {:?}", all(got), all(want));
         }
     }
 
@@ -285,16 +314,7 @@ mod tests {
         };
         let got = dev.arm(&model([4.0, 2.5], [0.2, 0.08]), 0.0).unwrap();
         let want = physical([3.2, 3.0], [0.16, 0.096]);
-        for (a, b) in got.coefficients().iter().zip(want.coefficients()) {
-            assert!((a - b).abs() < 1e-12, "{a} {b}");
-        }
-        for (a, b) in got
-            .gravity_coefficients()
-            .iter()
-            .zip(want.gravity_coefficients())
-        {
-            assert!((a - b).abs() < 1e-12, "{a} {b}");
-        }
+        assert_same(&got, &want);
     }
 
     /// A payload is a point mass at the tip: the arm of a link 2 whose mass, centre of mass and
@@ -315,16 +335,7 @@ mod tests {
             gravity: 9.81,
         })
         .unwrap();
-        for (a, b) in got.coefficients().iter().zip(want.coefficients()) {
-            assert!((a - b).abs() < 1e-12, "{a} {b}");
-        }
-        for (a, b) in got
-            .gravity_coefficients()
-            .iter()
-            .zip(want.gravity_coefficients())
-        {
-            assert!((a - b).abs() < 1e-12, "{a} {b}");
-        }
+        assert_same(&got, &want);
     }
 
     #[test]

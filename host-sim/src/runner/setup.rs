@@ -3,7 +3,7 @@
 //! joints and arm, and the true reference in f64. A refused design is reported as the
 //! scenario's own field, from the [`DesignError`]'s typed [`Part`] and joint.
 
-use firmware_core::arm::{Arm, PhysicalParams};
+use firmware_core::arm::Arm;
 use firmware_core::design::{
     ArmDesign, Bandwidths, CIRCLE_MARGIN, Compensation, DesignError, IdealGains, JointDesign,
     LinkEncoderDesign, Loop, LoopGains, Part, velocity_limit,
@@ -22,10 +22,10 @@ use nalgebra::Vector2;
 use serde::Serialize;
 
 use crate::plant::arm_plant::JointPlant;
-use crate::plant::deviation::{MAX_PAYLOAD, gravity, with_payload};
+use crate::plant::deviation::{MAX_PAYLOAD, gravity, model_arm, with_payload};
 use crate::scenario::{
-    ArmModel, CompensationKind, ElbowArg, FrictionSet, LoopKind, Placement, PositionFeedback,
-    Scenario, SpaceArg, Structure as Sc, Trajectory,
+    CompensationKind, ElbowArg, FrictionSet, LoopKind, Placement, PositionFeedback, Scenario,
+    SpaceArg, Structure as Sc, Trajectory,
 };
 
 /// A scenario translated: the drive's design and configuration, the plant, the truth.
@@ -56,7 +56,7 @@ impl Setup {
             ));
         }
         // the drive's arm: the scenario's with the payload it is told of
-        let arm = with_payload(&plant_arm(&sc.arm)?, payload, gravity(&sc.arm))?;
+        let arm = with_payload(&model_arm(&sc.arm)?, payload, gravity(&sc.arm))?;
         let motors = Joint::ALL.map(|j| sc.motor.params(j));
         let reference64 = reference_config(sc);
         let tau = std::f64::consts::TAU;
@@ -197,27 +197,6 @@ const fn at(part: Part, error: ConfigError) -> DesignError {
         joint: None,
         part,
         error,
-    }
-}
-
-/// The scenario's arm in f64 (links only).
-fn plant_arm(m: &ArmModel) -> Result<Arm<f64>, String> {
-    match *m {
-        ArmModel::Paper {} => Ok(Arm::<f64>::paper()),
-        ArmModel::Physical {
-            mass,
-            length,
-            com,
-            inertia,
-            gravity,
-        } => Arm::from_physical(&PhysicalParams {
-            mass,
-            length,
-            com,
-            inertia,
-            gravity,
-        })
-        .map_err(|e| format!("arm.{}: {e}", e.field)),
     }
 }
 
@@ -426,7 +405,7 @@ fn describe_points(e: &DesignError, sc: &Scenario) -> String {
         }
         _ => {}
     }
-    let first = plant_arm(&sc.arm).ok().and_then(|arm| {
+    let first = model_arm(&sc.arm).ok().and_then(|arm| {
         (1..=cfg.count).find(|&n| {
             cfg.count = n;
             Reference::new(&ReferenceConfig::Points(cfg), &arm).is_err()
