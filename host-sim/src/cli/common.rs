@@ -18,7 +18,7 @@ pub(super) fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario, String> 
 }
 
 /// The scenario name of compensation `c`.
-pub(super) fn comp_name(c: CompensationKind) -> &'static str {
+pub fn comp_name(c: CompensationKind) -> &'static str {
     match c {
         CompensationKind::None => "none",
         CompensationKind::Static => "static",
@@ -27,7 +27,7 @@ pub(super) fn comp_name(c: CompensationKind) -> &'static str {
 }
 
 /// The scenario name of friction set `s`.
-pub(super) fn set_name(s: FrictionSet) -> &'static str {
+pub fn set_name(s: FrictionSet) -> &'static str {
     match s {
         FrictionSet::None => "none",
         FrictionSet::Paper => "paper",

@@ -11,7 +11,7 @@ use super::common::{
     write_json, written,
 };
 use crate::report::{self, Staging};
-use crate::scenario::{CompensationKind, FrictionSet};
+use crate::scenario::{CompensationKind, FrictionSet, Scenario};
 
 /// Arguments of `servo-sim compare`.
 #[derive(clap::Args, Clone)]
@@ -37,10 +37,11 @@ impl Default for CompareArgs {
     }
 }
 
-/// Run `servo-sim compare`: the four cases simulated, summary.json and the plots written into
-/// `--out`, the table printed.
-pub fn compare(a: &CompareArgs) -> Result<(), Failure> {
-    let base = load_scenario(&a.scenario)?;
+/// The four cases `servo-sim compare` runs of `base`, named: compensation none, static and
+/// lugre on the scenario's plant friction (`stiff` if it has none), and the friction-free
+/// reference without compensation; each compensation models that plant friction. Not
+/// validated here.
+pub fn cases(base: &Scenario) -> Vec<(&'static str, Scenario)> {
     let plant = if base.friction.plant == FrictionSet::None {
         FrictionSet::Stiff
     } else {
@@ -63,6 +64,14 @@ pub fn compare(a: &CompareArgs) -> Result<(), Failure> {
         sc.friction.model = Some(plant);
         cases.push((name, sc));
     }
+    cases
+}
+
+/// Run `servo-sim compare`: the four cases simulated, summary.json and the plots written into
+/// `--out`, the table printed.
+pub fn compare(a: &CompareArgs) -> Result<(), Failure> {
+    let base = load_scenario(&a.scenario)?;
+    let cases = cases(&base);
     for (_, sc) in &cases {
         sc.validate()?;
     }
@@ -154,7 +163,7 @@ pub fn compare(a: &CompareArgs) -> Result<(), Failure> {
         base.name,
         base.control.structure,
         base.simulation.duration,
-        set_name(plant)
+        set_name(cases[0].1.friction.plant)
     );
     table_header();
     for (name, _, _, m, wall) in &results {

@@ -35,6 +35,7 @@ pub mod sweep;
 pub mod tune;
 
 pub use cogging::CalibrateCoggingArgs;
+pub use common::{comp_name, set_name};
 pub use compare::CompareArgs;
 pub use frequency_response::FrequencyResponseArgs;
 pub use friction::FrictionArgs;
