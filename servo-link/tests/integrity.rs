@@ -738,7 +738,24 @@ proptest! {
         let i = which % count;
         let damaged = apply(&frames[i], &d);
         let (bytes, want) = damaged_stream(&frames, i, &damaged);
-        prop_assert_eq!(delivered(&bytes), want);
+        let got = delivered(&bytes);
+        // a byte dropped from the end of frame i that equals the next frame's first byte
+        // leaves the stream holding frame i whole, followed by the next frame without its
+        // first byte: that frame is the one lost (still one frame for one corruption)
+        let start: usize = frames[..i].iter().map(Vec::len).sum();
+        let shifted = i + 1 < count && bytes[start..].starts_with(&frames[i]);
+        let want_shifted: Vec<_> = frames
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| j != i + 1)
+            .map(|(_, f)| key(f))
+            .collect();
+        prop_assert!(
+            got == want || (shifted && got == want_shifted),
+            "got {:?}, want {:?}",
+            got,
+            want
+        );
     }
 
     /// Any bytes (random, sync-heavy, whole, damaged and forged frames mixed), pushed with or
@@ -830,4 +847,28 @@ proptest! {
         prop_assert!(ok && d.buffered() == 0, "{:?}", s);
         prop_assert_eq!(s.frames, frames);
     }
+}
+
+/// The case the property test found: frame 0 loses the last byte of its CRC, and that byte is
+/// the next frame's first; the stream then holds frame 0 whole, and frame 1 is the one lost.
+#[test]
+fn a_dropped_last_byte_equal_to_the_next_frames_first_costs_the_next_frame() {
+    let (seed, count, which, at) = (
+        15034508035186584319u64,
+        2usize,
+        6172857367396152854usize,
+        4260683862274850969usize,
+    );
+    let mut rng = Rng(seed);
+    let frames: Vec<_> = (0..count).map(|k| any_frame(&mut rng, k as u32)).collect();
+    let i = which % count;
+    let damaged = apply(&frames[i], &Damage::Drop { at });
+    let (bytes, _) = damaged_stream(&frames, i, &damaged);
+    assert_eq!(
+        at % frames[i].len(),
+        frames[i].len() - 1,
+        "the CRC's last byte"
+    );
+    assert_eq!(frames[i][frames[i].len() - 1], frames[i + 1][0]);
+    assert_eq!(delivered(&bytes), vec![key(&frames[0])]);
 }
