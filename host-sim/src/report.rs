@@ -41,6 +41,41 @@ pub const TRACE_HEADER: [&str; 25] = [
     "temp_est2",
 ];
 
+/// The first of the temperature columns of [`TRACE_HEADER`].
+const TEMPERATURE_COLUMNS: usize = 21;
+
+/// One row's values in [`TRACE_HEADER`]'s order: `None` for a temperature without a model.
+pub fn trace_columns(r: &TraceRow) -> [Option<f64>; 25] {
+    let [a, b] = [0, 1].map(|j| {
+        [
+            r.q_d[j],
+            r.q[j],
+            r.qd[j],
+            r.i[j],
+            r.duty[j],
+            r.tau[j],
+            r.friction[j],
+            r.friction_estimate[j],
+        ]
+    });
+    let mut out = [None; 25];
+    let values = std::iter::once(r.t)
+        .chain(a)
+        .chain(b)
+        .chain([r.p_d[0], r.p_d[1], r.p[0], r.p[1]])
+        .map(Some)
+        .chain([
+            r.temperature[0],
+            r.temperature_estimate[0],
+            r.temperature[1],
+            r.temperature_estimate[1],
+        ]);
+    for (o, v) in out.iter_mut().zip(values) {
+        *o = v;
+    }
+    out
+}
+
 /// The trace's rows written to a CSV file as they are produced.
 pub struct TraceWriter {
     w: csv::Writer<std::io::BufWriter<std::fs::File>>,
@@ -66,29 +101,15 @@ impl TraceWriter {
     pub fn row(&mut self, r: &TraceRow) -> Result<(), String> {
         let rec = &mut self.rec;
         rec.clear();
-        rec.push(format!("{:.5}", r.t));
-        for j in 0..2 {
-            for v in [
-                r.q_d[j],
-                r.q[j],
-                r.qd[j],
-                r.i[j],
-                r.duty[j],
-                r.tau[j],
-                r.friction[j],
-                r.friction_estimate[j],
-            ] {
-                rec.push(format!("{v:.9e}"));
-            }
-        }
-        for v in [r.p_d[0], r.p_d[1], r.p[0], r.p[1]] {
-            rec.push(format!("{v:.9e}"));
-        }
-        // the winding temperatures, °C: empty where the plant or the drive has no thermal model
-        for j in 0..2 {
-            for v in [r.temperature[j], r.temperature_estimate[j]] {
-                rec.push(v.map_or(String::new(), |v| format!("{v:.6e}")));
-            }
+        for (k, v) in trace_columns(r).into_iter().enumerate() {
+            rec.push(match (k, v) {
+                (0, Some(t)) => format!("{t:.5}"),
+                // the winding temperatures, °C: empty where the plant or the drive has no
+                // thermal model
+                (TEMPERATURE_COLUMNS.., Some(v)) => format!("{v:.6e}"),
+                (_, Some(v)) => format!("{v:.9e}"),
+                (_, None) => String::new(),
+            });
         }
         self.w
             .write_record(&*rec)

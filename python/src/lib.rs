@@ -9,7 +9,7 @@ use host_sim::cli::compare::cases as compare_cases;
 use host_sim::cli::{comp_name, set_name};
 use host_sim::output::Staging;
 use host_sim::pool::Pool;
-use host_sim::report::{self, TRACE_HEADER};
+use host_sim::report::{self, TRACE_HEADER, trace_columns};
 use host_sim::runner::{Runner, TraceRow};
 use host_sim::scenario::{DEFAULT_TOML, Scenario};
 use host_sim::sweep::{self as hsweep, CaseRecord, Metric, Shard, Sweep, record, spec::SweepFile};
@@ -170,28 +170,8 @@ fn simulate(
 fn trace<'py>(py: Python<'py>, rows: &[TraceRow]) -> PyResult<Bound<'py, PyDict>> {
     let mut cols: Vec<Vec<f64>> = vec![Vec::with_capacity(rows.len()); TRACE_HEADER.len()];
     for r in rows {
-        let mut vals = Vec::with_capacity(TRACE_HEADER.len());
-        vals.push(r.t);
-        for j in 0..2 {
-            vals.extend([
-                r.q_d[j],
-                r.q[j],
-                r.qd[j],
-                r.i[j],
-                r.duty[j],
-                r.tau[j],
-                r.friction[j],
-                r.friction_estimate[j],
-            ]);
-        }
-        vals.extend([r.p_d[0], r.p_d[1], r.p[0], r.p[1]]);
-        for j in 0..2 {
-            for v in [r.temperature[j], r.temperature_estimate[j]] {
-                vals.push(v.unwrap_or(f64::NAN));
-            }
-        }
-        for (c, v) in cols.iter_mut().zip(vals) {
-            c.push(v);
+        for (c, v) in cols.iter_mut().zip(trace_columns(r)) {
+            c.push(v.unwrap_or(f64::NAN));
         }
     }
     let d = PyDict::new(py);
